@@ -1,0 +1,1 @@
+"""The SDP policy in torch: imports without Drake."""
