@@ -1,0 +1,54 @@
+"""The ``sdp-drake`` command line.
+
+Each subcommand lives in the module of its idea and registers itself through a
+``register(subparsers)`` function; this file only collects them, so that
+``sdp-drake --help`` does not import Drake or torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> module that defines register(subparsers) and sets args.run
+_SUBCOMMANDS: dict[str, str] = {
+    "tasks": "sdp_drake.systems.tasks_cli",
+    "collect": "sdp_drake.systems.collect",
+    "train": "sdp_drake.policy.train",
+}
+
+
+class CliError(Exception):
+    """An error caused by the user's input: printed as one line, exit status 2."""
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sdp-drake", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    # Only import the module of the chosen subcommand (fast --help, no Drake for `train`).
+    chosen = next((a for a in argv if a in _SUBCOMMANDS), None)
+    for name, module in _SUBCOMMANDS.items():
+        if chosen is None or name == chosen:
+            importlib.import_module(module).register(sub)
+        else:
+            sub.add_parser(name)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (CliError, FileExistsError, FileNotFoundError, ValueError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"sdp-drake {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sdp-drake {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
