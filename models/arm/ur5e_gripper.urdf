@@ -71,13 +71,13 @@
     <inertial><mass value="0.6"/><origin xyz="0 0 0.03"/><inertia ixx="0.00110" ixy="0" ixz="0" iyy="0.00030" iyz="0" izz="0.00110"/></inertial>
     <visual><origin xyz="0 0 0.015"/><geometry><cylinder radius="0.035" length="0.03"/></geometry><material name="gripper_dark"/></visual>
     <visual><origin xyz="0 0 0.045"/><geometry><box size="0.05 0.13 0.03"/></geometry><material name="gripper_dark"/></visual>
-    <collision><origin xyz="0 0 0.045"/><geometry><box size="0.05 0.13 0.03"/></geometry></collision>
+    <collision><origin xyz="0 0 0.045"/><geometry><box size="0.05 0.13 0.03"/></geometry><drake:proximity_properties><drake:compliant_hydroelastic/><drake:hydroelastic_modulus value="5e6"/><drake:hunt_crossley_dissipation value="3.0"/><drake:mu_dynamic value="1.0"/><drake:mu_static value="1.0"/></drake:proximity_properties></collision>
   </link>
   <joint name="gripper_mount" type="fixed"><parent link="wrist_3_link"/><child link="gripper_palm"/><origin xyz="0 0 0"/></joint>
   <link name="left_finger">
     <inertial><mass value="0.05"/><origin xyz="0 0 0.03"/><inertia ixx="1.6e-05" ixy="0" ixz="0" iyy="1.6e-05" iyz="0" izz="2.5e-06"/></inertial>
     <visual><origin xyz="0 0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry><material name="finger_orange"/></visual>
-    <collision><origin xyz="0 0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry></collision>
+    <collision><origin xyz="0 0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry><drake:proximity_properties><drake:compliant_hydroelastic/><drake:hydroelastic_modulus value="5e6"/><drake:hunt_crossley_dissipation value="3.0"/><drake:mu_dynamic value="1.0"/><drake:mu_static value="1.0"/></drake:proximity_properties></collision>
   </link>
   <joint name="left_finger_joint" type="prismatic">
     <parent link="gripper_palm"/><child link="left_finger"/><origin xyz="0 0 0.06"/><axis xyz="0 1 0"/>
@@ -86,7 +86,7 @@
   <link name="right_finger">
     <inertial><mass value="0.05"/><origin xyz="0 0 0.03"/><inertia ixx="1.6e-05" ixy="0" ixz="0" iyy="1.6e-05" iyz="0" izz="2.5e-06"/></inertial>
     <visual><origin xyz="0 -0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry><material name="finger_orange"/></visual>
-    <collision><origin xyz="0 -0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry></collision>
+    <collision><origin xyz="0 -0.006 0.03"/><geometry><box size="0.02 0.012 0.06"/></geometry><drake:proximity_properties><drake:compliant_hydroelastic/><drake:hydroelastic_modulus value="5e6"/><drake:hunt_crossley_dissipation value="3.0"/><drake:mu_dynamic value="1.0"/><drake:mu_static value="1.0"/></drake:proximity_properties></collision>
   </link>
   <joint name="right_finger_joint" type="prismatic">
     <parent link="gripper_palm"/><child link="right_finger"/><origin xyz="0 0 0.06"/><axis xyz="0 -1 0"/>

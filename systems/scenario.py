@@ -1,0 +1,151 @@
+"""The scenario: everything the station builder needs, as typed dataclasses loaded from YAML.
+
+Loaded with Drake's ``yaml_load_typed`` (as in Drake's hardware_sim), so a mistyped key is an
+error, not a silently ignored setting. ``models/scenarios/default.yaml`` is the default scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sdp_drake.models import MODELS_DIR
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the problem."""
+
+
+@dataclass
+class Pose:
+    """A pose in its parent frame: translation (m) and roll-pitch-yaw (degrees).
+
+    ``look_at``, when given, replaces ``rpy_deg`` for cameras: the camera's +z axis points from
+    ``xyz`` to ``look_at`` with its image "up" as close to world +z as possible.
+    """
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    look_at: list[float] | None = None
+
+    def transform(self) -> RigidTransform:
+        p = np.asarray(self.xyz, float)
+        if self.look_at is None:
+            return RigidTransform(RollPitchYaw(np.radians(self.rpy_deg)), p)
+        return RigidTransform(_look_at_rotation(p, np.asarray(self.look_at, float)), p)
+
+
+def _look_at_rotation(eye: np.ndarray, target: np.ndarray) -> RotationMatrix:
+    # Drake's camera frame: +x right, +y down, +z forward (the optical axis).
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    if np.linalg.norm(x) < 1e-6:  # looking straight down: pick image right = world -y
+        x = np.array([0.0, -1.0, 0.0])
+    x /= np.linalg.norm(x)
+    return RotationMatrix(np.column_stack([x, np.cross(z, x), z]))
+
+
+@dataclass
+class CameraConfig:
+    """An RGB-D camera. ``parent`` is ``world`` or the name of a body of the arm (e.g. the
+    gripper's ``gripper_palm``); ``pose`` is the camera frame in that parent."""
+
+    name: str = "static"
+    parent: str = "world"
+    pose: Pose = field(default_factory=Pose)
+    width: int = 128
+    height: int = 128
+    fov_y_deg: float = 60.0
+    depth: bool = True
+    near: float = 0.02
+    far: float = 3.0
+
+
+@dataclass
+class ObjectConfig:
+    """A scene object: an SDF/URDF model, either welded (``fixed``) or free with a default
+    pose (tasks randomise free objects at reset). ``name`` must be the model's name."""
+
+    name: str = ""
+    file: str = ""
+    fixed: bool = False
+    pose: Pose = field(default_factory=Pose)
+
+
+@dataclass
+class Scenario:
+    """The whole station. Times in seconds."""
+
+    time_step: float = 0.002
+    policy_period: float = 0.1
+    controller_period: float = 0.01
+    chunk_size: int = 10
+    arm_base: Pose = field(default_factory=Pose)
+    home_q: list[float] = field(default_factory=lambda: [0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
+    table: str = "package://sdp_drake_models/scene/table.sdf"
+    cameras: list[CameraConfig] = field(default_factory=list)
+    objects: list[ObjectConfig] = field(default_factory=list)
+    render_cameras: bool = True
+
+    def object(self, name: str) -> ObjectConfig:
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise KeyError(f"scenario has no object {name!r}; it has {[o.name for o in self.objects]}")
+
+
+DEFAULT_SCENARIO: Path = MODELS_DIR / "scenarios" / "default.yaml"
+
+
+def load_scenario(path: str | Path = DEFAULT_SCENARIO) -> Scenario:
+    """Load and check a scenario file; raises :class:`ScenarioError` naming the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file not found: {path}")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except RuntimeError as exc:  # Drake reports unknown or mistyped keys as RuntimeError
+        raise ScenarioError(f"{path}: {str(exc).splitlines()[0]}") from None
+    check_scenario(scenario, origin=str(path))
+    return scenario
+
+
+def check_scenario(scenario: Scenario, origin: str = "scenario") -> None:
+    """Reject settings that would fail later, far from their cause."""
+    names = [c.name for c in scenario.cameras]
+    for required in ("static", "wrist"):
+        if required not in names:
+            raise ScenarioError(f"{origin}: needs a camera named {required!r}, has {names}")
+    for cam in scenario.cameras:
+        if cam.width < 8 or cam.height < 8:
+            raise ScenarioError(f"{origin}: camera {cam.name!r} image {cam.width}x{cam.height} is too small")
+    if scenario.time_step <= 0 or scenario.policy_period < scenario.time_step:
+        raise ScenarioError(f"{origin}: need 0 < time_step <= policy_period")
+    seen: set[str] = set()
+    for obj in scenario.objects:
+        if obj.name in seen:
+            raise ScenarioError(f"{origin}: object {obj.name!r} appears twice")
+        seen.add(obj.name)
+        for url in (obj.file,):
+            resolve_model_url(url, origin=f"{origin}: object {obj.name!r}")
+    resolve_model_url(scenario.table, origin=f"{origin}: table")
+
+
+def resolve_model_url(url: str, origin: str = "") -> Path:
+    """Map ``package://sdp_drake_models/...`` (or a plain path) to a file that exists."""
+    prefix = "package://sdp_drake_models/"
+    path = MODELS_DIR / url[len(prefix):] if url.startswith(prefix) else Path(url)
+    if not path.is_file():
+        raise FileNotFoundError(f"{origin}: model file not found: {url}")
+    return path
+
+
+def scenario_with(scenario: Scenario, **changes) -> Scenario:
+    """A copy of ``scenario`` with top-level fields replaced (the original is untouched)."""
+    return dataclasses.replace(scenario, **changes)
