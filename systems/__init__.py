@@ -1,0 +1,1 @@
+"""The Drake side of sdp-drake: station, LeafSystems (policy wrapper, expert, controller), tasks, rollouts."""
