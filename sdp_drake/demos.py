@@ -1,0 +1,450 @@
+"""Demonstration files: one episode in memory, and HDF5 files in the LIBERO / robomimic layout.
+
+The layout written (``i`` counts from 0, no zero padding, as in LIBERO)::
+
+    data                        attrs env_name, problem_info (JSON, has language_instruction),
+                                      env_args (JSON), num_demos, total (sum of num_samples)
+    data/demo_i                 attrs num_samples, init_state (S,),
+                                      + ours: language_instruction, task, seed
+        actions        (T, 7)
+        states         (T, S)   full simulator state
+        robot_states   (T, 8)   concat(gripper_states, ee_pos, ee_ori)
+        rewards        (T,)
+        dones          (T,)     uint8
+        skills         (T,)     int64, ours: ground-truth primitive skill id (sdp_drake.skills)
+        obs/agentview_rgb    (T, H, W, 3) uint8, gzip, one chunk per frame
+        obs/eye_in_hand_rgb  (T, H, W, 3) uint8, gzip, one chunk per frame
+        obs/joint_states     (T, 6)
+        obs/gripper_states   (T, 2)
+        obs/ee_states        (T, 6)   concat(ee_pos, ee_ori)
+        obs/ee_pos           (T, 3)
+        obs/ee_ori           (T, 3)   rotation vector
+
+Crash safety of :class:`DemoWriter` (the file at ``path`` opens with h5py at every moment
+after the writer is created, and holds every episode whose ``add`` returned):
+
+- each episode is written to its own shard ``path + ".parts/demo_i.hdf5"``: first under a
+  temporary name, flushed and fsynced, then ``os.replace``d to its final name, so a shard
+  name only ever points at a complete file;
+- ``path`` itself is a small index file whose ``data/demo_i`` are ``h5py.ExternalLink``s to
+  the shards (relative, resolved next to the index, so the pair can be moved together). After
+  every episode the whole index is rewritten to a temporary file inside the parts folder and
+  ``os.replace``d onto ``path``. ``os.replace`` is atomic on POSIX, so a reader (or a crash)
+  sees either the old index or the new one, never a torn one;
+- on ``close`` (also on an exception such as ``KeyboardInterrupt``) the shards are copied into
+  one self-contained file, again written to a temporary name and ``os.replace``d onto
+  ``path``; only then is the parts folder removed. Killed during consolidation, ``path`` is
+  still the valid linked index. :func:`consolidate` finishes that job for a file left linked.
+
+Why shards rather than appending to one HDF5 file: HDF5 makes no promise that a file
+killed mid-write opens again (its metadata cache is written lazily and the superblock can
+point at unwritten structures); SWMR mode would help only for appending to existing
+datasets, not for creating new groups. A file that is only ever replaced whole avoids that.
+Temporary files live in the parts folder, so ``path``'s folder never holds half-written files.
+
+Readers (:func:`num_demos`, :func:`read_episode`, :func:`demo_keys`) work on both the
+consolidated file and the linked index, and on LIBERO files written by others.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from sdp_drake.skills import NUM_SKILLS
+
+IMAGE_KEYS: tuple[str, ...] = ("agentview_rgb", "eye_in_hand_rgb")
+# gzip level 4: most of level 9's size for a fraction of the time on rendered frames.
+_GZIP_LEVEL = 4
+_PARTS_SUFFIX = ".parts"
+
+# Episode field -> required trailing shape (None: any length, checked elsewhere).
+_FLOAT_FIELDS: dict[str, tuple[int | None, ...]] = {
+    "actions": (7,),
+    "joint_states": (6,),
+    "gripper_states": (2,),
+    "ee_pos": (3,),
+    "ee_ori": (3,),
+    "states": (None,),
+    "rewards": (),
+}
+
+
+def _as_float(name: str, value: Any) -> np.ndarray:
+    a = np.asarray(value)
+    if a.dtype.kind == "f":
+        return a
+    if a.dtype.kind in "iub":
+        return a.astype(np.float64)
+    raise TypeError(f"Episode.{name} must be a real-valued array, got dtype {a.dtype}")
+
+
+@dataclass
+class Episode:
+    """One demonstration, ``T`` steps. Arrays are validated and normalised on construction.
+
+    Float arrays keep their float dtype (integer input becomes float64); ``skills`` becomes
+    int64, ``dones`` uint8 (0/1), images must already be uint8.
+    """
+
+    task: str
+    instruction: str
+    seed: int
+    actions: np.ndarray  # (T, 7)
+    skills: np.ndarray  # (T,) int64, ids in sdp_drake.skills order
+    agentview_rgb: np.ndarray  # (T, H, W, 3) uint8, static camera
+    eye_in_hand_rgb: np.ndarray  # (T, H, W, 3) uint8, wrist camera
+    joint_states: np.ndarray  # (T, 6)
+    gripper_states: np.ndarray  # (T, 2)
+    ee_pos: np.ndarray  # (T, 3)
+    ee_ori: np.ndarray  # (T, 3) rotation vector
+    states: np.ndarray  # (T, S) full simulator state
+    rewards: np.ndarray  # (T,)
+    dones: np.ndarray  # (T,)
+    init_state: np.ndarray  # (S,)
+
+    def __post_init__(self) -> None:
+        for name in ("task", "instruction"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise TypeError(f"Episode.{name} must be a non-empty string")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise TypeError(f"Episode.seed must be an int, got {type(self.seed).__name__}")
+        self.seed = int(self.seed)
+
+        for name in _FLOAT_FIELDS:
+            setattr(self, name, _as_float(name, getattr(self, name)))
+        T = self.actions.shape[0] if self.actions.ndim >= 1 else 0
+        if T < 1:
+            raise ValueError(f"Episode.actions must have shape (T, 7) with T >= 1, got {self.actions.shape}")
+        for name, trailing in _FLOAT_FIELDS.items():
+            a = getattr(self, name)
+            ok = a.ndim == 1 + len(trailing) and a.shape[0] == T and all(
+                want is None or got == want for got, want in zip(a.shape[1:], trailing)
+            )
+            if not ok:
+                want = ", ".join(["T"] + ["S" if w is None else str(w) for w in trailing])
+                raise ValueError(f"Episode.{name} must have shape ({want}) with T={T}, got {a.shape}")
+
+        skills = np.asarray(self.skills)
+        if skills.dtype.kind not in "iu":
+            raise TypeError(f"Episode.skills must be integer skill ids, got dtype {skills.dtype}")
+        if skills.shape != (T,):
+            raise ValueError(f"Episode.skills must have shape ({T},), got {skills.shape}")
+        if skills.size and (skills.min() < 0 or skills.max() >= NUM_SKILLS):
+            raise ValueError(f"Episode.skills must lie in [0, {NUM_SKILLS}), got {skills.min()}..{skills.max()}")
+        self.skills = skills.astype(np.int64)
+
+        dones = np.asarray(self.dones)
+        if dones.dtype.kind not in "iub" or dones.shape != (T,) or not np.isin(dones, (0, 1)).all():
+            raise ValueError(f"Episode.dones must be ({T},) of 0/1, got {dones.shape} {dones.dtype}")
+        self.dones = dones.astype(np.uint8)
+
+        for name in IMAGE_KEYS:
+            img = np.asarray(getattr(self, name))
+            if img.dtype != np.uint8:
+                raise TypeError(f"Episode.{name} must be uint8, got {img.dtype}")
+            if img.ndim != 4 or img.shape[0] != T or img.shape[3] != 3:
+                raise ValueError(f"Episode.{name} must have shape ({T}, H, W, 3), got {img.shape}")
+            setattr(self, name, img)
+
+        self.init_state = _as_float("init_state", self.init_state)
+        S = self.states.shape[1]
+        if self.init_state.shape != (S,):
+            raise ValueError(f"Episode.init_state must have shape ({S},) like states' columns, got {self.init_state.shape}")
+
+    @property
+    def num_samples(self) -> int:
+        return int(self.actions.shape[0])
+
+
+EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode))
+
+
+def _write_demo(group: h5py.Group, ep: Episode) -> None:
+    """Write one episode's datasets and attrs into ``group`` (a ``data/demo_i``)."""
+    group.create_dataset("actions", data=ep.actions)
+    group.create_dataset("states", data=ep.states)
+    group.create_dataset("robot_states", data=np.concatenate([ep.gripper_states, ep.ee_pos, ep.ee_ori], axis=1))
+    group.create_dataset("rewards", data=ep.rewards)
+    group.create_dataset("dones", data=ep.dones)
+    group.create_dataset("skills", data=ep.skills)
+    obs = group.create_group("obs")
+    for name in IMAGE_KEYS:
+        img = getattr(ep, name)
+        obs.create_dataset(
+            name, data=img, chunks=(1, *img.shape[1:]), compression="gzip", compression_opts=_GZIP_LEVEL
+        )
+    obs.create_dataset("joint_states", data=ep.joint_states)
+    obs.create_dataset("gripper_states", data=ep.gripper_states)
+    obs.create_dataset("ee_states", data=np.concatenate([ep.ee_pos, ep.ee_ori], axis=1))
+    obs.create_dataset("ee_pos", data=ep.ee_pos)
+    obs.create_dataset("ee_ori", data=ep.ee_ori)
+    group.attrs["num_samples"] = ep.num_samples
+    group.attrs["init_state"] = ep.init_state
+    group.attrs["language_instruction"] = ep.instruction
+    group.attrs["task"] = ep.task
+    group.attrs["seed"] = ep.seed
+
+
+def _fsync(path: Path) -> None:
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
+
+
+def _json_attr(value: dict[str, Any] | str, what: str) -> dict[str, Any]:
+    if isinstance(value, str):
+        value = json.loads(value)
+    if not isinstance(value, dict):
+        raise TypeError(f"{what} must be a dict (or its JSON), got {type(value).__name__}")
+    return dict(value)
+
+
+def parts_dir(path: str | os.PathLike[str]) -> Path:
+    """The sibling folder holding the shards of a file being written."""
+    p = Path(path)
+    return p.with_name(p.name + _PARTS_SUFFIX)
+
+
+class DemoWriter:
+    """Writes episodes to ``path`` crash-safely (see the module docstring for how).
+
+    ``problem_info`` (dict or JSON) should hold ``language_instruction``; if it does not,
+    the first added episode's instruction is used. Use as a context manager::
+
+        with DemoWriter(out, "my_task", {"problem_name": "my_task"}, {"type": "sdp_drake"}) as w:
+            w.add(episode)
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        env_name: str,
+        problem_info: dict[str, Any] | str,
+        env_args: dict[str, Any] | str,
+    ) -> None:
+        self.path = Path(path)
+        self.env_name = str(env_name)
+        self.problem_info = _json_attr(problem_info, "problem_info")
+        self.env_args = _json_attr(env_args, "env_args")
+        self._parts = parts_dir(self.path)
+        self._num_samples: list[int] = []
+        self._closed = False
+        if self.path.exists():
+            raise FileExistsError(f"{self.path} already exists; refusing to overwrite it")
+        if not self.path.parent.is_dir():
+            raise FileNotFoundError(f"folder {self.path.parent} does not exist")
+        try:
+            # mkdir is atomic and exclusive: it also keeps two writers off the same path.
+            self._parts.mkdir()
+        except FileExistsError:
+            raise FileExistsError(
+                f"{self._parts} already exists (left by an interrupted run, or another writer); remove it first"
+            ) from None
+        try:
+            self._write_index()
+        except BaseException:
+            shutil.rmtree(self._parts, ignore_errors=True)
+            raise
+
+    # -- public -------------------------------------------------------------------------------
+    @property
+    def num_demos(self) -> int:
+        return len(self._num_samples)
+
+    def add(self, episode: Episode) -> int:
+        """Store one episode durably; returns its index ``i`` (``data/demo_i``)."""
+        if self._closed:
+            raise RuntimeError(f"DemoWriter for {self.path} is closed")
+        if not isinstance(episode, Episode):
+            raise TypeError(f"add() takes an Episode, got {type(episode).__name__}")
+        i = self.num_demos
+        shard, tmp = self._shard(i), self._parts / f"demo_{i}.hdf5.tmp"
+        with h5py.File(tmp, "w") as f:
+            _write_demo(f.create_group(f"data/demo_{i}"), episode)
+        _fsync(tmp)
+        os.replace(tmp, shard)
+        if "language_instruction" not in self.problem_info:
+            self.problem_info["language_instruction"] = episode.instruction
+        self._num_samples.append(episode.num_samples)
+        try:
+            self._write_index()
+        except BaseException:
+            self._num_samples.pop()
+            raise
+        return i
+
+    def close(self) -> None:
+        """Consolidate into one self-contained file at ``path`` and remove the shards."""
+        if self._closed:
+            return
+        self._closed = True
+        consolidate(self.path)
+
+    def __enter__(self) -> DemoWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        # Also on exceptions (KeyboardInterrupt included): what was added is kept, consolidated.
+        self.close()
+
+    # -- internals ----------------------------------------------------------------------------
+    def _shard(self, i: int) -> Path:
+        return self._parts / f"demo_{i}.hdf5"
+
+    def _write_index(self) -> None:
+        tmp = self._parts / "index.hdf5.tmp"
+        with h5py.File(tmp, "w") as f:
+            data = f.create_group("data")
+            _set_data_attrs(data, self.env_name, self.problem_info, self.env_args, self._num_samples)
+            for i in range(self.num_demos):
+                data[f"demo_{i}"] = h5py.ExternalLink(f"{self._parts.name}/{self._shard(i).name}", f"/data/demo_{i}")
+        _fsync(tmp)
+        os.replace(tmp, self.path)
+
+
+def _set_data_attrs(
+    data: h5py.Group, env_name: str, problem_info: dict[str, Any], env_args: dict[str, Any], num_samples: list[int]
+) -> None:
+    data.attrs["env_name"] = env_name
+    data.attrs["problem_info"] = json.dumps(problem_info)
+    data.attrs["env_args"] = json.dumps(env_args)
+    data.attrs["num_demos"] = len(num_samples)
+    data.attrs["total"] = int(sum(num_samples))
+
+
+def _is_linked(path: Path) -> bool:
+    with h5py.File(path, "r") as f:
+        data = f.get("data")
+        if data is None:
+            return False
+        return any(isinstance(data.get(k, getlink=True), h5py.ExternalLink) for k in data)
+
+
+def consolidate(path: str | os.PathLike[str]) -> None:
+    """Turn a linked index (written by :class:`DemoWriter`) into one self-contained file.
+
+    Safe to call on a file left by a killed run, and a no-op on a file already self-contained
+    (apart from removing a leftover parts folder).
+    """
+    path = Path(path)
+    parts = parts_dir(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist")
+    if _is_linked(path):
+        tmp = parts / "consolidated.hdf5.tmp"
+        with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
+            data = dst.create_group("data")
+            for key, value in src["data"].attrs.items():
+                data.attrs[key] = value
+            for key in demo_keys(src):
+                link = src["data"].get(key, getlink=True)
+                if isinstance(link, h5py.ExternalLink):
+                    # Copy from the shard itself: h5py's copy does not follow external links
+                    # of the parent file when given the link's target.
+                    with h5py.File(path.parent / link.filename, "r") as shard:
+                        shard.copy(shard[link.path], data, name=key)
+                else:
+                    src.copy(src["data"][key], data, name=key)
+        _fsync(tmp)
+        os.replace(tmp, path)
+    if parts.is_dir():
+        shutil.rmtree(parts)
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+
+def _demo_index(key: str) -> int:
+    try:
+        return int(key.split("_", 1)[1])
+    except (IndexError, ValueError):
+        return -1
+
+
+def demo_keys(f: h5py.File) -> list[str]:
+    """``demo_*`` keys of ``f["data"]`` in numeric order (demo_2 before demo_10)."""
+    return sorted((k for k in f["data"] if k.startswith("demo_")), key=_demo_index)
+
+
+def num_demos(path: str | os.PathLike[str]) -> int:
+    """Number of demonstrations stored in ``path``."""
+    with h5py.File(path, "r") as f:
+        return len(demo_keys(f))
+
+
+def data_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``data`` attrs, with ``problem_info`` and ``env_args`` decoded from JSON."""
+    with h5py.File(path, "r") as f:
+        attrs = {k: _py(v) for k, v in f["data"].attrs.items()}
+    for key in ("problem_info", "env_args"):
+        if isinstance(attrs.get(key), str):
+            attrs[key] = json.loads(attrs[key])
+    return attrs
+
+
+def _py(value: Any) -> Any:
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> dict[str, Any]:
+    """Demo ``i`` of ``path`` as a dict keyed like :class:`Episode`'s fields.
+
+    For files written here, ``Episode(**read_episode(path, i))`` rebuilds the episode. For
+    LIBERO files from elsewhere, keys that the file lacks (``skills``, ``task``, ``seed``) are
+    left out, and ``ee_pos``/``ee_ori`` come from ``ee_states`` if needed. ``images=False``
+    skips the (large) camera arrays.
+    """
+    with h5py.File(path, "r") as f:
+        keys = demo_keys(f)
+        key = f"demo_{i}"
+        if key not in keys:
+            raise IndexError(f"{path} has no data/{key} ({len(keys)} demos)")
+        g = f["data"][key]
+        obs = g["obs"]
+        out: dict[str, Any] = {}
+        attrs = {k: _py(v) for k, v in g.attrs.items()}
+        if "task" in attrs:
+            out["task"] = attrs["task"]
+        instruction = attrs.get("language_instruction")
+        if instruction is None:
+            info = f["data"].attrs.get("problem_info")
+            if info is not None:
+                instruction = json.loads(_py(info)).get("language_instruction")
+        if instruction is not None:
+            out["instruction"] = instruction
+        if "seed" in attrs:
+            out["seed"] = int(attrs["seed"])
+        for name in ("actions", "skills", "states", "rewards", "dones"):
+            if name in g:
+                out[name] = g[name][()]
+        names = ["joint_states", "gripper_states", "ee_pos", "ee_ori"] + (list(IMAGE_KEYS) if images else [])
+        for name in names:
+            if name in obs:
+                out[name] = obs[name][()]
+        if "ee_states" in obs and ("ee_pos" not in out or "ee_ori" not in out):
+            ee = obs["ee_states"][()]
+            out.setdefault("ee_pos", ee[:, :3])
+            out.setdefault("ee_ori", ee[:, 3:6])
+        if "init_state" in g.attrs:
+            out["init_state"] = np.asarray(g.attrs["init_state"])
+    return out
+
+
+def load_episode(path: str | os.PathLike[str], i: int) -> Episode:
+    """Demo ``i`` as a validated :class:`Episode` (needs a file with our additions)."""
+    d = read_episode(path, i)
+    missing = [name for name in EPISODE_FIELDS if name not in d]
+    if missing:
+        raise KeyError(f"{path} demo_{i} lacks {', '.join(missing)} (not written by sdp-drake?)")
+    return Episode(**{name: d[name] for name in EPISODE_FIELDS})
