@@ -1,0 +1,193 @@
+"""Configuration of the policy: one flat dataclass, presets and the ablation variants.
+
+Variants (the paper's ablation ladder, each adds one idea to the previous one):
+
+* ``dp``     – diffusion policy: image + proprioception tokens, pooled, condition the
+  denoiser through AdaLN (global conditioning). No language, no skills.
+* ``lcdp``   – + language: instruction tokens join the vision tokens in the VLM and the
+  denoiser cross-attends to all VLM tokens (proprioception is one more context token).
+* ``prior``  – + prior injection: proprioception goes through the noise-level MLP into the
+  shared AdaLN controller instead of being a context token.
+* ``skill``  – + skill abstraction: router over the 8 primitive-skill prompts (one
+  template) and the skill-conditioned denoiser (``skill_cond``, default the skill FFN).
+* ``sdp``    – + compositional prompt ensemble (all templates): the full model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
+SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
+PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
+
+# The paper's template first; the others form the prompt ensemble (CLIP-style).
+PROMPT_TEMPLATES: tuple[str, ...] = (
+    "the robot arm is going to {skill}.",
+    "the robot is about to {skill}.",
+    "next, the robot arm will {skill}.",
+    "a robot arm that is going to {skill}.",
+    "the gripper of the robot arm is going to {skill}.",
+    "the manipulator is going to {skill}.",
+)
+
+
+@dataclass
+class PolicyConfig:
+    """Everything needed to rebuild a model; stored verbatim in every checkpoint."""
+
+    variant: str = "sdp"
+    preset: str = "default"
+    # --- observation / action interface
+    image_size: int = 96  # square side the model sees (inputs are resized with OpenCV)
+    camera_keys: tuple[str, ...] = ("agentview_rgb", "eye_in_hand_rgb")  # static, wrist
+    proprio_keys: tuple[str, ...] = ("joint_states", "gripper_states")
+    action_dim: int = 7
+    chunk_size: int = 10
+    # --- text
+    text_encoder: str = "minilm"  # "minilm" (bundled all-MiniLM-L6-v2) or a local HF dir (e.g. CLIP)
+    max_instruction_tokens: int = 24
+    prompt_templates: tuple[str, ...] = PROMPT_TEMPLATES
+    # --- widths
+    width: int = 256  # C, shared by VLM and denoiser
+    heads: int = 4
+    # --- image encoder (conv, trained from scratch, shared by both cameras)
+    conv_channels: tuple[int, ...] = (32, 64, 128)
+    token_grid: int = 4  # N_img = token_grid ** 2 tokens per image
+    # --- VLM transformer
+    vlm_layers: int = 2
+    # --- denoiser
+    dit_blocks: int = 4
+    mlp_ratio: float = 4.0
+    skill_rank: int = 16  # inner width of the skill-dependent FFN (the paper's 16)
+    hyper_hidden: int = 64  # hidden width of the hypernetwork generating W1_z, W2_z
+    skill_cond: str = "ffn"  # ffn | add | concat | film
+    dropout: float = 0.0
+    # --- diffusion (EDM)
+    sigma_data: float = 0.5
+    sigma_min: float = 0.001
+    sigma_max: float = 80.0
+    train_sigma_loc: float | None = None  # None: ln(sigma_data)
+    train_sigma_scale: float = 0.5
+    num_denoise_steps: int = 4  # N_d
+    # --- losses
+    orth_gamma: float = 0.01
+    skill_label_weight: float = 0.0  # optional CE on ground-truth skill ids (our data only)
+    # --- normalisation of actions / proprioception: "minmax" -> [-1, 1], or "meanstd"
+    normalization: str = "minmax"
+    # --- augmentation (train only)
+    aug_shift: int = 4  # pixels of random shift (pad + random crop), 0 disables
+    aug_color: float = 0.1  # strength of brightness/contrast jitter, 0 disables
+    # --- optimisation
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.9, 0.95)
+    weight_decay: float = 0.05
+    ema_decay: float = 0.999
+    batch_size: int = 32  # global batch (split across DDP ranks)
+    steps: int = 20000
+    checkpoint_every: int = 500
+    log_every: int = 50
+    grad_clip: float = 1.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def num_image_tokens(self) -> int:
+        return self.token_grid**2
+
+    @property
+    def uses_language(self) -> bool:
+        return self.variant != "dp"
+
+    @property
+    def uses_cross_attention(self) -> bool:
+        return self.variant != "dp"
+
+    @property
+    def proprio_in_adaln(self) -> bool:
+        return self.variant in ("prior", "skill", "sdp")
+
+    @property
+    def uses_skills(self) -> bool:
+        return self.variant in ("skill", "sdp")
+
+    @property
+    def templates_used(self) -> tuple[str, ...]:
+        return self.prompt_templates if self.variant == "sdp" else self.prompt_templates[:1]
+
+    def validate(self) -> "PolicyConfig":
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
+        if self.skill_cond not in SKILL_CONDITIONINGS:
+            raise ValueError(f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
+        if self.normalization not in ("minmax", "meanstd"):
+            raise ValueError(f"unknown normalization {self.normalization!r}")
+        if self.width % self.heads:
+            raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
+        if len(self.camera_keys) != 2:
+            raise ValueError("camera_keys must name exactly two cameras: static, wrist")
+        return self
+
+    # ------------------------------------------------------------------ (de)serialisation
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "PolicyConfig":
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = set(d) - set(names)
+        if unknown:
+            raise ValueError(f"unknown config fields: {sorted(unknown)}")
+        kwargs = {}
+        for k, v in d.items():
+            kwargs[k] = tuple(v) if isinstance(v, list) else v
+        return cls(**kwargs).validate()
+
+
+_PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
+    # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.
+    "default": {},
+    # The paper's scale (12 DiT blocks, 224 x 224 images, batch 64) for users with GPUs.
+    "paper": dict(
+        image_size=224,
+        width=1024,
+        heads=16,
+        conv_channels=(64, 128, 256, 512),
+        token_grid=7,
+        vlm_layers=4,
+        dit_blocks=12,
+        hyper_hidden=256,
+        batch_size=64,
+        steps=100000,
+        checkpoint_every=2000,
+        dropout=0.1,
+    ),
+    # A few-thousand-parameter model for tests.
+    "tiny": dict(
+        image_size=32,
+        width=32,
+        heads=2,
+        conv_channels=(8, 16),
+        token_grid=2,
+        vlm_layers=1,
+        dit_blocks=2,
+        hyper_hidden=16,
+        skill_rank=4,
+        max_instruction_tokens=12,
+        batch_size=8,
+        steps=20,
+        checkpoint_every=5,
+        log_every=5,
+    ),
+}
+
+
+def make_config(preset: str = "default", variant: str = "sdp", **overrides: Any) -> PolicyConfig:
+    """The config of ``preset`` for ``variant``, with field ``overrides`` applied."""
+    if preset not in _PRESET_OVERRIDES:
+        raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    values = dict(_PRESET_OVERRIDES[preset])
+    values.update(overrides)
+    return PolicyConfig(variant=variant, preset=preset, **values).validate()

@@ -1,0 +1,198 @@
+"""Demonstrations in the LIBERO / robomimic HDF5 layout -> training samples.
+
+Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` and the
+instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
+``language_instruction`` overrides it). A sample is the observation at step t, the action
+chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
+instruction. Images are resized once at load time and kept in memory as uint8.
+
+Normalisation: ``minmax`` (default) maps each action / proprio dimension linearly from its
+[min, max] over the data to [-1, 1] (matching sigma_data = 0.5: a uniform on [-1, 1] has std
+0.58); ``meanstd`` standardises instead. Constant dimensions get a unit range so they map to 0.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+import torch
+
+from .config import PolicyConfig
+
+
+def resize_image(image: np.ndarray, size: int) -> np.ndarray:
+    """HxWx3 uint8 -> size x size x 3 uint8 (area interpolation when shrinking)."""
+    if image.shape[0] == size and image.shape[1] == size:
+        return np.ascontiguousarray(image)
+    interp = cv2.INTER_AREA if image.shape[0] > size else cv2.INTER_LINEAR
+    return cv2.resize(image, (size, size), interpolation=interp)
+
+
+@dataclass
+class Normalizer:
+    """Affine per-dimension normalisation: normalised = (x - offset) / scale."""
+
+    offset: np.ndarray
+    scale: np.ndarray
+    kind: str
+    low: np.ndarray
+    high: np.ndarray
+
+    @classmethod
+    def fit(cls, data: np.ndarray, kind: str) -> "Normalizer":
+        data = np.asarray(data, dtype=np.float64).reshape(-1, data.shape[-1])
+        low, high = data.min(0), data.max(0)
+        if kind == "minmax":
+            offset, scale = (high + low) / 2, (high - low) / 2
+        elif kind == "meanstd":
+            offset, scale = data.mean(0), data.std(0)
+        else:
+            raise ValueError(f"unknown normalization {kind!r}")
+        scale = np.where(scale < 1e-6, 1.0, scale)
+        return cls(offset.astype(np.float32), scale.astype(np.float32), kind, low.astype(np.float32), high.astype(np.float32))
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        return ((x - self.offset) / self.scale).astype(np.float32)
+
+    def unnormalize(self, x: np.ndarray) -> np.ndarray:
+        return (x * self.scale + self.offset).astype(np.float32)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Normalizer":
+        arr = lambda k: np.asarray(d[k], dtype=np.float32)  # noqa: E731
+        return cls(arr("offset"), arr("scale"), d["kind"], arr("low"), arr("high"))
+
+
+@dataclass
+class Episode:
+    static: np.ndarray  # (T, S, S, 3) uint8, resized
+    wrist: np.ndarray
+    proprio: np.ndarray  # (T, P) float32, raw
+    actions: np.ndarray  # (T, A) float32, raw
+    skills: np.ndarray  # (T,) int64, -1 where unknown
+    instruction: str
+    source: str
+
+
+def _instruction(data_group: Any, demo: Any, path: Path) -> str:
+    if "language_instruction" in demo.attrs:
+        return str(demo.attrs["language_instruction"])
+    info = data_group.attrs.get("problem_info")
+    if info is None:
+        raise KeyError(f"{path}: data.attrs has no 'problem_info' with the language instruction")
+    if isinstance(info, bytes):
+        info = info.decode()
+    return str(json.loads(info)["language_instruction"]).strip()
+
+
+def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episode]:
+    """Every demo of every file, images resized to ``cfg.image_size``."""
+    import h5py
+
+    episodes: list[Episode] = []
+    for p in paths:
+        path = Path(p)
+        if not path.is_file():
+            raise FileNotFoundError(f"dataset file {path} does not exist")
+        with h5py.File(path, "r") as f:
+            if "data" not in f:
+                raise KeyError(f"{path}: no 'data' group (expected the LIBERO/robomimic layout)")
+            data = f["data"]
+            demos = sorted((k for k in data if k.startswith("demo")), key=lambda k: int(k.split("_")[-1]))
+            for name in demos:
+                demo = data[name]
+                obs = demo["obs"]
+                for key in (*cfg.camera_keys, *cfg.proprio_keys):
+                    if key not in obs:
+                        raise KeyError(f"{path}:{name}/obs has no {key!r} (has {sorted(obs)})")
+                actions = np.asarray(demo["actions"], dtype=np.float32)
+                if actions.ndim != 2 or actions.shape[1] != cfg.action_dim:
+                    raise ValueError(f"{path}:{name}/actions has shape {actions.shape}, expected (T, {cfg.action_dim})")
+                t = actions.shape[0]
+                cams = [np.stack([resize_image(im, cfg.image_size) for im in np.asarray(obs[k])]) for k in cfg.camera_keys]
+                proprio = np.concatenate(
+                    [np.asarray(obs[k], dtype=np.float32).reshape(t, -1) for k in cfg.proprio_keys], axis=1
+                )
+                skills = (
+                    np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
+                )
+                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, _instruction(data, demo, path), f"{path}:{name}"))
+    if not episodes:
+        raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
+    return episodes
+
+
+def fit_normalizers(episodes: Sequence[Episode], kind: str) -> dict[str, Normalizer]:
+    return {
+        "actions": Normalizer.fit(np.concatenate([e.actions for e in episodes]), kind),
+        "proprio": Normalizer.fit(np.concatenate([e.proprio for e in episodes]), kind),
+    }
+
+
+class DemoDataset:
+    """All (episode, t) samples; :meth:`batch` gathers a batch of normalised tensors."""
+
+    def __init__(self, episodes: list[Episode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
+        self.cfg = cfg
+        self.episodes = episodes
+        self.normalizers = normalizers or fit_normalizers(episodes, cfg.normalization)
+        self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(len(ep.actions))], dtype=np.int64)
+        self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
+        self._proprio = [self.normalizers["proprio"].normalize(e.proprio) for e in episodes]
+        self.instructions = sorted({e.instruction for e in episodes})
+
+    @classmethod
+    def from_files(cls, paths: Sequence[str | Path], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
+        return cls(load_episodes(paths, cfg), cfg, normalizers)
+
+    @property
+    def proprio_dim(self) -> int:
+        return int(self._proprio[0].shape[1])
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def chunk(self, e: int, t: int) -> np.ndarray:
+        """Normalised actions a_t .. a_{t+k-1}, the last action repeated past the end."""
+        acts = self._actions[e]
+        idx = np.minimum(np.arange(t, t + self.cfg.chunk_size), len(acts) - 1)
+        return acts[idx]
+
+    def batch(self, indices: Sequence[int]) -> dict[str, Any]:
+        rows = self.index[np.asarray(indices, dtype=np.int64)]
+        eps = [self.episodes[e] for e, _ in rows]
+        return {
+            "static": torch.from_numpy(np.stack([ep.static[t] for ep, (_, t) in zip(eps, rows)])).permute(0, 3, 1, 2),
+            "wrist": torch.from_numpy(np.stack([ep.wrist[t] for ep, (_, t) in zip(eps, rows)])).permute(0, 3, 1, 2),
+            "proprio": torch.from_numpy(np.stack([self._proprio[e][t] for e, t in rows])),
+            "actions": torch.from_numpy(np.stack([self.chunk(e, t) for e, t in rows])),
+            "skills": torch.from_numpy(np.array([ep.skills[t] for ep, (_, t) in zip(eps, rows)], dtype=np.int64)),
+            "instruction": [ep.instruction for ep in eps],
+        }
+
+
+def augment_images(images: torch.Tensor, shift: int, color: float, generator: torch.Generator) -> torch.Tensor:
+    """Random shift (replicate-pad by ``shift`` then random crop) and brightness/contrast
+    jitter of strength ``color``; (B, 3, H, W) uint8 in, float in [0, 255] out."""
+    x = images.float()
+    b, _, h, w = x.shape
+    if shift > 0:
+        padded = torch.nn.functional.pad(x, (shift,) * 4, mode="replicate")
+        ox = torch.randint(0, 2 * shift + 1, (b,), generator=generator)
+        oy = torch.randint(0, 2 * shift + 1, (b,), generator=generator)
+        x = torch.stack([padded[i, :, oy[i] : oy[i] + h, ox[i] : ox[i] + w] for i in range(b)])
+    if color > 0:
+        bright = 1 + (torch.rand(b, 1, 1, 1, generator=generator) * 2 - 1) * color
+        contrast = 1 + (torch.rand(b, 1, 1, 1, generator=generator) * 2 - 1) * color
+        mean = x.mean(dim=(1, 2, 3), keepdim=True)
+        x = ((x - mean) * contrast + mean) * bright
+        x = x.clamp(0, 255)
+    return x

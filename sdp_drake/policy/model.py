@@ -1,0 +1,263 @@
+"""SdpModel: VLM + skill router + skill-conditioned DiT denoiser + EDM, with the inference API.
+
+Inference (:meth:`SdpModel.predict_chunk`) runs the VLM, the router, the prompt MLP, the
+hypernetwork and the cross-attention keys/values once per chunk, then only the DiT for each
+of the N_d denoising steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from sdp_drake.skills import SKILLS
+
+from .config import PolicyConfig
+from .data import Normalizer, resize_image
+from .diffusion import edm_loss, edm_scalings, exponential_sigmas, sample_ddim
+from .dit import DiT, Prepared
+from .prompts import SkillPrompts, encode_prompt_ensemble, orthogonality_loss
+from .router import RouterOutput, SkillRouter
+from .text import FrozenTextEncoder, load_text_encoder
+from .vlm import VisionLanguageModel, masked_mean
+
+
+@dataclass
+class Condition:
+    prepared: Prepared
+    router: RouterOutput | None
+    prompts: torch.Tensor | None  # p (S, C)
+
+
+class SdpModel(nn.Module):
+    """The policy. ``variant`` (in ``cfg``) selects the ablation; see :mod:`.config`.
+
+    Plain attributes for the simulation side: ``image_size``, ``camera_keys`` (static,
+    wrist), ``proprio_keys``, ``proprio_dim``, ``chunk_size``, ``action_dim``, ``variant``,
+    ``skills``, ``instruction_free`` (True for ``dp``).
+    """
+
+    def __init__(
+        self,
+        cfg: PolicyConfig,
+        proprio_dim: int,
+        normalizers: dict[str, Normalizer] | None = None,
+        text_encoder: FrozenTextEncoder | None = None,
+    ) -> None:
+        super().__init__()
+        cfg.validate()
+        self.cfg = cfg
+        self.variant = cfg.variant
+        self.image_size = cfg.image_size
+        self.camera_keys = tuple(cfg.camera_keys)
+        self.proprio_keys = tuple(cfg.proprio_keys)
+        self.proprio_dim = int(proprio_dim)
+        self.chunk_size = cfg.chunk_size
+        self.action_dim = cfg.action_dim
+        self.skills = SKILLS
+        self.instruction_free = not cfg.uses_language
+        c = cfg.width
+        need_text = cfg.uses_language or cfg.uses_skills
+        # plain attribute, not a submodule: frozen weights stay out of state_dict / optimiser
+        self.text_encoder = (text_encoder or load_text_encoder(cfg.text_encoder)) if need_text else None
+        text_dim = self.text_encoder.dim if (cfg.uses_language and self.text_encoder) else 0
+        self.vlm = VisionLanguageModel(
+            width=c,
+            heads=cfg.heads,
+            layers=cfg.vlm_layers,
+            channels=tuple(cfg.conv_channels),
+            token_grid=cfg.token_grid,
+            text_dim=text_dim,
+            max_text_tokens=cfg.max_instruction_tokens,
+            proprio_dim=0 if cfg.proprio_in_adaln else self.proprio_dim,
+            dropout=cfg.dropout,
+        )
+        self.obs_cond = nn.Linear(c, c) if not cfg.uses_cross_attention else None
+        self.proprio_cond = (
+            nn.Sequential(nn.Linear(self.proprio_dim, c), nn.SiLU(), nn.Linear(c, c)) if cfg.proprio_in_adaln else None
+        )
+        self.prompts: SkillPrompts | None = None
+        self.router: SkillRouter | None = None
+        if cfg.uses_skills:
+            assert self.text_encoder is not None
+            self.prompts = SkillPrompts(self.text_encoder.dim, c, len(SKILLS))
+            self.prompts.set_text_features(encode_prompt_ensemble(self.text_encoder, tuple(cfg.templates_used)))
+            self.router = SkillRouter(c, len(SKILLS))
+        self.dit = DiT(
+            action_dim=cfg.action_dim,
+            chunk_size=cfg.chunk_size,
+            width=c,
+            heads=cfg.heads,
+            blocks=cfg.dit_blocks,
+            mlp_ratio=cfg.mlp_ratio,
+            cross_attention=cfg.uses_cross_attention,
+            skill_cond=cfg.skill_cond if cfg.uses_skills else None,
+            skill_rank=cfg.skill_rank,
+            hyper_hidden=cfg.hyper_hidden,
+            dropout=cfg.dropout,
+        )
+        for name in ("action", "proprio"):
+            dim = cfg.action_dim if name == "action" else self.proprio_dim
+            self.register_buffer(f"{name}_offset", torch.zeros(dim))
+            self.register_buffer(f"{name}_scale", torch.ones(dim))
+        self.normalizers: dict[str, Normalizer] = {}
+        if normalizers is not None:
+            self.set_normalizers(normalizers)
+
+    # ------------------------------------------------------------------ normalisation
+    def set_normalizers(self, normalizers: dict[str, Normalizer]) -> None:
+        for name, key in (("action", "actions"), ("proprio", "proprio")):
+            n = normalizers[key]
+            if len(n.offset) != getattr(self, f"{name}_offset").numel():
+                raise ValueError(f"{key} normaliser has {len(n.offset)} dims, the model expects "
+                                 f"{getattr(self, f'{name}_offset').numel()}")
+            getattr(self, f"{name}_offset").copy_(torch.from_numpy(n.offset))
+            getattr(self, f"{name}_scale").copy_(torch.from_numpy(n.scale))
+        self.normalizers = dict(normalizers)
+
+    # ------------------------------------------------------------------ building blocks
+    def encode(
+        self,
+        static: torch.Tensor,
+        wrist: torch.Tensor,
+        proprio: torch.Tensor,
+        instructions: Sequence[str] | None,
+        skill_override: torch.Tensor | None = None,
+    ) -> Condition:
+        """Per-chunk work: VLM tokens, skill routing, z, generated FFN weights, AdaLN static part.
+
+        ``proprio`` is normalised; images are (B, 3, H, W) in [0, 255].
+        """
+        b = static.shape[0]
+        text = mask = None
+        if self.cfg.uses_language:
+            if instructions is None or len(instructions) != b:
+                raise ValueError("this variant needs one instruction per batch element")
+            assert self.text_encoder is not None
+            text, mask = self.text_encoder.instruction_tokens(list(instructions), self.cfg.max_instruction_tokens)
+            text, mask = text.to(static.device), mask.to(static.device)
+        z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
+        cond = torch.zeros(b, self.cfg.width, device=static.device)
+        if self.obs_cond is not None:
+            cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
+        if self.proprio_cond is not None:
+            cond = cond + self.proprio_cond(proprio)
+        routed = p = None
+        if self.router is not None:
+            assert self.prompts is not None
+            p = self.prompts()
+            routed = self.router(z_vl, vl_mask, p, skill_override)
+        prepared = self.dit.prepare(
+            cond,
+            z_vl if self.cfg.uses_cross_attention else None,
+            vl_mask if self.cfg.uses_cross_attention else None,
+            routed.z if routed is not None else None,
+        )
+        return Condition(prepared, routed, p)
+
+    def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
+        return self.dit(x_in, c_noise, cond.prepared)
+
+    def denoise(self, x: torch.Tensor, sigma: torch.Tensor, cond: Condition) -> torch.Tensor:
+        """D(x, sigma) = c_skip x + c_out F(c_in x, c_noise)."""
+        c_skip, c_out, c_in, c_noise = (t.view(-1, 1, 1) for t in edm_scalings(sigma, self.cfg.sigma_data))
+        return c_skip * x + c_out * self.network(c_in * x, c_noise.flatten(), cond)
+
+    # ------------------------------------------------------------------ training
+    def forward(self, batch: dict[str, Any], sigma: torch.Tensor, noise: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Training losses of a batch (normalised proprio/actions) at the given sigma/noise."""
+        cond = self.encode(batch["static"], batch["wrist"], batch["proprio"], batch.get("instruction"))
+        sm = edm_loss(lambda xi, cn: self.network(xi, cn, cond), batch["actions"], sigma, noise, self.cfg.sigma_data)
+        out: dict[str, torch.Tensor] = {"sm": sm.mean()}
+        loss = out["sm"]
+        if cond.prompts is not None and cond.router is not None:
+            out["orth"] = orthogonality_loss(cond.prompts)
+            loss = loss + self.cfg.orth_gamma * out["orth"]
+            out["skill_index"] = cond.router.index.detach()
+            labels = batch.get("skills")
+            if self.cfg.skill_label_weight > 0 and labels is not None:
+                ce = nn.functional.cross_entropy(cond.router.logits, labels, ignore_index=-1, reduction="sum")
+                ce = ce / labels.numel()  # per-sample mean over the local batch (DDP-consistent)
+                out["skill_ce"] = ce.detach()
+                loss = loss + self.cfg.skill_label_weight * ce
+        out["loss"] = loss
+        return out
+
+    # ------------------------------------------------------------------ sampling
+    @torch.no_grad()
+    def sample(
+        self,
+        static: torch.Tensor,
+        wrist: torch.Tensor,
+        proprio: torch.Tensor,
+        instructions: Sequence[str] | None,
+        skill_override: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+        steps: int | None = None,
+    ) -> tuple[torch.Tensor, RouterOutput | None]:
+        """Normalised action chunks (B, k, A) and the router's decision."""
+        cond = self.encode(static, wrist, proprio, instructions, skill_override)
+        sigmas = exponential_sigmas(steps or self.cfg.num_denoise_steps, self.cfg.sigma_min, self.cfg.sigma_max)
+        shape = (static.shape[0], self.chunk_size, self.action_dim)
+        x = sample_ddim(lambda x_, s_: self.denoise(x_, s_, cond), shape, sigmas, generator=generator,
+                        device=static.device)
+        return x, cond.router
+
+    def _image_tensor(self, image: np.ndarray) -> torch.Tensor:
+        img = np.asarray(image)
+        if img.ndim != 3 or img.shape[2] != 3:
+            raise ValueError(f"expected an HxWx3 image, got shape {img.shape}")
+        if img.dtype != np.uint8:
+            raise ValueError(f"expected a uint8 image, got {img.dtype}")
+        img = resize_image(img, self.image_size)
+        return torch.from_numpy(img).permute(2, 0, 1).unsqueeze(0).to(self.action_offset.device)
+
+    @torch.inference_mode()
+    def predict_chunk(
+        self,
+        static_rgb: np.ndarray,
+        wrist_rgb: np.ndarray,
+        proprio: np.ndarray,
+        instruction: str,
+        skill_override: int | None = None,
+        generator: torch.Generator | None = None,
+    ) -> tuple[np.ndarray, int, np.ndarray]:
+        """One action chunk for one observation.
+
+        Returns (actions (k, 7) float32 in the data's units, chosen skill index, the router's
+        8 softmax scores). Variants without a router return skill -1 and all-zero scores.
+        ``skill_override`` forces a skill id (``sdp_drake.skills.SKILLS`` order); -1/None
+        lets the router decide.
+        """
+        if self.training:
+            raise RuntimeError("call .eval() before predict_chunk")
+        dev = self.action_offset.device
+        prop = np.asarray(proprio, dtype=np.float32).reshape(-1)
+        if prop.shape[0] != self.proprio_dim:
+            raise ValueError(f"proprio has {prop.shape[0]} dims, the policy expects {self.proprio_dim}")
+        prop_t = ((torch.from_numpy(prop).to(dev) - self.proprio_offset) / self.proprio_scale).unsqueeze(0)
+        forced = None
+        if skill_override is not None and skill_override >= 0:
+            if self.router is None:
+                raise ValueError(f"variant {self.variant!r} has no skills to override")
+            forced = torch.tensor([int(skill_override)], device=dev)
+        x, routed = self.sample(
+            self._image_tensor(static_rgb), self._image_tensor(wrist_rgb), prop_t, [instruction], forced, generator
+        )
+        actions = x[0].clamp(-1.0, 1.0) * self.action_scale + self.action_offset
+        if routed is None:
+            return actions.cpu().numpy(), -1, np.zeros(len(SKILLS), dtype=np.float32)
+        return actions.cpu().numpy(), int(routed.index[0]), routed.scores[0].cpu().numpy().astype(np.float32)
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+
+def build_model(cfg: PolicyConfig, proprio_dim: int, normalizers: dict[str, Normalizer] | None = None) -> SdpModel:
+    return SdpModel(cfg, proprio_dim, normalizers)
+
