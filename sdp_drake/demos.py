@@ -91,7 +91,7 @@ class Episode:
     """One demonstration, ``T`` steps. Arrays are validated and normalised on construction.
 
     Float arrays keep their float dtype (integer input becomes float64); ``skills`` becomes
-    int64, ``dones`` uint8 (0/1), images must already be uint8.
+    int64, ``dones`` uint8 (from 0/1 of any real dtype), images must already be uint8.
     """
 
     task: str
@@ -142,7 +142,7 @@ class Episode:
         self.skills = skills.astype(np.int64)
 
         dones = np.asarray(self.dones)
-        if dones.dtype.kind not in "iub" or dones.shape != (T,) or not np.isin(dones, (0, 1)).all():
+        if dones.dtype.kind not in "iubf" or dones.shape != (T,) or not np.isin(dones, (0, 1)).all():
             raise ValueError(f"Episode.dones must be ({T},) of 0/1, got {dones.shape} {dones.dtype}")
         self.dones = dones.astype(np.uint8)
 

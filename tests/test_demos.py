@@ -290,3 +290,23 @@ def test_sigint_consolidates_what_was_added(tmp_path: Path) -> None:
     assert proc.returncode != 0
     _check_prefix(path, 2)
     assert not parts_dir(path).exists()
+
+
+def test_readers_never_see_a_torn_file(tmp_path: Path) -> None:
+    """Poll the file while a child writes: every open after the first must succeed."""
+    path = tmp_path / "d.hdf5"
+    proc = _start_child(path, 40, hang=False)
+    assert proc.stdout.readline() == "open\n"
+    seen, counts = 0, []
+    while proc.poll() is None:
+        try:
+            counts.append(num_demos(path))
+        except (OSError, KeyError) as exc:  # pragma: no cover - the failure this test looks for
+            if proc.poll() is None:
+                proc.kill()
+                raise AssertionError(f"torn read after {seen} good ones: {exc!r}")
+        seen += 1
+    proc.communicate(timeout=10)
+    assert proc.returncode == 0
+    assert len(counts) > 20 and counts == sorted(counts)
+    _check_prefix(path, 40)

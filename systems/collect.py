@@ -1,0 +1,305 @@
+"""Collect expert demonstrations into a LIBERO-layout HDF5 file: ``sdp-drake collect``.
+
+Episode ``i`` of a run with seed ``s`` always uses the seed :func:`episode_seed` ``(s, i)``
+and successful episodes are written in episode-index order, so a seed gives the same file
+(the same arrays) whatever the number of workers. With ``workers > 1`` the attempts run in a
+``spawn`` multiprocessing pool; the episode function builds its own simulation inside the
+worker, since Drake diagrams do not pickle.
+
+The file is written by :class:`sdp_drake.demos.DemoWriter`: killed at any moment, it still
+opens and holds every episode written so far; interrupted with Ctrl-C, it is consolidated
+before the command exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import multiprocessing
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir
+
+RunEpisode = Callable[..., Any]
+"""``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle when ``workers > 1``."""
+
+DEFAULT_RUN_EPISODE = "sdp_drake.systems.rollout:run_expert_episode"
+
+
+def episode_seed(seed: int, index: int) -> int:
+    """The simulation seed of attempt ``index`` of a run seeded ``seed`` (a 32-bit int).
+
+    Hashing (seed, index) through SeedSequence keeps runs with nearby seeds from sharing
+    episodes, which ``seed + index`` would do.
+    """
+    if seed < 0 or index < 0:
+        raise ValueError(f"seed and index must be non-negative, got seed={seed}, index={index}")
+    return int(np.random.SeedSequence([seed, index]).generate_state(1, dtype=np.uint32)[0])
+
+
+def resolve_run_episode(spec: str) -> RunEpisode:
+    """Import ``"package.module:function"``."""
+    module, sep, name = spec.partition(":")
+    if not sep or not module or not name:
+        raise ValueError(f"episode function must be given as MODULE:FUNCTION, got {spec!r}")
+    fn = getattr(importlib.import_module(module), name, None)
+    if not callable(fn):
+        raise ValueError(f"{spec!r}: {module} has no function {name}")
+    return fn
+
+
+def _default_run_episode(task: str, seed: int, **kwargs: Any) -> Any:
+    """The scripted expert of ``sdp_drake.systems.rollout``, imported on first use."""
+    from sdp_drake.systems.rollout import run_expert_episode
+
+    return run_expert_episode(task, seed, **kwargs)
+
+
+def _as_episode(result: Any) -> Episode | None:
+    """Normalise what an episode function returned; None means a failed attempt.
+
+    Accepted: None; an Episode; an object or dict with a false ``success`` (failed); an object
+    with an ``episode`` attribute (a rollout result); a dict of Episode fields.
+    """
+    if result is None:
+        return None
+    success = result.get("success", True) if isinstance(result, dict) else getattr(result, "success", True)
+    if not success:
+        return None
+    if isinstance(result, Episode):
+        return result
+    inner = getattr(result, "episode", None)
+    if inner is not None:
+        return _as_episode(inner)
+    if isinstance(result, dict):
+        return Episode(**{k: result[k] for k in EPISODE_FIELDS})
+    raise TypeError(f"episode function returned {type(result).__name__}, expected Episode or None")
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    index: int
+    episode: Episode | None
+    error: str | None = None  # formatted traceback when the episode function raised
+
+
+def _run_attempt(job: tuple[RunEpisode, str, int, int, dict[str, Any]]) -> _Attempt:
+    """One attempt; module-level so the pool can pickle it. Exceptions become failed attempts."""
+    fn, task, seed, index, kwargs = job
+    try:
+        return _Attempt(index, _as_episode(fn(task, episode_seed(seed, index), **kwargs)))
+    except Exception:  # a diverging simulation must not end a long run; counted and reported
+        return _Attempt(index, None, traceback.format_exc())
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C reaches the whole process group: the parent handles it and terminates the pool.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@dataclass
+class CollectSummary:
+    task: str
+    out: Path
+    seed: int
+    workers: int
+    attempts: int
+    successes: int
+    failures: int  # includes errors
+    errors: int  # attempts whose episode function raised
+    wall_time_s: float
+    first_error: str | None = field(default=None, repr=False)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.attempts if self.attempts else 0.0
+
+    @property
+    def demos_per_minute_per_worker(self) -> float:
+        return self.successes / max(self.wall_time_s, 1e-9) * 60.0 / self.workers
+
+    def line(self) -> str:
+        errors = f" ({self.errors} raised)" if self.errors else ""
+        return (
+            f"{self.task}: {self.successes}/{self.attempts} successful ({self.success_rate:.0%}), "
+            f"{self.failures} failed{errors}, {self.wall_time_s:.1f} s, "
+            f"{self.demos_per_minute_per_worker:.2f} demos/min/worker -> {self.out}"
+        )
+
+
+def _attempts(
+    jobs: list[tuple[RunEpisode, str, int, int, dict[str, Any]]], workers: int
+) -> Iterator[_Attempt]:
+    """Attempts in completion order (any order when pooled)."""
+    if workers == 1:
+        for job in jobs:
+            yield _run_attempt(job)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(min(workers, len(jobs)), initializer=_ignore_sigint) as pool:
+        # terminate() on exit: on Ctrl-C the workers are killed rather than waited for.
+        yield from pool.imap_unordered(_run_attempt, jobs, chunksize=1)
+
+
+def collect_demos(
+    task: str,
+    episodes: int,
+    out: str | Path,
+    seed: int = 0,
+    workers: int = 1,
+    run_episode: RunEpisode | None = None,
+    progress: bool = True,
+    meshcat_html: str | Path | None = None,
+) -> CollectSummary:
+    """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
+
+    ``run_episode(task, seed, **kwargs)`` defaults to
+    ``sdp_drake.systems.rollout.run_expert_episode``; ``meshcat_html`` is passed to the first
+    attempt only, as ``meshcat_html=``. ``out`` must not exist; its folder must.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    out = Path(out)
+    fn = _default_run_episode if run_episode is None else run_episode
+    jobs = [
+        (fn, task, seed, i, {"meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else {})
+        for i in range(episodes)
+    ]
+    problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
+    env_args = {"type": "sdp_drake", "env_name": task, "env_kwargs": {"task": task, "seed": seed}}
+
+    start = time.perf_counter()
+    attempts = successes = errors = 0
+    first_error: str | None = None
+    pending: dict[int, Episode | None] = {}  # finished out of order, waiting for their turn
+    next_index = 0
+    bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, dynamic_ncols=True)
+    try:
+        with DemoWriter(out, task, problem_info, env_args) as writer:
+            for attempt in _attempts(jobs, workers):
+                attempts += 1
+                if attempt.error is not None:
+                    errors += 1
+                    if first_error is None:
+                        first_error = attempt.error
+                        bar.write(f"episode {attempt.index} raised:\n{attempt.error.rstrip()}", file=sys.stderr)
+                successes += attempt.episode is not None
+                pending[attempt.index] = attempt.episode
+                while next_index in pending:
+                    episode = pending.pop(next_index)
+                    if episode is not None:
+                        writer.add(episode)
+                    next_index += 1
+                bar.set_postfix_str(f"ok {successes}/{attempts}", refresh=False)
+                bar.update(1)
+    finally:
+        bar.close()
+    summary = CollectSummary(
+        task=task,
+        out=out,
+        seed=seed,
+        workers=workers,
+        attempts=attempts,
+        successes=successes,
+        failures=attempts - successes,
+        errors=errors,
+        wall_time_s=time.perf_counter() - start,
+        first_error=first_error,
+    )
+    if errors == attempts:
+        raise RuntimeError(f"all {attempts} attempts raised; the first:\n{first_error}")
+    return summary
+
+
+# -- command line -----------------------------------------------------------------------------
+
+
+def _check_task(task: str) -> None:
+    """Ask the task registry whether ``task`` exists (imported lazily: it pulls in Drake)."""
+    from sdp_drake.cli import CliError
+
+    try:
+        tasks = importlib.import_module("sdp_drake.systems.tasks")
+    except ModuleNotFoundError as exc:
+        raise CliError(f"the task registry is not available ({exc})") from None
+    try:
+        tasks.load_task(task)
+    except KeyError as exc:
+        raise CliError(exc.args[0] if exc.args else f"unknown task {task!r}") from None
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    from sdp_drake.cli import CliError
+
+    if args.episodes < 1:
+        raise CliError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.workers < 1:
+        raise CliError(f"--workers must be >= 1, got {args.workers}")
+    if args.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {args.seed}")
+    out: Path = args.out
+    if out.exists():
+        raise FileExistsError(f"{out} already exists; refusing to overwrite it")
+    if parts_dir(out).exists():
+        raise FileExistsError(f"{parts_dir(out)} already exists (left by an interrupted run?); remove it first")
+    if args.meshcat_html is not None and args.meshcat_html.exists():
+        raise FileExistsError(f"{args.meshcat_html} already exists; refusing to overwrite it")
+    if args.run_episode is None:
+        fn: RunEpisode | None = None
+        _check_task(args.task)  # a custom episode function owns its task names
+    else:
+        try:
+            fn = resolve_run_episode(args.run_episode)
+        except ImportError as exc:
+            raise CliError(f"--run-episode {args.run_episode}: {exc}") from None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if args.meshcat_html is not None:
+        args.meshcat_html.parent.mkdir(parents=True, exist_ok=True)
+    summary = collect_demos(
+        args.task,
+        args.episodes,
+        out,
+        seed=args.seed,
+        workers=args.workers,
+        run_episode=fn,
+        progress=not args.no_progress,
+        meshcat_html=args.meshcat_html,
+    )
+    print(summary.line())
+    return 0 if summary.successes else 1
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "collect",
+        help="collect expert demonstrations into an HDF5 file (LIBERO layout)",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument("--task", required=True, help="task name (see `sdp-drake tasks`)")
+    p.add_argument("--episodes", type=int, required=True, help="number of attempts; failures are dropped")
+    p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist)")
+    p.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
+    p.add_argument(
+        "--run-episode",
+        default=None,
+        metavar="MODULE:FUNCTION",
+        help=f"episode function (task, seed, **kwargs) -> Episode | None (default {DEFAULT_RUN_EPISODE})",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(run=_run_cli)
