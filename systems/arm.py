@@ -30,7 +30,7 @@ from pydrake.multibody.plant import (
     DiscreteContactApproximation,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import Frame, ModelInstanceIndex, PdControllerGains
+from pydrake.multibody.tree import Frame, JointActuatorIndex, ModelInstanceIndex, PdControllerGains
 
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 
@@ -53,8 +53,10 @@ BASE_LINK = "base_link"
 # The shoulder and elbow see 0.5-4 kg m^2 of reflected inertia, the wrists 0.01-0.1 kg m^2.
 # Without feed-forward the tracking lag while accelerating is about M qdd / Kp: at the 8 rad/s^2
 # acceleration limit and M = 4 kg m^2 that is 3 mrad for Kp = 1e4 (about 2 mm at the TCP).
-# Kd is chosen at or above critical damping for the largest inertia each joint sees; since the
-# desired velocity is tracked too, extra damping costs no tracking accuracy and kills overshoot.
+# Kd is chosen at or above critical damping for the largest inertia each joint sees (measured
+# diagonal of M over random configurations: pan 0.23-4.4, lift 0.7-4.6, elbow 0.56-0.97,
+# wrist 1 0.03-0.04, wrist 2 0.018, wrist 3 0.0014 kg m^2); since the desired velocity is tracked
+# too, extra damping costs no tracking accuracy and kills overshoot.
 # Torques stay clamped by the URDF effort limits (150 / 28 N m).
 #
 # Fingers: Kp = 1000 N/m, so commanding "closed" on a 4-5 cm block (about 2 cm of penetration
@@ -156,11 +158,17 @@ def add_arm(plant: MultibodyPlant, parser: Parser, X_WB: RigidTransform) -> ArmM
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance), X_WB)
 
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    for index in plant.GetJointActuatorIndices(instance):
-        actuator = plant.get_mutable_joint_actuator(index)
+    # GetJointActuatorIndices(instance) is empty before Finalize: scan all actuators.
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
+        if actuator.model_instance() != instance:
+            continue
         kp, kd = ARM_PD_GAINS[actuator.joint().name()]
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
     plant.set_gravity_enabled(instance, False)
+    gained = [plant.get_joint_actuator(JointActuatorIndex(i)).joint().name() for i in range(plant.num_actuators()) if plant.get_joint_actuator(JointActuatorIndex(i)).model_instance() == instance]
+    if sorted(gained) != sorted(ARM_PD_GAINS):
+        raise ValueError(f"expected actuators on {sorted(ARM_PD_GAINS)}, the URDF has {sorted(gained)}")
 
     arm_limits, gripper_limits = _read_limits(plant, instance)
     return ArmModel(
@@ -183,13 +191,25 @@ def actuator_joint_names(plant: MultibodyPlant, instance: ModelInstanceIndex) ->
     return [plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(instance)]
 
 
-def instance_position_indices(plant: MultibodyPlant, instance: ModelInstanceIndex, joint_names: tuple[str, ...] | list[str]) -> np.ndarray:
-    """Index of each named joint's position in the instance's position vector (finalized plant).
+def instance_state_indices(
+    plant: MultibodyPlant, instance: ModelInstanceIndex, joint_names: tuple[str, ...] | list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each named 1-dof joint sits in the instance's state (finalized plant).
 
-    The instance's state port gives ``[q_instance, v_instance]``; for the arm's 1-dof joints the
-    velocity of joint i sits at the same index in ``v_instance``.
+    Returns ``(q_index, v_index)``: ``state[q_index]`` are the joints' positions and
+    ``state[n_q + v_index]`` their velocities, for the instance state
+    ``[q_instance, v_instance]`` that ``plant.get_state_output_port(instance)`` gives.
     """
     if not plant.is_finalized():
-        raise RuntimeError("instance_position_indices needs a finalized plant")
-    global_to_local = {int(g): i for i, g in enumerate(plant.GetPositionsFromArray(instance, np.arange(plant.num_positions(), dtype=float)).astype(int))}
-    return np.array([global_to_local[plant.GetJointByName(n, instance).position_start()] for n in joint_names], dtype=int)
+        raise RuntimeError("instance_state_indices needs a finalized plant")
+
+    def local(global_index: int, selector, n: int) -> int:
+        ids = selector(instance, np.arange(n, dtype=float)).astype(int)
+        return int(np.flatnonzero(ids == global_index)[0])
+
+    q_index, v_index = [], []
+    for name in joint_names:
+        joint = plant.GetJointByName(name, instance)
+        q_index.append(local(joint.position_start(), plant.GetPositionsFromArray, plant.num_positions()))
+        v_index.append(local(joint.velocity_start(), plant.GetVelocitiesFromArray, plant.num_velocities()))
+    return np.array(q_index, dtype=int), np.array(v_index, dtype=int)
