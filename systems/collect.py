@@ -16,8 +16,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import multiprocessing
+import os
+import pickle
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -102,9 +105,18 @@ def _run_attempt(job: tuple[RunEpisode, str, int, int, dict[str, Any]]) -> _Atte
         return _Attempt(index, None, traceback.format_exc())
 
 
-def _ignore_sigint() -> None:
+def _worker_init(parent_pid: int) -> None:
     # Ctrl-C reaches the whole process group: the parent handles it and terminates the pool.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    # If the parent is killed (SIGKILL: no chance to terminate the pool), a worker would only
+    # notice when it returns its episode, which may be minutes away: exit once orphaned.
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="orphan-watch", daemon=True).start()
 
 
 @dataclass
@@ -146,7 +158,7 @@ def _attempts(
             yield _run_attempt(job)
         return
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(min(workers, len(jobs)), initializer=_ignore_sigint) as pool:
+    with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(os.getpid(),)) as pool:
         # terminate() on exit: on Ctrl-C the workers are killed rather than waited for.
         yield from pool.imap_unordered(_run_attempt, jobs, chunksize=1)
 
@@ -175,6 +187,11 @@ def collect_demos(
         raise ValueError(f"seed must be >= 0, got {seed}")
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
+    if workers > 1:
+        try:
+            pickle.dumps(fn)
+        except Exception as exc:  # a lambda or closure: fails late and obscurely in the pool
+            raise ValueError(f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}") from None
     jobs = [
         (fn, task, seed, i, {"meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else {})
         for i in range(episodes)

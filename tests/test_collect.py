@@ -39,6 +39,8 @@ def fake_episode(
     """A stand-in expert: random arrays of the right shapes, a pure function of ``seed``."""
     rng = np.random.default_rng(seed)
     if seed in hang_seeds:
+        if kwargs.get("pid_file"):
+            Path(kwargs["pid_file"]).write_text(str(os.getpid()))
         time.sleep(3600)
     if seed in slow_seeds:
         time.sleep(2.0)
@@ -157,6 +159,12 @@ def test_meshcat_html_goes_to_the_first_episode_only(tmp_path: Path) -> None:
     assert html.read_text() == f"<html>{episode_seed(2, 0)}</html>"
 
 
+def test_unpicklable_episode_function_is_refused_up_front(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="pickle"):
+        collect_demos("fake", 2, tmp_path / "d.hdf5", workers=2, run_episode=lambda t, s: None, progress=False)
+    assert not (tmp_path / "d.hdf5").exists()
+
+
 def test_existing_output_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "d.hdf5"
     out.write_bytes(b"x")
@@ -173,8 +181,10 @@ KILL_CHILD = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from test_collect import fake_episode
     from sdp_drake.systems.collect import collect_demos, episode_seed
-    fn = functools.partial(fake_episode, fail_rate=0.3, hang_seeds=frozenset([episode_seed(9, 5)]))
-    collect_demos("fake", 8, sys.argv[1], seed=9, workers=1, run_episode=fn, progress=False)
+    fn = functools.partial(fake_episode, fail_rate=0.3, hang_seeds=frozenset([episode_seed(9, 5)]),
+                           pid_file=sys.argv[1] + ".hang.pid")
+    if __name__ == "__main__":
+        collect_demos("fake", 8, sys.argv[1], seed=9, workers=int(sys.argv[2]), run_episode=fn, progress=False)
     """
 ).format(tests=str(TESTS))
 
@@ -200,10 +210,14 @@ def _check_prefix(path: Path, want: list[Episode]) -> None:
         np.testing.assert_array_equal(got["actions"], ep.actions)
 
 
-def test_sigkill_keeps_exactly_the_completed_episodes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sigkill_keeps_exactly_the_completed_episodes(tmp_path: Path, workers: int) -> None:
     out = tmp_path / "d.hdf5"
-    want = expected("fake", 9, 5, fail_rate=0.3)  # episodes 0..4 finish, episode 5 hangs
-    proc = subprocess.Popen([sys.executable, "-c", KILL_CHILD, str(out)], cwd=REPO)
+    # episodes 0..4 finish, episode 5 hangs; with 2 workers 6 and 7 finish but must wait for 5
+    want = expected("fake", 9, 5, fail_rate=0.3)
+    script = tmp_path / "child.py"  # a file, not -c: spawned workers re-import the main script
+    script.write_text(KILL_CHILD)
+    proc = subprocess.Popen([sys.executable, str(script), str(out), str(workers)], cwd=REPO)
     try:
         _wait_for(lambda: num_demos(out) == len(want), 30)
         time.sleep(0.3)  # nothing more arrives while episode 5 hangs
@@ -211,6 +225,17 @@ def test_sigkill_keeps_exactly_the_completed_episodes(tmp_path: Path) -> None:
         proc.kill()
         proc.wait(10)
     _check_prefix(out, want)
+    # the process running the hanging episode (the parent itself, or an orphaned worker) ends
+    pid = int(Path(str(out) + ".hang.pid").read_text())
+    _wait_for(lambda: not _alive(pid), 10)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 # Not `python -m sdp_drake.cli`: run as __main__, cli.py's CliError is a second class, distinct
