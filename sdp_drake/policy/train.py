@@ -1,0 +1,302 @@
+"""Trainer and the ``sdp-drake train`` subcommand.
+
+Output directory layout::
+
+    OUT/policy.safetensors   EMA weights + metadata (what inference loads)
+    OUT/train_state.pt       raw + EMA weights, optimiser, step (for --resume)
+    OUT/log.json             config, and per log interval: losses, router skill usage, samples/s
+
+All randomness of step s (batch indices, noise levels, noise, augmentation) is drawn from
+generators seeded by (seed, s), so a resumed run repeats exactly what an uninterrupted run
+does, and DDP ranks draw the same global batch and keep their own slice of it:
+``--batch-size`` is the global batch. Under ``torchrun`` the process group uses gloo on
+CPU and nccl on GPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+from torch import nn
+
+from .checkpoint import CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state
+from .config import PRESETS, VARIANTS, PolicyConfig, make_config
+from .data import DemoDataset, Normalizer, augment_images
+from .diffusion import sample_training_sigmas
+from .model import SdpModel
+
+POLICY_FILE = "policy.safetensors"
+STATE_FILE = "train_state.pt"
+LOG_FILE = "log.json"
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = _parse_value(v)
+    return out
+
+
+class Ema:
+    """Exponential moving average of all floating-point parameters and buffers."""
+
+    def __init__(self, model: nn.Module, decay: float) -> None:
+        self.decay = decay
+        self.shadow = {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+    @torch.no_grad()
+    def update(self, model: nn.Module) -> None:
+        for k, v in model.state_dict().items():
+            if v.is_floating_point():
+                self.shadow[k].lerp_(v.detach(), 1.0 - self.decay)
+            else:
+                self.shadow[k].copy_(v)
+
+
+def _dist_info() -> tuple[int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    return rank, world
+
+
+def _step_generator(seed: int, step: int, stream: int) -> torch.Generator:
+    return torch.Generator().manual_seed((seed * 1_000_003 + step) * 7 + stream)
+
+
+def make_optimizer(model: nn.Module, cfg: PolicyConfig) -> torch.optim.Optimizer:
+    decay = [p for p in model.parameters() if p.requires_grad and p.dim() >= 2]
+    no_decay = [p for p in model.parameters() if p.requires_grad and p.dim() < 2]
+    groups = [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+    return torch.optim.AdamW(groups, lr=cfg.lr, betas=tuple(cfg.betas))
+
+
+def train(
+    data: Sequence[str | Path],
+    out: str | Path,
+    *,
+    variant: str = "sdp",
+    preset: str = "default",
+    steps: int | None = None,
+    batch_size: int | None = None,
+    seed: int = 0,
+    resume: bool = False,
+    overrides: dict[str, Any] | None = None,
+    fp16_export: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train (or resume) a policy; returns a summary dict."""
+    rank, world = _dist_info()
+    out = Path(out)
+    state_path = out / STATE_FILE
+    if resume:
+        state = load_train_state(state_path, variant)
+        cfg = PolicyConfig.from_dict(state["config"])
+        normalizers = {k: Normalizer.from_dict(v) for k, v in state["normalizers"].items()}
+        if steps is not None:
+            cfg.steps = steps
+        if batch_size is not None and batch_size != cfg.batch_size:
+            raise CheckpointError(f"--batch-size {batch_size} differs from the run's {cfg.batch_size}: cannot resume")
+    else:
+        if state_path.exists():
+            raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
+        values = dict(overrides or {})
+        if steps is not None:
+            values["steps"] = steps
+        if batch_size is not None:
+            values["batch_size"] = batch_size
+        cfg = make_config(preset, variant, **values)
+        normalizers = None
+        state = None
+    if cfg.batch_size % world:
+        raise ValueError(f"batch size {cfg.batch_size} is not divisible by the {world} DDP processes")
+
+    use_cuda = torch.cuda.is_available() and world >= 1 and os.environ.get("SDP_FORCE_CPU") != "1"
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
+    device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
+
+    dataset = DemoDataset.from_files(data, cfg, normalizers)
+    torch.manual_seed(seed)
+    model = SdpModel(cfg, dataset.proprio_dim, dataset.normalizers).to(device)
+    opt = make_optimizer(model, cfg)
+    ema = Ema(model, cfg.ema_decay)
+    start = 0
+    log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
+    if state is not None:
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        ema.shadow = {k: v.to(device) for k, v in state["ema"].items()}
+        start = int(state["step"])
+        if (out / LOG_FILE).is_file():
+            log = json.loads((out / LOG_FILE).read_text())
+            log["entries"] = [e for e in log["entries"] if e["step"] <= start]
+    out.mkdir(parents=True, exist_ok=True)
+    net: nn.Module = model
+    if world > 1:
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if use_cuda else None)
+
+    local_b = cfg.batch_size // world
+    n = len(dataset)
+    loc = cfg.train_sigma_loc if cfg.train_sigma_loc is not None else math.log(cfg.sigma_data)
+    usage = torch.zeros(len(model.skills), dtype=torch.long)
+    sums: dict[str, float] = {}
+    count = 0
+    t_last = time.perf_counter()
+
+    def save(step: int) -> None:
+        if rank != 0:
+            return
+        save_train_state(
+            state_path,
+            {
+                "model": model.state_dict(),
+                "ema": ema.shadow,
+                "optimizer": opt.state_dict(),
+                "step": step,
+                "variant": cfg.variant,
+                "config": cfg.to_dict(),
+                "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
+                "metadata": model_metadata(model, step),
+            },
+        )
+        save_policy(model, out / POLICY_FILE, state_dict=ema.shadow, step=step, fp16=fp16_export)
+        atomic_write(out / LOG_FILE, lambda tmp: tmp.write_text(json.dumps(log, indent=1)))
+
+    bar = None
+    if progress and rank == 0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.steps, initial=start, desc=f"train {cfg.variant}", dynamic_ncols=True)
+    model.train()
+    for step in range(start, cfg.steps):
+        g = _step_generator(seed, step, 0)
+        idx = torch.randperm(n, generator=g)[: cfg.batch_size] if cfg.batch_size <= n else torch.randint(
+            n, (cfg.batch_size,), generator=g
+        )
+        sigma = sample_training_sigmas(
+            cfg.batch_size, loc=loc, scale=cfg.train_sigma_scale, sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max,
+            generator=g,
+        )
+        noise = torch.randn(cfg.batch_size, cfg.chunk_size, cfg.action_dim, generator=g)
+        sl = slice(rank * local_b, (rank + 1) * local_b)
+        batch = dataset.batch(idx[sl].tolist())
+        ga = _step_generator(seed, step, 1 + rank)
+        for cam in ("static", "wrist"):
+            if cfg.aug_shift > 0 or cfg.aug_color > 0:
+                batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, ga)
+            batch[cam] = batch[cam].to(device)
+        for key in ("proprio", "actions", "skills"):
+            batch[key] = batch[key].to(device)
+        losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
+        opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        if cfg.grad_clip > 0:
+            nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opt.step()
+        ema.update(model)
+        loss_value = float(losses["loss"].detach())
+        if not math.isfinite(loss_value):
+            raise FloatingPointError(f"loss became {loss_value} at step {step + 1}")
+        for k, v in losses.items():
+            if k != "skill_index":
+                sums[k] = sums.get(k, 0.0) + float(v.detach())
+        if "skill_index" in losses:
+            usage += torch.bincount(losses["skill_index"].cpu(), minlength=len(model.skills))
+        count += 1
+        done = step + 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss_value:.4f}")
+        if done % cfg.log_every == 0 or done == cfg.steps:
+            stats = torch.tensor([sums.get(k, 0.0) for k in ("loss", "sm", "orth", "skill_ce")] + usage.tolist(),
+                                 dtype=torch.float64)
+            if world > 1:
+                torch.distributed.all_reduce(stats)
+                stats[:4] /= world
+            now = time.perf_counter()
+            entry = {
+                "step": done,
+                "loss": stats[0].item() / count,
+                "sm": stats[1].item() / count,
+                "samples_per_s": count * cfg.batch_size / max(now - t_last, 1e-9),
+            }
+            if "orth" in sums:
+                entry["orth"] = stats[2].item() / count
+                entry["skill_usage"] = [int(x) for x in stats[4:].tolist()]
+            if "skill_ce" in sums:
+                entry["skill_ce"] = stats[3].item() / count
+            log["entries"].append(entry)
+            sums, count, t_last = {}, 0, now
+            usage.zero_()
+        if done % cfg.checkpoint_every == 0 or done == cfg.steps:
+            save(done)
+    if bar is not None:
+        bar.close()
+    if start >= cfg.steps and rank == 0:
+        save(start)  # nothing left to do; make sure the outputs exist
+    if world > 1:
+        torch.distributed.barrier()
+    return {"out": str(out), "steps": cfg.steps, "start": start, "world_size": world}
+
+
+def register(subparsers: Any) -> None:
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "train", help="train a policy on HDF5 demonstrations", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="HDF5 files (LIBERO layout)")
+    p.add_argument("--variant", choices=VARIANTS, default="sdp")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--steps", type=int, help="total optimiser steps (default: the preset's)")
+    p.add_argument("--preset", choices=PRESETS, default="default")
+    p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+    p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
+    p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from sdp_drake.cli import CliError
+
+    for f in args.data:
+        if not Path(f).is_file():
+            raise FileNotFoundError(f"dataset file {f} does not exist")
+    if args.steps is not None and args.steps < 0:
+        raise CliError("--steps must be >= 0")
+    if args.resume and args.set:
+        raise CliError("--set cannot change a run being resumed")
+    summary = train(
+        args.data,
+        args.out,
+        variant=args.variant,
+        preset=args.preset,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        seed=args.seed,
+        resume=args.resume,
+        overrides=parse_overrides(args.set),
+        fp16_export=args.fp16_export,
+        progress=not args.no_progress,
+    )
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(json.dumps(summary))
+    return 0

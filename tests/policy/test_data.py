@@ -1,0 +1,88 @@
+"""Dataset reading of our HDF5 layout and of LIBERO-style files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import write_demo_file
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.data import DemoDataset, Normalizer, augment_images, load_episodes, resize_image
+
+
+def test_reads_both_layouts_and_resizes(demo_file: Path, libero_file: Path) -> None:
+    cfg = make_config("tiny", "sdp")
+    ds = DemoDataset.from_files([demo_file, libero_file], cfg)
+    assert len(ds.episodes) == 4 and len(ds) == 4 * 12
+    assert ds.proprio_dim == 8  # 6 joints + 2 fingers
+    assert ds.instructions == ["open the drawer", "put the red cube in the bowl"]
+    b = ds.batch([0, 12 * 3])
+    assert b["static"].shape == (2, 3, 32, 32) and b["static"].dtype == torch.uint8
+    assert b["wrist"].shape == (2, 3, 32, 32)
+    assert b["skills"].tolist() == [0, -1]  # LIBERO-style file has no skill labels
+    assert b["instruction"] == ["put the red cube in the bowl", "open the drawer"]
+
+
+def test_chunk_padding_repeats_last_action(demo_file: Path) -> None:
+    cfg = make_config("tiny", "sdp", chunk_size=5)
+    ds = DemoDataset.from_files([demo_file], cfg)
+    acts = ds._actions[0]
+    chunk = ds.chunk(0, 9)  # steps 9, 10, 11, then padding
+    assert np.array_equal(chunk[:3], acts[9:12])
+    assert np.array_equal(chunk[3], acts[11]) and np.array_equal(chunk[4], acts[11])
+    assert np.array_equal(ds.chunk(0, 0), acts[:5])
+    b = ds.batch([11])
+    assert torch.equal(b["actions"][0], torch.from_numpy(np.repeat(acts[11:12], 5, 0)))
+
+
+@pytest.mark.parametrize("kind", ["minmax", "meanstd"])
+def test_normalisation_round_trip(kind: str, demo_file: Path) -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(100, 7)).astype(np.float32) * [1, 2, 3, 4, 5, 6, 0]  # last dim constant
+    n = Normalizer.fit(x, kind)
+    y = n.normalize(x)
+    assert np.allclose(n.unnormalize(y), x, atol=1e-5)
+    if kind == "minmax":
+        assert np.allclose(y[:, :6].min(0), -1, atol=1e-5) and np.allclose(y[:, :6].max(0), 1, atol=1e-5)
+    else:
+        assert np.allclose(y[:, :6].mean(0), 0, atol=1e-5) and np.allclose(y[:, :6].std(0), 1, atol=1e-4)
+    assert np.allclose(y[:, 6], 0)
+    assert Normalizer.from_dict(n.to_dict()).to_dict() == n.to_dict()
+    cfg = make_config("tiny", "sdp", normalization=kind)
+    ds = DemoDataset.from_files([demo_file], cfg)
+    raw = load_episodes([demo_file], cfg)[1].actions
+    assert np.allclose(ds.normalizers["actions"].unnormalize(ds._actions[1]), raw, atol=1e-5)
+
+
+def test_resize_image() -> None:
+    img = np.zeros((128, 128, 3), np.uint8)
+    img[:64] = 255
+    out = resize_image(img, 32)
+    assert out.shape == (32, 32, 3) and out.dtype == np.uint8
+    assert out[:15].min() == 255 and out[17:].max() == 0
+    assert resize_image(np.zeros((20, 30, 3), np.uint8), 40).shape == (40, 40, 3)
+
+
+def test_augmentations() -> None:
+    g = torch.Generator().manual_seed(0)
+    img = torch.randint(0, 255, (4, 3, 16, 16), dtype=torch.uint8)
+    same = augment_images(img, 0, 0.0, g)
+    assert torch.equal(same, img.float())
+    shifted = augment_images(img, 2, 0.0, g)
+    assert shifted.shape == (4, 3, 16, 16) and not torch.equal(shifted, img.float())
+    jittered = augment_images(img, 0, 0.3, g)
+    assert jittered.min() >= 0 and jittered.max() <= 255 and not torch.equal(jittered, img.float())
+
+
+def test_missing_keys_are_reported(tmp_path: Path) -> None:
+    f = write_demo_file(tmp_path / "d.hdf5")
+    cfg = make_config("tiny", "sdp", proprio_keys=("joint_states", "nope"))
+    with pytest.raises(KeyError, match="nope"):
+        load_episodes([f], cfg)
+    with pytest.raises(FileNotFoundError):
+        load_episodes([tmp_path / "missing.hdf5"], cfg)
+    ee = make_config("tiny", "sdp", proprio_keys=("ee_states", "gripper_states"))
+    assert DemoDataset.from_files([f], ee).proprio_dim == 8

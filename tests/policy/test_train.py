@@ -1,0 +1,133 @@
+"""`sdp-drake train` end to end, resume semantics and checkpoint errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sdp_drake.cli import main
+from sdp_drake.policy.checkpoint import CheckpointError, load_policy, load_weights_into, read_metadata
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.model import SdpModel
+
+TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
+
+
+def _train(data: Path, out: Path, *extra: str) -> int:
+    return main(["train", "--data", str(data), "--out", str(out), *TINY, *extra])
+
+
+def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    assert _train(demo_file, out, "--steps", "6", "--set", "checkpoint_every=3", "--set", "log_every=2") == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 6
+    log = json.loads((out / "log.json").read_text())
+    assert [e["step"] for e in log["entries"]] == [2, 4, 6]
+    assert all(np.isfinite(e["loss"]) for e in log["entries"])
+    assert sum(log["entries"][0]["skill_usage"]) == 2 * 4  # router choices of 2 steps x batch 4
+    meta = read_metadata(out / "policy.safetensors")
+    assert meta["variant"] == "sdp" and meta["step"] == "6" and meta["format_version"] == "1"
+
+    policy = load_policy(out / "policy.safetensors", variant="sdp")
+    assert (policy.image_size, policy.proprio_dim, policy.chunk_size, policy.action_dim) == (32, 8, 10, 7)
+    assert policy.camera_keys == ("agentview_rgb", "eye_in_hand_rgb")
+    img = np.random.default_rng(0).integers(0, 255, (128, 128, 3), dtype=np.uint8)
+    actions, skill, scores = policy.predict_chunk(img, img, np.zeros(8), "put the red cube in the bowl",
+                                                  generator=torch.Generator().manual_seed(0))
+    assert actions.shape == (10, 7) and 0 <= skill < 8 and scores.shape == (8,)
+    assert abs(scores.sum() - 1) < 1e-5 and skill == int(np.argmax(scores))
+    # predictions stay inside the data's action range (min/max normalisation, clamped)
+    lo, hi = policy.normalizers["actions"].low, policy.normalizers["actions"].high
+    assert np.all(actions >= lo - 1e-4) and np.all(actions <= hi + 1e-4)
+    forced, forced_skill, _ = policy.predict_chunk(img, img, np.zeros(8), "x", skill_override=(skill + 1) % 8)
+    assert forced_skill == (skill + 1) % 8
+
+    # an existing run is not overwritten
+    with pytest.raises(FileExistsError):
+        from sdp_drake.policy.train import train
+
+        train([demo_file], out, preset="tiny", steps=1)
+    assert _train(demo_file, out, "--steps", "1") == 2  # CLI reports it as a one-line error
+
+
+def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(demo_file, a, "--steps", "4", "--variant", "skill") == 0
+    assert _train(demo_file, b, "--steps", "2", "--variant", "skill") == 0
+    assert _train(demo_file, b, "--steps", "4", "--variant", "skill", "--resume") == 0
+    sa = torch.load(a / "train_state.pt", weights_only=False)
+    sb = torch.load(b / "train_state.pt", weights_only=False)
+    assert sa["step"] == sb["step"] == 4
+    for k in sa["model"]:
+        assert torch.equal(sa["model"][k], sb["model"][k]), k
+        assert torch.equal(sa["ema"][k], sb["ema"][k]), k
+    # resuming under a different variant is refused with a clear error
+    with pytest.raises(CheckpointError, match="wrong variant"):
+        from sdp_drake.policy.train import train
+
+        train([demo_file], b, variant="dp", resume=True, steps=5)
+
+
+def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
+           "--variant", "dp", "--steps", "1000000", "--set", "checkpoint_every=3"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while not (out / "train_state.pt").exists():
+            assert proc.poll() is None and time.time() < deadline, "training did not start"
+            time.sleep(0.05)
+        time.sleep(0.3)
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    saved = torch.load(out / "train_state.pt", weights_only=False)["step"]
+    assert saved > 0 and saved % 3 == 0
+    assert read_metadata(out / "policy.safetensors")["step"] == str(saved)  # never a partial file
+    assert _train(demo_file, out, "--variant", "dp", "--resume", "--steps", str(saved + 2)) == 0
+    log = json.loads((out / "log.json").read_text())
+    assert torch.load(out / "train_state.pt", weights_only=False)["step"] == saved + 2
+    assert log["entries"] == sorted(log["entries"], key=lambda e: e["step"])
+
+
+def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert _train(demo_file, out, "--steps", "1", "--variant", "lcdp") == 0
+    ckpt = out / "policy.safetensors"
+    wrong = SdpModel(make_config("tiny", "dp"), proprio_dim=8)
+    with pytest.raises(CheckpointError, match="holds a 'lcdp' policy, not 'dp'"):
+        load_weights_into(wrong, ckpt)
+    with pytest.raises(CheckpointError, match="wrong variant"):
+        load_policy(ckpt, variant="sdp")
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"this is not a checkpoint at all" * 10)
+    with pytest.raises(CheckpointError, match="not an sdp-drake policy checkpoint"):
+        load_policy(junk)
+    from safetensors.torch import save_file
+
+    other = tmp_path / "other.safetensors"
+    save_file({"w": torch.zeros(2)}, str(other))
+    with pytest.raises(CheckpointError, match="not an sdp-drake policy checkpoint"):
+        load_policy(other)
+    with pytest.raises(FileNotFoundError):
+        load_policy(tmp_path / "missing.safetensors")
+    # fp16 export loads back into fp32 weights close to the original
+    half = tmp_path / "half"
+    assert _train(demo_file, half, "--steps", "1", "--variant", "lcdp", "--fp16-export") == 0
+    assert read_metadata(half / "policy.safetensors")["dtype"] == "float16"
+    p16, p32 = load_policy(half / "policy.safetensors"), load_policy(ckpt)
+    sd16, sd32 = p16.state_dict(), p32.state_dict()  # same seed, same single step
+    for k in sd32:
+        assert sd16[k].dtype == sd32[k].dtype
+        assert torch.allclose(sd16[k].float(), sd32[k].float(), rtol=2e-3, atol=1e-4), k
+    assert main(["train", "--data", str(tmp_path / "nope.hdf5"), "--out", str(tmp_path / "x"), *TINY]) == 2
