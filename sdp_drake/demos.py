@@ -157,7 +157,9 @@ class Episode:
         self.init_state = _as_float("init_state", self.init_state)
         S = self.states.shape[1]
         if self.init_state.shape != (S,):
-            raise ValueError(f"Episode.init_state must have shape ({S},) like states' columns, got {self.init_state.shape}")
+            raise ValueError(
+                f"Episode.init_state must have shape ({S},) like states' columns, got {self.init_state.shape}"
+            )
 
     @property
     def num_samples(self) -> int:

@@ -24,6 +24,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -191,7 +192,9 @@ def collect_demos(
         try:
             pickle.dumps(fn)
         except Exception as exc:  # a lambda or closure: fails late and obscurely in the pool
-            raise ValueError(f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}") from None
+            raise ValueError(
+                f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}"
+            ) from None
     jobs = [
         (fn, task, seed, i, {"meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else {})
         for i in range(episodes)
@@ -206,8 +209,9 @@ def collect_demos(
     next_index = 0
     bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, dynamic_ncols=True)
     try:
-        with DemoWriter(out, task, problem_info, env_args) as writer:
-            for attempt in _attempts(jobs, workers):
+        # closing(): the pool is terminated before the writer consolidates, on any exception too
+        with DemoWriter(out, task, problem_info, env_args) as writer, closing(_attempts(jobs, workers)) as results:
+            for attempt in results:
                 attempts += 1
                 if attempt.error is not None:
                     errors += 1
