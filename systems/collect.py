@@ -308,7 +308,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "collect",
         help="collect expert demonstrations into an HDF5 file (LIBERO layout)",
-        description=__doc__.splitlines()[0],
+        description="Collect expert demonstrations into a LIBERO-layout HDF5 file.",
     )
     p.add_argument("--task", required=True, help="task name (see `sdp-drake tasks`)")
     p.add_argument("--episodes", type=int, required=True, help="number of attempts; failures are dropped")
