@@ -44,6 +44,10 @@ logger = logging.getLogger(__name__)
 PATH_DOF = 7  # 6 arm joints + gripper opening
 _REST_SPEED = 1e-9  # a start velocity (any dof) below this counts as "at rest"
 _DUPLICATE_DISTANCE = 1e-7  # path distance (s) below which a waypoint repeats its predecessor
+# toppra enforces the limits at its gridpoints only; between them the constant-acceleration
+# segments overshoot slightly (up to ~0.9% measured on zig-zag chunks at 20 gridpoints per
+# waypoint). Planning with 1% less acceleration keeps the sampled trajectory within the limits.
+_ACCELERATION_MARGIN = 0.99
 
 
 class PlanStatus(IntEnum):
@@ -111,7 +115,7 @@ class SampledTrajectory:
         """Position and velocity at time ``t`` since the start."""
         times = self.times
         if t >= times[-1]:
-            return self.q[-1], np.zeros(self.q.shape[1])
+            return self.q[-1], self.v[-1] * 0.0
         if t <= 0.0:
             return self.q[0], self.v[0]
         i = int(np.searchsorted(times, t, side="right")) - 1
@@ -203,7 +207,9 @@ def _toppra_segment(
     gridpoints = np.unique(np.r_[np.linspace(0.0, ss[-1], n_grid), ss])
     constraints = [
         toppra.constraint.JointVelocityConstraint(np.column_stack([-limits.velocity, limits.velocity])),
-        toppra.constraint.JointAccelerationConstraint(np.column_stack([-limits.acceleration, limits.acceleration])),
+        toppra.constraint.JointAccelerationConstraint(
+            _ACCELERATION_MARGIN * np.column_stack([-limits.acceleration, limits.acceleration])
+        ),
     ]
     algorithm = toppra.algorithm.TOPPRA(constraints, path, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
     algorithm.compute_parameterization(sd_start, 0.0)
@@ -429,6 +435,14 @@ class TrajectoryController(LeafSystem):
         n_act = len(self._actuator_order)
         if n_act != 8:
             raise ValueError(f"expected 8 actuators on the arm instance, got {n_act}")
+        # desired_state = S @ [q_path, v_path]: joints copied, each finger gets half the opening.
+        to_joints = np.zeros((8, PATH_DOF))
+        to_joints[:6, :6] = np.eye(6)
+        to_joints[6:, 6] = 0.5
+        to_actuators = to_joints[self._actuator_order]
+        self._path_to_desired = np.zeros((2 * n_act, 2 * PATH_DOF))
+        self._path_to_desired[:n_act, :PATH_DOF] = to_actuators
+        self._path_to_desired[n_act:, PATH_DOF:] = to_actuators
 
         default_q = plant.GetPositions(plant.CreateDefaultContext(), arm.instance)[self._q_index]
         initial = _ControllerState(
@@ -528,11 +542,7 @@ class TrajectoryController(LeafSystem):
     def _calc_desired_state(self, context: Context, output: BasicVector) -> None:
         s = self._get(context)
         q, v = s.trajectory.value(context.get_time() - s.start_time)
-        half = 0.5 * q[6]
-        q8 = np.r_[q[:6], half, half]
-        v8 = np.r_[v[:6], 0.5 * v[6], 0.5 * v[6]]
-        order = self._actuator_order
-        output.SetFromVector(np.r_[q8[order], v8[order]])
+        output.SetFromVector(self._path_to_desired @ np.concatenate((q, v)))
 
     def _calc_status(self, context: Context, output: BasicVector) -> None:
         s = self._get(context)
