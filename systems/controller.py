@@ -368,6 +368,19 @@ def plan_chunk_trajectory(
     return ChunkPlan(trajectory, PlanStatus.OK, "", waypoints, fallback)
 
 
+def _warn(message: str) -> None:
+    """Log and warn; never raise, even where warnings are turned into errors.
+
+    The warning is raised inside a Drake event handler: with ``-W error`` it would escape
+    ``Simulator.AdvanceTo``, which the controller promises never to happen.
+    """
+    logger.warning(message)
+    try:
+        warnings.warn(message, ControllerWarning, stacklevel=3)
+    except Warning:
+        pass
+
+
 @dataclass(frozen=True)
 class _ControllerState:
     """The controller's abstract state (replaced, never mutated)."""
@@ -506,7 +519,7 @@ class TrajectoryController(LeafSystem):
         chunk_id = float(self._id_port.Eval(context)[0])
         if not math.isfinite(chunk_id):
             if not self._bad_id_warned:
-                warnings.warn(f"chunk_id input is {chunk_id}; ignoring it", ControllerWarning, stacklevel=2)
+                _warn(f"chunk_id input is {chunk_id}; ignoring it")
                 self._bad_id_warned = True
             return EventStatus.DidNothing()
         if chunk_id == s.consumed_id:
@@ -531,8 +544,7 @@ class TrajectoryController(LeafSystem):
         )
         if plan.code != PlanStatus.OK:
             message = f"t = {now:.3f} s: {plan.message}; stopping and waiting for the next chunk"
-            logger.warning(message)
-            warnings.warn(message, ControllerWarning, stacklevel=2)
+            _warn(message)
         elif plan.fallback:
             logger.info("chunk %g: toppra could not start at the current velocity; braking first", chunk_id)
         self._set(state, _ControllerState(plan.trajectory, now, chunk_id, int(plan.code), True))
