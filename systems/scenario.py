@@ -4,7 +4,6 @@ Loaded with Drake's ``yaml_load_typed`` (as in Drake's hardware_sim), so a misty
 error, not a silently ignored setting. ``models/scenarios/default.yaml`` is the default scene.
 """
 
-from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field

@@ -1,0 +1,130 @@
+"""The base of every policy-shaped LeafSystem (scripted expert, SDP policy, baselines).
+
+All of them share one set of ports, so any of them plugs into the station unchanged:
+
+inputs
+    ``static_rgb``, ``wrist_rgb`` (ImageRgba8U), ``proprioception`` (8-vector),
+    ``instruction`` (abstract ``str``; may change during a rollout), ``skill_override``
+    (1-vector; -1 lets the policy choose, 0..7 forces a skill), ``controller_status``
+    (the station's 3-vector [ready, executing chunk id, code]).
+outputs
+    ``action_chunk`` (7k), ``chunk_id`` (1), ``skill`` (1: the skill behind the current
+    action), ``skill_scores`` (8), ``current_action`` (7: the target the arm heads to during
+    this policy tick; what demonstrations record as the action of the step).
+
+Every output is served from discrete state, updated by one periodic event at the policy rate:
+a new chunk is computed only when the controller is ready *and* executes our latest chunk,
+so there is no algebraic loop and exactly one inference per chunk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+from sdp_drake.actions import ACTION_DIM
+from sdp_drake.skills import NUM_SKILLS
+from sdp_drake.systems.station import POLICY_OFFSET
+
+
+class ChunkedPolicySystem(LeafSystem):
+    """Subclasses implement :meth:`compute_chunk`; this class owns the ports and the timing."""
+
+    def __init__(self, chunk_size: int, period: float, image_size: tuple[int, int] = (128, 128)):
+        super().__init__()
+        self.chunk_size = int(chunk_size)
+        self.period = float(period)
+        w, h = image_size
+        self.static_rgb_port = self.DeclareAbstractInputPort("static_rgb", AbstractValue.Make(ImageRgba8U(w, h)))
+        self.wrist_rgb_port = self.DeclareAbstractInputPort("wrist_rgb", AbstractValue.Make(ImageRgba8U(w, h)))
+        self.proprio_port = self.DeclareVectorInputPort("proprioception", 8)
+        self.instruction_port = self.DeclareAbstractInputPort("instruction", AbstractValue.Make(""))
+        self.override_port = self.DeclareVectorInputPort("skill_override", 1)
+        self.status_port = self.DeclareVectorInputPort("controller_status", 3)
+
+        k = self.chunk_size
+        # One discrete group: [chunk (7k), chunk_id, tick of emission, scores (8), skills per action (k)]
+        self._layout = {"chunk": slice(0, ACTION_DIM * k)}
+        i = ACTION_DIM * k
+        for name, n in (("chunk_id", 1), ("emit_tick", 1), ("scores", NUM_SKILLS), ("skills", k), ("tick", 1)):
+            self._layout[name] = slice(i, i + n)
+            i += n
+        self._state = self.DeclareDiscreteState(i)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, POLICY_OFFSET, self._update)
+        self.DeclareVectorOutputPort("action_chunk", ACTION_DIM * k, self._out("chunk"),
+                                     {self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("chunk_id", 1, self._out("chunk_id"), {self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("skill_scores", NUM_SKILLS, self._out("scores"),
+                                     {self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("skill", 1, self._calc_skill, {self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("current_action", ACTION_DIM, self._calc_current_action,
+                                     {self.discrete_state_ticket(self._state)})
+
+    # -- subclass API ---------------------------------------------------------------------
+    def compute_chunk(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (chunk (k, 7), skill id per action (k,), skill scores (8,))."""
+        raise NotImplementedError
+
+    def on_initialize(self, context: Context) -> None:
+        """Called before the first chunk of a rollout (subclasses reset episode memory)."""
+
+    def hold_chunk(self, context: Context) -> np.ndarray | None:
+        """A chunk to use before the first inference (None: the first update infers)."""
+        return None
+
+    # -- helpers for subclasses -----------------------------------------------------------
+    def read_image(self, port, context: Context) -> np.ndarray:
+        """The RGB pixels (H, W, 3) uint8 of an ImageRgba8U input."""
+        return np.asarray(port.Eval(context).data)[:, :, :3]
+
+    def read_skill_override(self, context: Context) -> int:
+        if not self.override_port.HasValue(context):
+            return -1
+        return int(round(self.override_port.Eval(context)[0]))
+
+    def read_instruction(self, context: Context) -> str:
+        return str(self.instruction_port.Eval(context))
+
+    # -- internals ------------------------------------------------------------------------
+    def _out(self, name: str):
+        sl = self._layout[name]
+
+        def calc(context: Context, output: BasicVector) -> None:
+            output.SetFromVector(context.get_discrete_state(self._state).value()[sl])
+
+        return calc
+
+    def _index_in_chunk(self, x: np.ndarray) -> int:
+        j = int(x[self._layout["tick"]][0] - x[self._layout["emit_tick"]][0])
+        return int(np.clip(j, 0, self.chunk_size - 1))
+
+    def _calc_skill(self, context: Context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._state).value()
+        output.SetFromVector([x[self._layout["skills"]][self._index_in_chunk(x)]])
+
+    def _calc_current_action(self, context: Context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._state).value()
+        chunk = x[self._layout["chunk"]].reshape(self.chunk_size, ACTION_DIM)
+        output.SetFromVector(chunk[self._index_in_chunk(x)])
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
+        x = context.get_discrete_state(self._state).value().copy()
+        L = self._layout
+        tick = x[L["tick"]][0] + 1.0
+        x[L["tick"]] = tick
+        ready, executing, _code = self.status_port.Eval(context)
+        our_id = x[L["chunk_id"]][0]
+        if ready > 0.5 and executing == our_id:
+            if our_id == 0:
+                self.on_initialize(context)
+            chunk, skills, scores = self.compute_chunk(context)
+            chunk = np.asarray(chunk, float).reshape(self.chunk_size, ACTION_DIM)
+            x[L["chunk"]] = chunk.ravel()
+            x[L["skills"]] = np.asarray(skills, float).reshape(self.chunk_size)
+            x[L["scores"]] = np.asarray(scores, float).reshape(NUM_SKILLS)
+            x[L["chunk_id"]] = our_id + 1
+            x[L["emit_tick"]] = tick
+        discrete_state.set_value(self._state, x)
+        return EventStatus.Succeeded()

@@ -1,0 +1,210 @@
+"""Closed-loop rollouts: the station wired to a policy-shaped system, run until success or a
+time limit, optionally recorded as a demonstration and as a Meshcat HTML animation.
+
+The same code runs the scripted expert (demonstrations) and learned policies (evaluation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from sdp_drake.systems.expert import ScriptedExpert
+from sdp_drake.systems.policy_system import ChunkedPolicySystem
+from sdp_drake.systems.scenario import Scenario, load_scenario
+from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station
+from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
+
+# Seconds the world must stay successful before an episode counts as solved (objects settle).
+SETTLE_TIME = 0.5
+
+
+class InstructionSource(LeafSystem):
+    """An abstract ``str`` output that a rollout can change between steps (chain mode)."""
+
+    def __init__(self, text: str = ""):
+        super().__init__()
+        self.text = text
+        self.DeclareAbstractOutputPort("instruction", lambda: AbstractValue.Make(""), self._calc)
+
+    def _calc(self, context: Context, output) -> None:
+        output.set_value(self.text)
+
+
+class StepRecorder(LeafSystem):
+    """Samples what a demonstration stores, once per policy tick, just after the policy's update."""
+
+    def __init__(self, station: Station, policy: ChunkedPolicySystem):
+        super().__init__()
+        self.enabled = True
+        self.rows: list[dict[str, np.ndarray]] = []
+        sd = station.diagram
+        self._ports = {}
+        for name in ("static_rgb", "wrist_rgb"):
+            self._ports[name] = self.DeclareAbstractInputPort(name, sd.GetOutputPort(name).Allocate())
+        for name in ("proprioception", "ee_pose", "plant_state", "gripper_state"):
+            self._ports[name] = self.DeclareVectorInputPort(name, sd.GetOutputPort(name).size())
+        self._ports["action"] = self.DeclareVectorInputPort("action", 7)
+        self._ports["skill"] = self.DeclareVectorInputPort("skill", 1)
+        self.DeclarePeriodicPublishEvent(policy.period, 2 * POLICY_OFFSET, self._record)
+
+    def _record(self, context: Context) -> None:
+        if not self.enabled:
+            return
+        row = {}
+        for name, port in self._ports.items():
+            value = port.Eval(context)
+            row[name] = np.array(value.data)[:, :, :3].copy() if name.endswith("rgb") else np.array(value, copy=True)
+        self.rows.append(row)
+
+
+@dataclass
+class ClosedLoop:
+    diagram: Diagram
+    station: Station
+    policy: ChunkedPolicySystem
+    instruction: InstructionSource
+    recorder: StepRecorder
+    simulator: Simulator
+    meshcat: Meshcat | None = None
+
+
+PolicyFactory = Callable[[Station], ChunkedPolicySystem]
+
+
+def expert_factory(station: Station) -> ScriptedExpert:
+    sc = station.scenario
+    static = sc.cameras[[c.name for c in sc.cameras].index("static")]
+    return ScriptedExpert(station.plant, sc.chunk_size, sc.policy_period, (static.width, static.height))
+
+
+def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFactory = expert_factory,
+                      meshcat: Meshcat | None = None, skill_override: int = -1) -> ClosedLoop:
+    """The station, a policy-shaped system from ``policy_factory``, an instruction source and a
+    demonstration recorder, in one diagram with its simulator."""
+    scenario = load_scenario() if scenario is None else scenario
+    builder = DiagramBuilder()
+    station = build_station(scenario, meshcat)
+    builder.AddNamedSystem("station", station.diagram)
+    policy = builder.AddNamedSystem("policy", policy_factory(station))
+    instruction = builder.AddNamedSystem("instruction", InstructionSource())
+    override = builder.AddNamedSystem("skill_override", ConstantVectorSource([float(skill_override)]))
+    sd = station.diagram
+    for name in ("static_rgb", "wrist_rgb", "proprioception", "controller_status"):
+        builder.Connect(sd.GetOutputPort(name), policy.GetInputPort(name))
+    if policy.HasInputPort("plant_state"):
+        builder.Connect(sd.GetOutputPort("plant_state"), policy.GetInputPort("plant_state"))
+    builder.Connect(instruction.get_output_port(), policy.GetInputPort("instruction"))
+    builder.Connect(override.get_output_port(), policy.GetInputPort("skill_override"))
+    builder.Connect(policy.GetOutputPort("action_chunk"), sd.GetInputPort("action_chunk"))
+    builder.Connect(policy.GetOutputPort("chunk_id"), sd.GetInputPort("chunk_id"))
+    recorder = builder.AddNamedSystem("recorder", StepRecorder(station, policy))
+    for name in ("static_rgb", "wrist_rgb", "proprioception", "ee_pose", "plant_state", "gripper_state"):
+        builder.Connect(sd.GetOutputPort(name), recorder.GetInputPort(name))
+    builder.Connect(policy.GetOutputPort("current_action"), recorder.GetInputPort("action"))
+    builder.Connect(policy.GetOutputPort("skill"), recorder.GetInputPort("skill"))
+    diagram = builder.Build()
+    diagram.set_name("closed_loop")
+    simulator = Simulator(diagram)
+    return ClosedLoop(diagram, station, policy, instruction, recorder, simulator, meshcat)
+
+
+@dataclass
+class EpisodeResult:
+    instance: TaskInstance
+    success: bool
+    duration: float
+    rows: list[dict[str, np.ndarray]] = field(default_factory=list)
+    init_state: np.ndarray | None = None
+
+
+def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
+                time_limit: float | None = None, meshcat_html: str | Path | None = None,
+                stop_on_success: bool = True) -> EpisodeResult:
+    """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
+    the time limit, and return what happened."""
+    station, sim = loop.station, loop.simulator
+    context = sim.get_mutable_context()
+    loop.diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    set_initial_state(station.plant, plant_context, instance, np.asarray(station.scenario.home_q))
+    if isinstance(loop.policy, ScriptedExpert):
+        loop.policy.set_task(instance)
+    loop.instruction.text = instance.instruction
+    loop.recorder.rows = []
+    loop.recorder.enabled = record
+    init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
+    recording = meshcat_html is not None and station.visualizer is not None
+    if recording:
+        station.visualizer.StartRecording(set_transforms_while_recording=False)
+    sim.Initialize()
+    world = WorldView(station.plant, plant_context)
+    limit = instance.spec.time_limit if time_limit is None else time_limit
+    dt = station.scenario.policy_period
+    t, success_since = 0.0, None
+    while t < limit - 1e-9:
+        t = min(limit, t + dt)
+        sim.AdvanceTo(t)
+        if check_success(world, instance):
+            success_since = t if success_since is None else success_since
+            if stop_on_success and t - success_since >= SETTLE_TIME - 1e-9:
+                break
+        else:
+            success_since = None
+    success = success_since is not None
+    if recording:
+        station.visualizer.StopRecording()
+        station.visualizer.PublishRecording()
+        Path(meshcat_html).write_text(station.meshcat.StaticHtml())
+    return EpisodeResult(instance, success, t, loop.recorder.rows, init_state)
+
+
+def episode_from_result(result: EpisodeResult):
+    """The recorded rows of a rollout as a :class:`sdp_drake.demos.Episode`."""
+    from sdp_drake.demos import Episode
+
+    rows = result.rows
+    stack = lambda key: np.stack([r[key] for r in rows])  # noqa: E731
+    proprio = stack("proprioception")
+    ee = stack("ee_pose")
+    T = len(rows)
+    rewards = np.zeros(T)
+    dones = np.zeros(T)
+    if result.success:
+        rewards[-1] = 1.0
+    dones[-1] = 1.0
+    return Episode(
+        task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
+        actions=stack("action"), skills=stack("skill")[:, 0].round().astype(np.int64),
+        agentview_rgb=stack("static_rgb"), eye_in_hand_rgb=stack("wrist_rgb"),
+        joint_states=proprio[:, :6], gripper_states=proprio[:, 6:8], ee_pos=ee[:, :3], ee_ori=ee[:, 3:6],
+        states=stack("plant_state"), rewards=rewards, dones=dones, init_state=result.init_state,
+    )
+
+
+_WORKER_LOOPS: dict[str, ClosedLoop] = {}
+
+
+def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
+                       **_ignored):
+    """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
+
+    The closed loop is built once per process and reused (diagrams do not pickle, so every
+    collection worker builds its own)."""
+    key = f"{scenario}|{meshcat_html is not None}"
+    if key not in _WORKER_LOOPS:
+        meshcat = Meshcat() if meshcat_html else None
+        _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
+    loop = _WORKER_LOOPS[key]
+    instance = sample_instance(load_task(task), seed)
+    result = run_episode(loop, instance, meshcat_html=meshcat_html)
+    return episode_from_result(result) if result.success else None

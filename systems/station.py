@@ -1,0 +1,219 @@
+"""The station: arm, gripper, table and scene in a MultibodyPlant, two RGB-D cameras, the
+trajectory controller, and optionally Meshcat, in one Diagram built from a :class:`Scenario`.
+
+Exported ports (stable names; a policy-shaped system connects to these and nothing else):
+
+========================  ======  ================================================================
+port                      kind    meaning
+========================  ======  ================================================================
+``action_chunk``          input   7k vector, the chunk of TCP targets (``sdp_drake.actions``)
+``chunk_id``              input   1-vector, incremented by the producer for every new chunk
+``static_rgb``            output  ImageRgba8U of the static camera, sampled at the policy rate
+``static_depth``          output  ImageDepth32F of the static camera (if ``depth``)
+``wrist_rgb``             output  ImageRgba8U of the wrist camera
+``wrist_depth``           output  ImageDepth32F of the wrist camera (if ``depth``)
+``proprioception``        output  8-vector: 6 arm joint angles (rad), left and right finger (m)
+``arm_state``             output  16-vector: the 8 positions above, then their velocities
+``gripper_state``         output  2-vector: opening (m, left + right finger) and its rate (m/s)
+``ee_pose``               output  6-vector: TCP position (m) and orientation as in the action
+``controller_status``     output  3-vector: [ready, executing chunk id, code] (see controller)
+``plant_state``           output  the full plant state (privileged: experts, success checks)
+``body_poses``            output  the plant's body poses (privileged)
+========================  ======  ================================================================
+
+Cameras sample (and so render) only at the policy rate, never at the plant rate; they sample at
+``t = n * policy_period`` and policy-shaped systems update just after, at
+``n * policy_period + POLICY_OFFSET``, so that they see the frame of the current tick.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Role,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
+
+from sdp_drake.actions import pose_to_action
+from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
+from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
+from sdp_drake.systems.controller import TrajectoryController
+from sdp_drake.systems.scenario import CameraConfig, Scenario
+
+RENDERER = "vtk"
+# Policy-shaped systems update this long after each camera sample (see module docstring).
+POLICY_OFFSET = 1e-4
+
+
+@dataclass
+class Station:
+    """A built station: the diagram and the handles that tasks, experts and rollouts need."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    arm: ArmModel
+    scenario: Scenario
+    objects: dict[str, ModelInstanceIndex]
+    controller: TrajectoryController
+    visualizer: MeshcatVisualizer | None
+    meshcat: Meshcat | None
+
+
+class _EePose(LeafSystem):
+    """TCP pose in the action convention, from the plant's body poses."""
+
+    def __init__(self, plant: MultibodyPlant, arm: ArmModel):
+        super().__init__()
+        self._tcp_body = arm.tcp_frame.body().index()
+        self._X_BT = arm.tcp_frame.GetFixedPoseInBodyFrame()
+        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self.DeclareVectorOutputPort("ee_pose", 6, self._calc)
+
+    def _calc(self, context, output) -> None:
+        X_WT = self.get_input_port(0).Eval(context)[int(self._tcp_body)] @ self._X_BT
+        output.SetFromVector(pose_to_action(X_WT.translation(), X_WT.rotation().matrix(), 0.0)[:6])
+
+
+def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph,
+                arm: ArmModel, cam: CameraConfig, period: float) -> dict[str, object]:
+    if cam.parent == "world":
+        frame = plant.world_frame()
+    else:
+        frame = plant.GetFrameByName(cam.parent, arm.instance)
+    parent_id = plant.GetBodyFrameIdOrThrow(frame.body().index())
+    X_PC = frame.GetFixedPoseInBodyFrame() @ cam.pose.transform()
+    core = RenderCameraCore(
+        RENDERER,
+        CameraInfo(cam.width, cam.height, np.radians(cam.fov_y_deg)),
+        ClippingRange(cam.near, cam.far),
+        RigidTransform(),
+    )
+    sensor = builder.AddNamedSystem(
+        f"{cam.name}_camera",
+        RgbdSensor(parent_id, X_PC, ColorRenderCamera(core, False),
+                   DepthRenderCamera(core, DepthRange(cam.near * 1.01, cam.far * 0.99))),
+    )
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    ports = {}
+    images = [("rgb", sensor.color_image_output_port(), ImageRgba8U(cam.width, cam.height))]
+    if cam.depth:
+        images.append(("depth", sensor.depth_image_32F_output_port(), ImageDepth32F(cam.width, cam.height)))
+    for kind, port, model in images:
+        hold = builder.AddNamedSystem(f"{cam.name}_{kind}_hold", ZeroOrderHold(period, AbstractValue.Make(model)))
+        builder.Connect(port, hold.get_input_port())
+        ports[f"{cam.name}_{kind}"] = hold.get_output_port()
+    return ports
+
+
+def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
+    """Build the station diagram for ``scenario``; add Meshcat visualisation when given."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=scenario.time_step,
+            discrete_contact_approximation="sap",
+            contact_model="hydroelastic_with_fallback",
+        ),
+        builder,
+    )
+    parser = Parser(plant)
+    parser.package_map().Add(PACKAGE_NAME, str(MODELS_DIR))
+    arm = add_arm(plant, parser, scenario.arm_base.transform())
+
+    (table,) = parser.AddModels(url=scenario.table)
+    plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("table_top", table).body_frame())
+    objects: dict[str, ModelInstanceIndex] = {}
+    for obj in scenario.objects:
+        (instance,) = parser.AddModels(url=obj.file)
+        if plant.GetModelInstanceName(instance) != obj.name:
+            raise ValueError(f"object {obj.name!r}: its model file names the model "
+                             f"{plant.GetModelInstanceName(instance)!r}; use that name")
+        objects[obj.name] = instance
+        base = plant.get_body(plant.GetBodyIndices(instance)[0])
+        if obj.fixed:
+            plant.WeldFrames(plant.world_frame(), base.body_frame(), obj.pose.transform())
+        else:
+            plant.SetDefaultFloatingBaseBodyPose(base, obj.pose.transform())
+    # Bodies joined by a joint (the drawer and its cabinet) do not collide: Finalize filters them.
+    plant.Finalize()
+
+    controller = builder.AddNamedSystem(
+        "controller",
+        TrajectoryController(
+            plant=plant,
+            arm=arm,
+            chunk_size=scenario.chunk_size,
+            update_period=scenario.controller_period,
+            # A chunk of k targets lasts k policy ticks: it ends two controller periods early,
+            # so that the controller is ready at the policy tick that follows.
+            min_duration=scenario.chunk_size * scenario.policy_period - 2 * scenario.controller_period,
+        ),
+    )
+    state_port = plant.get_state_output_port(arm.instance)
+    builder.Connect(state_port, controller.GetInputPort("arm_state"))
+    builder.Connect(controller.GetOutputPort("desired_state"), plant.get_desired_state_input_port(arm.instance))
+    builder.ExportInput(controller.GetInputPort("action_chunk"), "action_chunk")
+    builder.ExportInput(controller.GetInputPort("chunk_id"), "chunk_id")
+    builder.ExportOutput(controller.GetOutputPort("status"), "controller_status")
+
+    # Proprioception: [6 arm joints, left finger, right finger] out of the instance state.
+    q_idx, v_idx = instance_state_indices(plant, arm.instance, arm.joint_names)
+    nq = plant.num_positions(arm.instance)
+    select = np.zeros((16, nq + plant.num_velocities(arm.instance)))
+    for row, (qi, vi) in enumerate(zip(q_idx, v_idx)):
+        select[row, qi] = 1.0
+        select[8 + row, nq + vi] = 1.0
+    arm_state = builder.AddNamedSystem("arm_state_select", MatrixGain(select))
+    builder.Connect(state_port, arm_state.get_input_port())
+    builder.ExportOutput(arm_state.get_output_port(), "arm_state")
+    proprio = builder.AddNamedSystem("proprioception_select", MatrixGain(select[:8]))
+    builder.Connect(state_port, proprio.get_input_port())
+    builder.ExportOutput(proprio.get_output_port(), "proprioception")
+    gripper = np.zeros_like(select[:2])
+    gripper[0, q_idx[6:]] = 1.0
+    gripper[1, nq + v_idx[6:]] = 1.0
+    gripper_state = builder.AddNamedSystem("gripper_state_select", MatrixGain(gripper))
+    builder.Connect(state_port, gripper_state.get_input_port())
+    builder.ExportOutput(gripper_state.get_output_port(), "gripper_state")
+
+    ee = builder.AddNamedSystem("ee_pose", _EePose(plant, arm))
+    builder.Connect(plant.get_body_poses_output_port(), ee.get_input_port())
+    builder.ExportOutput(ee.get_output_port(), "ee_pose")
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+
+    if scenario.render_cameras:
+        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        for cam in scenario.cameras:
+            for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
+                builder.ExportOutput(port, name)
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat)
+
