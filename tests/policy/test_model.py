@@ -1,0 +1,97 @@
+"""Model-level checks: learning a two-mode distribution, the paper preset, Drake-free import."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import torch
+
+from sdp_drake.policy.config import VARIANTS, make_config
+from sdp_drake.policy.diffusion import sample_training_sigmas
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.train import make_optimizer
+
+
+def test_tiny_model_learns_two_modes_and_weights() -> None:
+    torch.manual_seed(0)
+    cfg = make_config("tiny", "dp", lr=3e-3, weight_decay=0.0, chunk_size=4, image_size=16)
+    model = SdpModel(cfg, proprio_dim=2)
+    opt = make_optimizer(model, cfg)
+    b, g = 64, torch.Generator().manual_seed(0)
+    img = torch.full((b, 3, 16, 16), 128, dtype=torch.uint8)
+    batch = dict(static=img, wrist=img, proprio=torch.zeros(b, 2))
+    steps = 500
+    for i in range(steps):
+        for group in opt.param_groups:  # linear decay: the last iterates settle on the weights
+            group["lr"] = cfg.lr * (1 - i / steps)
+        left = torch.rand(b, generator=g) < 0.3
+        x0 = torch.where(left[:, None, None], -0.6, 0.6) * torch.ones(b, 4, 7) + 0.05 * torch.randn(b, 4, 7, generator=g)
+        sigma = sample_training_sigmas(b, loc=math.log(0.5), scale=0.5, sigma_min=1e-3, sigma_max=80.0, generator=g)
+        loss = model(dict(batch, actions=x0), sigma, torch.randn(b, 4, 7, generator=g))["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    n = 1000
+    im = torch.full((n, 3, 16, 16), 128, dtype=torch.uint8)
+    x, _ = model.sample(im, im, torch.zeros(n, 2), None, generator=torch.Generator().manual_seed(1))  # N_d = 4
+    v = x.mean((1, 2))
+    left = v < 0
+    assert abs(left.float().mean().item() - 0.3) < 0.08
+    assert abs(v[left].mean().item() + 0.6) < 0.12 and abs(v[~left].mean().item() - 0.6) < 0.12
+    assert (v.abs() < 0.3).float().mean() < 0.05  # not the mean of the modes
+
+
+def test_all_variants_build_and_sample() -> None:
+    img = torch.randint(0, 255, (2, 3, 32, 32), dtype=torch.uint8)
+    sizes = {}
+    for v in VARIANTS:
+        model = SdpModel(make_config("tiny", v), proprio_dim=8).eval()
+        x, routed = model.sample(img, img, torch.zeros(2, 8), ["a", "b"])
+        assert x.shape == (2, 10, 7) and torch.isfinite(x).all()
+        assert (routed is not None) == (v in ("skill", "sdp"))
+        sizes[v] = model.num_parameters()
+    assert sizes["dp"] < sizes["lcdp"] <= sizes["prior"] < sizes["skill"] == sizes["sdp"]
+    for cond in ("add", "concat", "film"):
+        model = SdpModel(make_config("tiny", "sdp", skill_cond=cond), proprio_dim=8).eval()
+        x, _ = model.sample(img, img, torch.zeros(2, 8), ["a", "b"])
+        assert x.shape == (2, 10, 7)
+
+
+def test_paper_preset_forward() -> None:
+    cfg = make_config("paper", "sdp")
+    assert cfg.dit_blocks == 12 and cfg.image_size == 224
+    torch.manual_seed(0)
+    model = SdpModel(cfg, proprio_dim=8)
+    img = torch.randint(0, 255, (1, 3, 224, 224), dtype=torch.uint8)
+    batch = dict(static=img, wrist=img, proprio=torch.zeros(1, 8), actions=torch.zeros(1, 10, 7),
+                 instruction=["put the bowl on the plate"])
+    with torch.no_grad():
+        out = model(batch, torch.ones(1), torch.randn(1, 10, 7))
+    assert torch.isfinite(out["loss"])
+    assert model.num_parameters() > 100e6
+
+
+def test_policy_imports_without_drake() -> None:
+    code = ("import sys; import sdp_drake.policy.model, sdp_drake.policy.train, sdp_drake.policy.checkpoint; "
+            "assert 'pydrake' not in sys.modules, 'pydrake imported'")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+
+
+def test_predict_chunk_validates_inputs() -> None:
+    model = SdpModel(make_config("tiny", "prior"), proprio_dim=8).eval()
+    img = np.zeros((64, 64, 3), np.uint8)
+    actions, skill, scores = model.predict_chunk(img, img, np.zeros(8), "go")
+    assert actions.shape == (10, 7) and skill == -1 and not scores.any()
+    for bad in (dict(proprio=np.zeros(3)), dict(static=np.zeros((64, 64), np.uint8)),
+                dict(static=np.zeros((64, 64, 3), np.float32)), dict(skill=2)):
+        try:
+            model.predict_chunk(bad.get("static", img), img, bad.get("proprio", np.zeros(8)), "go",
+                                skill_override=bad.get("skill"))
+        except ValueError:
+            continue
+        raise AssertionError(f"accepted {bad}")
