@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # subcommand -> module that defines register(subparsers) and sets args.run
@@ -42,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except (CliError, FileExistsError, FileNotFoundError, ValueError, KeyError) as exc:
+        if os.environ.get("SDP_DRAKE_DEBUG"):
+            raise
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"sdp-drake {args.command}: error: {msg}", file=sys.stderr)
         return 2
@@ -51,4 +54,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Under `python -m`, this file runs as __main__; subcommands raise sdp_drake.cli.CliError,
+    # so dispatch through the imported module for its except clause to match.
+    from sdp_drake.cli import main as _main
+
+    sys.exit(_main())

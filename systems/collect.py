@@ -173,12 +173,14 @@ def collect_demos(
     run_episode: RunEpisode | None = None,
     progress: bool = True,
     meshcat_html: str | Path | None = None,
+    scenario: str | Path | None = None,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
     ``run_episode(task, seed, **kwargs)`` defaults to
     ``sdp_drake.systems.rollout.run_expert_episode``; ``meshcat_html`` is passed to the first
-    attempt only, as ``meshcat_html=``. ``out`` must not exist; its folder must.
+    attempt only, as ``meshcat_html=``; ``scenario`` (a scenario YAML) to every attempt, as
+    ``scenario=``. ``out`` must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -195,8 +197,9 @@ def collect_demos(
             raise ValueError(
                 f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}"
             ) from None
+    common = {"scenario": str(scenario)} if scenario else {}
     jobs = [
-        (fn, task, seed, i, {"meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else {})
+        (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
     ]
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
@@ -287,6 +290,10 @@ def _run_cli(args: argparse.Namespace) -> int:
             fn = resolve_run_episode(args.run_episode)
         except ImportError as exc:
             raise CliError(f"--run-episode {args.run_episode}: {exc}") from None
+    if args.scenario is not None:
+        from sdp_drake.systems.scenario import load_scenario
+
+        load_scenario(args.scenario)  # a bad file fails here, before any work, with one line
     out.parent.mkdir(parents=True, exist_ok=True)
     if args.meshcat_html is not None:
         args.meshcat_html.parent.mkdir(parents=True, exist_ok=True)
@@ -299,6 +306,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         run_episode=fn,
         progress=not args.no_progress,
         meshcat_html=args.meshcat_html,
+        scenario=args.scenario,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -315,6 +323,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist)")
     p.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    p.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the packaged default scene)")
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(
         "--run-episode",

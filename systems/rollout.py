@@ -49,7 +49,8 @@ class StepRecorder(LeafSystem):
         sd = station.diagram
         self._ports = {}
         for name in ("static_rgb", "wrist_rgb"):
-            self._ports[name] = self.DeclareAbstractInputPort(name, sd.GetOutputPort(name).Allocate())
+            if sd.HasOutputPort(name):  # absent when the scenario renders no cameras
+                self._ports[name] = self.DeclareAbstractInputPort(name, sd.GetOutputPort(name).Allocate())
         for name in ("proprioception", "ee_pose", "plant_state", "gripper_state"):
             self._ports[name] = self.DeclareVectorInputPort(name, sd.GetOutputPort(name).size())
         self._ports["action"] = self.DeclareVectorInputPort("action", 7)
@@ -99,7 +100,8 @@ def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFa
     override = builder.AddNamedSystem("skill_override", ConstantVectorSource([float(skill_override)]))
     sd = station.diagram
     for name in ("static_rgb", "wrist_rgb", "proprioception", "controller_status"):
-        builder.Connect(sd.GetOutputPort(name), policy.GetInputPort(name))
+        if sd.HasOutputPort(name):
+            builder.Connect(sd.GetOutputPort(name), policy.GetInputPort(name))
     if policy.HasInputPort("plant_state"):
         builder.Connect(sd.GetOutputPort("plant_state"), policy.GetInputPort("plant_state"))
     builder.Connect(instruction.get_output_port(), policy.GetInputPort("instruction"))
@@ -108,7 +110,8 @@ def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFa
     builder.Connect(policy.GetOutputPort("chunk_id"), sd.GetInputPort("chunk_id"))
     recorder = builder.AddNamedSystem("recorder", StepRecorder(station, policy))
     for name in ("static_rgb", "wrist_rgb", "proprioception", "ee_pose", "plant_state", "gripper_state"):
-        builder.Connect(sd.GetOutputPort(name), recorder.GetInputPort(name))
+        if recorder.HasInputPort(name):
+            builder.Connect(sd.GetOutputPort(name), recorder.GetInputPort(name))
     builder.Connect(policy.GetOutputPort("current_action"), recorder.GetInputPort("action"))
     builder.Connect(policy.GetOutputPort("skill"), recorder.GetInputPort("skill"))
     diagram = builder.Build()

@@ -9,10 +9,10 @@ arm_base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 180.0]}
 cameras:
   - name: static
     parent: world
-    pose: {xyz: [1.05, 0.0, 0.75], look_at: [0.45, 0.0, 0.02]}
+    pose: {xyz: [0.92, 0.03, 0.58], look_at: [0.40, 0.03, 0.0]}
     width: 128
     height: 128
-    fov_y_deg: 58.0
+    fov_y_deg: 62.0
   - name: wrist
     parent: gripper_palm
     pose: {xyz: [-0.075, 0.0, 0.02], rpy_deg: [0.0, 22.0, 90.0]}

@@ -1,0 +1,76 @@
+"""Tasks and the scripted expert in closed loop (cameras off, for speed)."""
+
+import numpy as np
+import pytest
+
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.expert import PLANS, plan_skills
+from sdp_drake.systems.rollout import build_closed_loop, run_episode
+from sdp_drake.systems.scenario import load_scenario, scenario_with
+from sdp_drake.systems.tasks import (
+    WorldView, check_success, load_task, load_task_file, sample_instance, set_initial_state, task_names,
+)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return build_closed_loop(scenario_with(load_scenario(), render_cameras=False))
+
+
+def test_tasks_use_all_eight_skills():
+    used = {s for spec in load_task_file().tasks for s in plan_skills(spec.expert)}
+    assert used == set(SKILLS)
+    assert {spec.expert for spec in load_task_file().tasks} <= set(PLANS)
+
+
+def test_unknown_task_lists_the_known_ones():
+    with pytest.raises(KeyError, match="pick_block"):
+        load_task("juggle")
+
+
+def test_same_seed_same_instance():
+    spec = load_task("stack_blocks")
+    a, b, c = sample_instance(spec, 7), sample_instance(spec, 7), sample_instance(spec, 8)
+    assert a.instruction == b.instruction and a.roles == b.roles
+    for name in a.block_poses:
+        np.testing.assert_array_equal(a.block_poses[name].GetAsMatrix4(), b.block_poses[name].GetAsMatrix4())
+    assert any(not np.allclose(a.block_poses[n].translation(), c.block_poses[n].translation()) for n in a.block_poses)
+
+
+@pytest.mark.parametrize("task", task_names())
+def test_no_task_starts_solved(loop, task):
+    plant = loop.station.plant
+    for seed in range(5):
+        inst = sample_instance(load_task(task), seed)
+        ctx = plant.CreateDefaultContext()
+        set_initial_state(plant, ctx, inst, np.asarray(loop.station.scenario.home_q))
+        assert not check_success(WorldView(plant, ctx), inst), f"{task} seed {seed}"
+
+
+@pytest.mark.parametrize("task", ["push_block", "open_drawer", "block_in_bin"])
+def test_expert_solves_and_labels_its_skills(loop, task):
+    inst = sample_instance(load_task(task), seed=3)
+    result = run_episode(loop, inst)
+    assert result.success, f"expert failed {task}: {inst.instruction}"
+    # The recorded ground-truth skills follow the plan's segments in order.
+    labels = [int(r["skill"][0]) for r in result.rows]
+    runs = [s for i, s in enumerate(labels) if i == 0 or s != labels[i - 1]]
+    plan = [SKILLS.index(seg.skill) for seg in PLANS[inst.spec.expert](inst)]
+    plan_runs = [s for i, s in enumerate(plan) if i == 0 or s != plan[i - 1]]
+    assert runs == plan_runs
+    # The actions are executed: the TCP at the next tick is near the action of this tick.
+    plant = loop.station.plant
+    ctx = plant.CreateDefaultContext()
+    gaps = []
+    for row, nxt in zip(result.rows[:-1], result.rows[1:]):
+        plant.SetPositionsAndVelocities(ctx, nxt["plant_state"])
+        gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation() - row["action"][:3]))
+    assert np.median(gaps) < 0.01 and max(gaps) < 0.05, (np.median(gaps), max(gaps))
+    # no step skipped or duplicated: one row per policy tick
+    assert len(result.rows) == pytest.approx(result.duration / loop.station.scenario.policy_period, abs=1)
+
+
+def test_episode_ends_failed_at_the_time_limit(loop):
+    inst = sample_instance(load_task("block_in_bin"), seed=1)
+    result = run_episode(loop, inst, time_limit=2.0)
+    assert not result.success and result.duration == pytest.approx(2.0)
