@@ -57,7 +57,8 @@ def test_expert_solves_and_labels_its_skills(loop, task):
     runs = [s for i, s in enumerate(labels) if i == 0 or s != labels[i - 1]]
     plan = [SKILLS.index(seg.skill) for seg in PLANS[inst.spec.expert](inst)]
     plan_runs = [s for i, s in enumerate(plan) if i == 0 or s != plan[i - 1]]
-    assert runs == plan_runs
+    # The episode stops once the task holds, which may be before the last "move up".
+    assert runs == plan_runs[: len(runs)] and len(runs) >= len(plan_runs) - 1, (runs, plan_runs)
     # The actions are executed: the TCP at the next tick is near the action of this tick.
     plant = loop.station.plant
     ctx = plant.CreateDefaultContext()
