@@ -7,6 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
+
+# The models in these tests are tiny: one thread avoids OpenMP synchronisation costs, which
+# grow by 10x and more when the 2 cores are shared with other processes.
+torch.set_num_threads(1)
 
 
 def write_demo_file(

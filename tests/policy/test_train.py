@@ -81,7 +81,8 @@ def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
            "--variant", "dp", "--steps", "1000000", "--set", "checkpoint_every=3"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
         deadline = time.time() + 120
         while not (out / "train_state.pt").exists():
