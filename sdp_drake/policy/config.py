@@ -51,7 +51,7 @@ class PolicyConfig:
     max_instruction_tokens: int = 24
     prompt_templates: tuple[str, ...] = PROMPT_TEMPLATES
     # --- widths
-    width: int = 256  # C, shared by VLM and denoiser
+    width: int = 192  # C, shared by VLM and denoiser (256 measured ~30% slower per chunk)
     heads: int = 4
     # --- image encoder (conv, trained from scratch, shared by both cameras)
     conv_channels: tuple[int, ...] = (32, 64, 128)
@@ -86,7 +86,7 @@ class PolicyConfig:
     weight_decay: float = 0.05
     ema_decay: float = 0.999
     batch_size: int = 32  # global batch (split across DDP ranks)
-    steps: int = 20000
+    steps: int = 8000
     checkpoint_every: int = 500
     log_every: int = 50
     grad_clip: float = 1.0

@@ -140,6 +140,8 @@ class SdpModel(nn.Module):
                 raise ValueError("this variant needs one instruction per batch element")
             assert self.text_encoder is not None
             text, mask = self.text_encoder.instruction_tokens(list(instructions), self.cfg.max_instruction_tokens)
+            used = int(mask.sum(1).max())  # drop padding columns no element uses (tokenizers pad right)
+            text, mask = text[:, :used], mask[:, :used]
             text, mask = text.to(static.device), mask.to(static.device)
         z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
         cond = torch.zeros(b, self.cfg.width, device=static.device)

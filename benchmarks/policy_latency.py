@@ -1,0 +1,119 @@
+"""Per-chunk inference latency, parameters and GFLOPs of the dp / lcdp / sdp variants, and
+training throughput of sdp, at a preset (default: ``default``).
+
+    python benchmarks/policy_latency.py [--preset default] [--threads 2] [--repeats 50]
+
+The last line printed is one JSON object. Latency: batch 1, both cameras (128 x 128 uint8
+inputs, resized to the preset's size), N_d = 4, median over ``--repeats`` calls of
+``SdpModel.predict_chunk`` after warm-up. GFLOPs: torch.utils.flop_counter over one
+predict_chunk. Throughput: samples/s of full training steps (augmentation, forward,
+backward, AdamW, EMA) on synthetic batches of the preset's batch size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.data import augment_images
+from sdp_drake.policy.diffusion import sample_training_sigmas
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.train import Ema, make_optimizer, parse_overrides
+
+INSTRUCTION = "put the red cube in the bowl and close the drawer"
+
+
+def latency_ms(model: SdpModel, repeats: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    imgs = [rng.integers(0, 255, (128, 128, 3), dtype=np.uint8) for _ in range(2)]
+    prop = np.zeros(model.proprio_dim, np.float32)
+    for _ in range(10):
+        model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+    times, cpu = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return 1000.0 * statistics.median(times), 1000.0 * min(times), 1000.0 * statistics.median(cpu)
+
+
+def gflops(model: SdpModel) -> float:
+    img = np.zeros((128, 128, 3), np.uint8)
+    with FlopCounterMode(display=False) as counter:
+        model.predict_chunk(img, img, np.zeros(model.proprio_dim, np.float32), INSTRUCTION)
+    return counter.get_total_flops() / 1e9
+
+
+def train_throughput(preset: str, steps: int, overrides: dict) -> float:
+    cfg = make_config(preset, "sdp", **overrides)
+    model = SdpModel(cfg, 8).train()
+    opt, ema = make_optimizer(model, cfg), Ema(model, cfg.ema_decay)
+    b, s, g = cfg.batch_size, cfg.image_size, torch.Generator().manual_seed(0)
+    batch = {
+        "static": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
+        "wrist": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
+        "proprio": torch.randn(b, 8),
+        "actions": torch.rand(b, cfg.chunk_size, 7) * 2 - 1,
+        "instruction": [INSTRUCTION] * b,
+    }
+    times = []
+    for i in range(steps + 2):
+        t0 = time.perf_counter()
+        step_batch = dict(batch)
+        for cam in ("static", "wrist"):
+            step_batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, g)
+        sigma = sample_training_sigmas(b, loc=math.log(cfg.sigma_data), scale=cfg.train_sigma_scale,
+                                       sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max, generator=g)
+        loss = model(step_batch, sigma, torch.randn(b, cfg.chunk_size, 7, generator=g))["loss"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opt.step()
+        ema.update(model)
+        if i >= 2:  # warm-up steps excluded
+            times.append(time.perf_counter() - t0)
+    return b / statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=50)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
+    ap.add_argument("--train-steps", type=int, default=10, help="0 skips the throughput measurement")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    load = open("/proc/loadavg").read().split()[0] if __import__("os").path.exists("/proc/loadavg") else "?"
+    result: dict = {"preset": args.preset, "overrides": args.set, "threads": args.threads, "load_avg_1min": float(load) if load != "?" else None,
+                    "params_m": {}, "gflops": {}}
+    for variant in ("dp", "lcdp", "sdp"):
+        cfg = make_config(args.preset, variant, **parse_overrides(args.set))
+        model = SdpModel(cfg, proprio_dim=8).eval()
+        med, best, cpu = latency_ms(model, args.repeats, rng)
+        result[f"{variant}_ms"] = round(med, 2)
+        result.setdefault("min_ms", {})[variant] = round(best, 2)
+        result.setdefault("cpu_ms", {})[variant] = round(cpu, 2)  # process CPU time (all threads)
+        result["params_m"][variant] = round(model.num_parameters() / 1e6, 3)
+        result["gflops"][variant] = round(gflops(model), 4)
+        print(f"{variant}: {result[f'{variant}_ms']} ms, {result['params_m'][variant]} M params, "
+              f"{result['gflops'][variant]} GFLOPs", flush=True)
+    result["sdp_over_lcdp"] = round(result["sdp_ms"] / result["lcdp_ms"], 3)
+    if args.train_steps > 0:
+        result["train_samples_per_s"] = round(train_throughput(args.preset, args.train_steps, parse_overrides(args.set)), 1)
+        result["train_batch_size"] = make_config(args.preset, "sdp").batch_size
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
