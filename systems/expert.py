@@ -290,6 +290,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._segments: list[Segment] = []
         self._queue: list[tuple[Waypoint, str]] = []
         self._last: Waypoint | None = None
+        self._goal: tuple[Waypoint, str] | None = None   # the segment in progress
         self.done = False
 
     def set_task(self, instance: TaskInstance) -> None:
@@ -301,12 +302,14 @@ class ScriptedExpert(ChunkedPolicySystem):
         if self._instance is None:
             raise RuntimeError("ScriptedExpert.set_task() must be called before simulating")
         self._segments = list(PLANS[self._instance.spec.expert](self._instance))
-        self._queue, self.done = [], False
-        world = self._world(context)
+        self._queue, self._goal, self.done = [], None, False
+        self._last = self._measured_waypoint(self._world(context))
+
+    def _measured_waypoint(self, world: WorldView) -> Waypoint:
         X = world.tcp_pose()
         fingers = [self._plant.GetJointByName(n).get_translation(self._plant_context)
                    for n in ("left_finger_joint", "right_finger_joint")]
-        self._last = Waypoint(X.translation(), X.rotation().matrix(), float(min(sum(fingers), GRIPPER_MAX_OPENING)))
+        return Waypoint(X.translation(), X.rotation().matrix(), float(min(sum(fingers), GRIPPER_MAX_OPENING)))
 
     def _world(self, context: Context) -> WorldView:
         self._plant.SetPositionsAndVelocities(self._plant_context, self.plant_state_port.Eval(context))
@@ -314,12 +317,20 @@ class ScriptedExpert(ChunkedPolicySystem):
 
     def compute_chunk(self, context: Context):
         world = self._world(context)
+        if self.status_port.Eval(context)[2] != 0 and self._goal is not None:
+            # The controller rejected our last chunk and holds still: resume the segment in
+            # progress from where the arm actually is (the rest of the plan follows as before).
+            goal, skill = self._goal
+            start = self._measured_waypoint(world)
+            self._queue = [(wp, skill) for wp in interpolate(start, goal, skill, self.period)]
+            self._last = goal
         while len(self._queue) < self.chunk_size and self._segments:
             seg = self._segments.pop(0)
             goal = seg.target(world, self._last)
             for wp in interpolate(self._last, goal, seg.skill, self.period):
                 self._queue.append((wp, seg.skill))
             self._last = goal
+            self._goal = (goal, seg.skill)
         if not self._segments and len(self._queue) <= self.chunk_size:
             self.done = True
         take = self._queue[: self.chunk_size]

@@ -81,7 +81,7 @@ class ObjectConfig:
 class Scenario:
     """The whole station. Times in seconds."""
 
-    time_step: float = 0.002
+    time_step: float = 0.004
     policy_period: float = 0.1
     controller_period: float = 0.01
     chunk_size: int = 10

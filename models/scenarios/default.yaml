@@ -1,7 +1,7 @@
 # The default station: the arm on a table, a static camera facing the robot over the
 # workspace, a wrist camera on the gripper, four coloured blocks, a bin, a plate and a
 # drawer cabinet. Free objects' poses here are only defaults: tasks randomise them at reset.
-time_step: 0.002
+time_step: 0.004
 policy_period: 0.1
 controller_period: 0.01
 chunk_size: 10
