@@ -1,0 +1,226 @@
+"""Analysis helpers for evaluations: skill timelines, skill agreement, mutual information,
+videos with the skill overlaid, and mean +- std tables.
+
+numpy / matplotlib / OpenCV / scipy only (no Drake, no torch), so notebooks and the evaluator
+share them. Skill labels are ids in :data:`sdp_drake.skills.SKILLS` order; ``-1`` means
+"unknown" (no skill, e.g. a variant without a router, or a tick the ground truth does not
+cover) and is left out of agreement and mutual information.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from sdp_drake.skills import NUM_SKILLS, SKILLS
+
+# One colour per skill (tab10 without grey), stable across every figure and video.
+SKILL_COLOURS: tuple[tuple[float, float, float], ...] = (
+    (0.122, 0.467, 0.706), (1.000, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157),
+    (0.580, 0.404, 0.741), (0.549, 0.337, 0.294), (0.890, 0.467, 0.761), (0.737, 0.741, 0.133),
+)
+
+
+# -- skill timelines ----------------------------------------------------------------------
+
+def _runs(skills: np.ndarray) -> list[tuple[int, int, int]]:
+    """Maximal runs of equal labels: (start index, end index exclusive, label)."""
+    out = []
+    start = 0
+    for i in range(1, len(skills) + 1):
+        if i == len(skills) or skills[i] != skills[start]:
+            out.append((start, i, int(skills[start])))
+            start = i
+    return out
+
+
+def plot_skill_timeline(times: Sequence[float], skills: Sequence[int], gt_skills: Sequence[int] | None = None,
+                        path: str | Path | None = None, title: str | None = None):
+    """The primitive skill against time, as coloured bands on a skill-name axis.
+
+    ``skills[i]`` holds from ``times[i]`` to ``times[i + 1]`` (the last one for the median
+    step). With ``gt_skills`` (same length; -1 where unknown), a second panel shows the
+    ground truth on the same axes. Saved as PNG when ``path`` is given; returns the Figure.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(times, float)
+    lanes = [("policy", np.asarray(skills, int))]
+    if gt_skills is not None:
+        lanes.append(("ground truth", np.asarray(gt_skills, int)))
+    for name, s in lanes:
+        if s.shape != t.shape:
+            raise ValueError(f"{name} skills have {s.shape[0] if s.ndim else 0} entries, times {t.shape[0]}")
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.1
+    ends = np.append(t[1:], t[-1] + dt) if len(t) else t
+    fig, axes = plt.subplots(len(lanes), 1, figsize=(9, 2.2 * len(lanes) + 0.6), sharex=True, squeeze=False)
+    for ax, (name, s) in zip(axes[:, 0], lanes):
+        for a, b, k in _runs(s):
+            if k < 0:
+                continue
+            ax.barh(k, ends[b - 1] - t[a], left=t[a], height=0.8, color=SKILL_COLOURS[k % len(SKILL_COLOURS)],
+                    edgecolor="none")
+        ax.set_yticks(range(NUM_SKILLS))
+        ax.set_yticklabels(SKILLS, fontsize=8)
+        ax.set_ylim(-0.6, NUM_SKILLS - 0.4)
+        ax.invert_yaxis()
+        ax.set_ylabel(name, fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    if title:
+        axes[0, 0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(str(path), dpi=100)
+        plt.close(fig)
+    return fig
+
+
+# -- agreement and mutual information -----------------------------------------------------
+
+def _valid_pairs(a: Sequence[int], b: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    a, b = np.asarray(a, int).ravel(), np.asarray(b, int).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"labelings differ in length: {a.shape[0]} vs {b.shape[0]}")
+    keep = (a >= 0) & (b >= 0)
+    return a[keep], b[keep]
+
+
+def confusion_matrix(pred: Sequence[int], gt: Sequence[int], n: int = NUM_SKILLS) -> np.ndarray:
+    """``C[i, j]`` = number of ticks with predicted label i and ground truth j (-1s skipped)."""
+    p, g = _valid_pairs(pred, gt)
+    n = max(n, int(p.max(initial=-1)) + 1, int(g.max(initial=-1)) + 1)
+    C = np.zeros((n, n), dtype=np.int64)
+    np.add.at(C, (p, g), 1)
+    return C
+
+
+def skill_agreement(pred: Sequence[int], gt: Sequence[int]) -> tuple[float, dict[int, int]]:
+    """Accuracy of ``pred`` against ``gt`` after the best one-to-one relabelling of ``pred``.
+
+    The router's skills are learned from language prompts, not from our labels, so its
+    skill 3 may do what the expert calls skill 5: the Hungarian algorithm
+    (``scipy.optimize.linear_sum_assignment``) on the confusion matrix picks the mapping
+    predicted -> ground truth that maximises agreement. Returns (accuracy, mapping); the
+    mapping only lists predicted labels that occur. NaN accuracy when no tick is labelled.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    C = confusion_matrix(pred, gt)
+    total = int(C.sum())
+    if total == 0:
+        return float("nan"), {}
+    rows, cols = linear_sum_assignment(C, maximize=True)
+    used = set(np.nonzero(C.sum(1))[0].tolist())
+    mapping = {int(r): int(c) for r, c in zip(rows, cols) if int(r) in used}
+    return float(C[rows, cols].sum()) / total, mapping
+
+
+def _entropy(counts: np.ndarray) -> float:
+    p = counts[counts > 0] / counts.sum()
+    return float(-(p * np.log(p)).sum())
+
+
+def normalized_mutual_information(a: Sequence[int], b: Sequence[int]) -> float:
+    """NMI(a, b) = I(a; b) / ((H(a) + H(b)) / 2), the arithmetic-mean normalisation
+    (scikit-learn's default). 1.0 when both labelings are constant (nothing to tell apart,
+    as scikit-learn does); -1 labels are skipped; NaN when nothing is left."""
+    x, y = _valid_pairs(a, b)
+    if x.size == 0:
+        return float("nan")
+    _, xi = np.unique(x, return_inverse=True)
+    _, yi = np.unique(y, return_inverse=True)
+    joint = np.zeros((xi.max() + 1, yi.max() + 1))
+    np.add.at(joint, (xi, yi), 1.0)
+    hx, hy = _entropy(joint.sum(1)), _entropy(joint.sum(0))
+    if hx == 0.0 and hy == 0.0:
+        return 1.0
+    pxy = joint / joint.sum()
+    px, py = pxy.sum(1, keepdims=True), pxy.sum(0, keepdims=True)
+    nz = pxy > 0
+    mi = float((pxy[nz] * np.log(pxy[nz] / (px @ py)[nz])).sum())
+    return float(np.clip(mi / ((hx + hy) / 2.0), 0.0, 1.0))
+
+
+# -- videos -------------------------------------------------------------------------------
+
+def write_video(frames_static: Sequence[np.ndarray], frames_wrist: Sequence[np.ndarray] | None,
+                skills: Sequence[int], path: str | Path, fps: int = 10, scale: int = 3) -> Path:
+    """The static and wrist camera side by side, upscaled ``scale`` x, with the skill name
+    (and its colour) written on each frame. RGB uint8 frames in; ``.mp4`` (mp4v) or ``.avi``
+    (MJPG) out, by the suffix of ``path``. Returns ``path``."""
+    import cv2
+
+    path = Path(path)
+    fourcc = {".mp4": "mp4v", ".avi": "MJPG"}.get(path.suffix.lower())
+    if fourcc is None:
+        raise ValueError(f"video {path}: use a .mp4 or .avi file name")
+    n = len(frames_static)
+    if n == 0 or len(skills) != n or (frames_wrist is not None and len(frames_wrist) != n):
+        raise ValueError(f"video {path}: need equally many (>0) frames and skills, got {n} static, "
+                         f"{'-' if frames_wrist is None else len(frames_wrist)} wrist, {len(skills)} skills")
+
+    def compose(i: int) -> np.ndarray:
+        parts = [np.asarray(frames_static[i])[:, :, :3]]
+        if frames_wrist is not None:
+            w = np.asarray(frames_wrist[i])[:, :, :3]
+            if w.shape[0] != parts[0].shape[0]:
+                w = cv2.resize(w, (round(w.shape[1] * parts[0].shape[0] / w.shape[0]), parts[0].shape[0]))
+            parts.append(w)
+        img = np.concatenate(parts, axis=1).astype(np.uint8)
+        img = cv2.resize(img, (img.shape[1] * scale, img.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
+        bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+        k = int(skills[i])
+        label = SKILLS[k] if 0 <= k < NUM_SKILLS else "-"
+        colour = tuple(int(255 * c) for c in reversed(SKILL_COLOURS[k % len(SKILL_COLOURS)])) if k >= 0 else (200, 200, 200)
+        cv2.rectangle(bgr, (0, 0), (bgr.shape[1], 28), (0, 0, 0), -1)
+        cv2.putText(bgr, f"{i / fps:5.1f}s  {label}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
+        return bgr
+
+    first = compose(0)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (first.shape[1], first.shape[0]))
+    if not writer.isOpened():
+        raise RuntimeError(f"OpenCV cannot write {path} with codec {fourcc}")
+    try:
+        writer.write(first)
+        for i in range(1, n):
+            writer.write(compose(i))
+    finally:
+        writer.release()
+    return path
+
+
+# -- tables -------------------------------------------------------------------------------
+
+def mean_std(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and sample standard deviation (ddof=1; 0 for a single value) of ``values``."""
+    v = np.asarray(values, float)
+    if v.size == 0:
+        return float("nan"), float("nan")
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def format_mean_std(values: Sequence[float], percent: bool = True, digits: int = 1) -> str:
+    """``"83.3 ± 4.2"`` (percent) or ``"3.41 ± 0.12"``; a single value has no ``±`` part."""
+    m, s = mean_std(values)
+    k = 100.0 if percent else 1.0
+    if np.isnan(m):
+        return "-"
+    return f"{m * k:.{digits}f}" if len(values) == 1 else f"{m * k:.{digits}f} ± {s * k:.{digits}f}"
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    """A GitHub-flavoured Markdown table; the first column left-aligned, the rest right."""
+    def line(cells: Sequence[object]) -> str:
+        return "| " + " | ".join(str(c) for c in cells) + " |"
+
+    align = ["---"] + ["---:"] * (len(header) - 1)
+    for row in rows:
+        if len(row) != len(header):
+            raise ValueError(f"row {list(row)} has {len(row)} cells, the header {len(header)}")
+    return "\n".join([line(header), line(align), *(line(r) for r in rows)]) + "\n"
