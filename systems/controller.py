@@ -50,6 +50,11 @@ _DUPLICATE_DISTANCE = 1e-7  # path distance (s) below which a waypoint repeats i
 _ACCELERATION_MARGIN = 0.99
 
 
+# IK results within these errors are executed (see plan_chunk_trajectory).
+IK_ACCEPT_POSITION = 2e-3  # m
+IK_ACCEPT_ROTATION = 8.7e-3  # rad (0.5 degrees)
+
+
 class PlanStatus(IntEnum):
     """The ``code`` entry of the controller's ``status`` output."""
 
@@ -311,7 +316,11 @@ def plan_chunk_trajectory(
     for i, action in enumerate(actions):
         p, R, opening = action_to_pose(action)
         result = kinematics.ik(p, R, seed)
-        if not result.success:
+        # The solver stops at 0.1 mm; near a wrist singularity it can stall at about a
+        # millimetre. Such a target is reachable for all practical purposes (the station's
+        # accuracy requirement is 5 mm and 2 degrees), so accept it.
+        if not result.success and (result.position_error > IK_ACCEPT_POSITION
+                                   or result.rotation_error > IK_ACCEPT_ROTATION):
             return failure(
                 PlanStatus.UNREACHABLE,
                 f"target {i} of {name} unreachable: position error {result.position_error:.3g} m, "

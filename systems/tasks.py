@@ -97,18 +97,51 @@ def colour_of(object_name: str) -> str:
     return object_name.split("_")[0]
 
 
-def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None) -> TaskInstance:
-    """Draw roles, choices, the instruction and a collision-free block layout from ``seed``."""
+def match_instruction(text: str, blocks: list[str] | None = None) -> tuple[TaskSpec, dict[str, str], dict[str, str]] | None:
+    """The task, roles and choices of an instruction that one of the tasks' phrasings produces
+    (case and a final full stop ignored); None for an instruction outside them."""
+    import re
+
+    tf = load_task_file()
+    blocks = list(tf.blocks if blocks is None else blocks)
+    colours = {colour_of(b): b for b in blocks}
+    said = text.strip().rstrip(".").lower()
+    for spec in tf.tasks:
+        for template in spec.instructions:
+            pattern = re.escape(template.lower())
+            for role in spec.roles:
+                pattern = pattern.replace(re.escape("{" + role + "}"), f"(?P<{role}>{'|'.join(colours)})")
+            for key, options in spec.choices.items():
+                pattern = pattern.replace(re.escape("{" + key + "}"), f"(?P<{key}>{'|'.join(options)})")
+            m = re.fullmatch(pattern, said)
+            if m is None:
+                continue
+            roles = {r: colours[m.group(r)] for r in spec.roles}
+            if len(set(roles.values())) == len(roles):
+                return spec, roles, {k: m.group(k) for k in spec.choices}
+    return None
+
+
+def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
+                    roles: dict[str, str] | None = None, choices: dict[str, str] | None = None,
+                    instruction: str | None = None) -> TaskInstance:
+    """Draw roles, choices, the instruction and a collision-free block layout from ``seed``.
+
+    ``roles``, ``choices`` and ``instruction``, when given, are kept as they are (an instruction
+    typed by a user, parsed by :func:`match_instruction`); the rest is drawn."""
     tf = load_task_file()
     blocks = list(tf.blocks if blocks is None else blocks)
     rng = np.random.default_rng(seed)
     if len(spec.roles) > len(blocks):
         raise ValueError(f"task {spec.name!r} needs {len(spec.roles)} blocks, the scene has {len(blocks)}")
     chosen = rng.choice(len(blocks), size=len(spec.roles), replace=False)
-    roles = {role: blocks[i] for role, i in zip(spec.roles, chosen)}
-    choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
+    drawn_roles = {role: blocks[i] for role, i in zip(spec.roles, chosen)}
+    drawn_choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
     template = spec.instructions[rng.integers(len(spec.instructions))]
-    instruction = template.format(**{r: colour_of(o) for r, o in roles.items()}, **choices)
+    roles = drawn_roles if roles is None else dict(roles)
+    choices = drawn_choices if choices is None else dict(choices)
+    if instruction is None:
+        instruction = template.format(**{r: colour_of(o) for r, o in roles.items()}, **choices)
     poses = _sample_layout(rng, blocks, tf.block_region, roles, choices, spec)
     lo, hi = spec.drawer
     opening = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
@@ -245,7 +278,13 @@ def _in_drawer(world: WorldView, inst: TaskInstance) -> bool:
     return bool(inside and world.drawer_opening() > 0.05)
 
 
+def _never(world: WorldView, inst: TaskInstance) -> bool:
+    """For instructions outside the tasks: nothing to check, the rollout runs to its limit."""
+    return False
+
+
 PREDICATES: dict[str, Callable[..., bool]] = {
+    "never": _never,
     "lifted": _lifted,
     "in_bin": _in_bin_all,
     "stacked": _stacked,

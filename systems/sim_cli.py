@@ -1,0 +1,112 @@
+"""``sdp-drake sim``: the main job. One instruction, one closed-loop rollout of a policy in the
+station, the outcome and the skill sequence printed, the skill timeline and a Meshcat HTML
+recording written."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sdp_drake.skills import SKILLS
+
+
+def skill_segments(times: np.ndarray, skills: np.ndarray) -> list[tuple[float, float, int]]:
+    """Runs of one skill: (start, end, skill id)."""
+    out: list[tuple[float, float, int]] = []
+    for t, s in zip(times, skills):
+        if out and out[-1][2] == s:
+            out[-1] = (out[-1][0], float(t), int(s))
+        else:
+            out.append((float(t), float(t), int(s)))
+    return out
+
+
+def _run(args: argparse.Namespace) -> int:
+    from sdp_drake.cli import CliError
+
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()):
+        raise FileExistsError(f"{out} exists and is not empty; choose another --out")
+    checkpoint = _resolve_checkpoint(args.checkpoint)
+    if not args.instruction.strip():
+        raise CliError("--instruction is empty")
+
+    from pydrake.geometry import Meshcat
+
+    from sdp_drake.analysis import plot_skill_timeline
+    from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
+    from sdp_drake.systems.sdp_policy import sdp_policy_factory
+    from sdp_drake.systems.tasks import TaskSpec, SuccessSpec, match_instruction, sample_instance
+
+    matched = match_instruction(args.instruction)
+    if matched is None:
+        print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`); "
+              f"it is tokenised like any text and the rollout runs for {args.time_limit or 30:g} s with no success check")
+        spec = TaskSpec(name="free", instructions=[args.instruction], success=SuccessSpec("never", {}),
+                        time_limit=args.time_limit or 30.0)
+        instance = sample_instance(spec, args.seed, instruction=args.instruction)
+    else:
+        spec, roles, choices = matched
+        print(f"task: {spec.name} ({', '.join(f'{k}={v}' for k, v in {**roles, **choices}.items()) or 'no roles'})")
+        instance = sample_instance(spec, args.seed, roles=roles, choices=choices, instruction=args.instruction)
+
+    meshcat = Meshcat()
+    if args.meshcat:
+        print(f"Meshcat: {meshcat.web_url()}")
+    factory = expert_factory if checkpoint == "expert" else sdp_policy_factory(checkpoint, seed=args.seed)
+    loop = build_closed_loop(policy_factory=factory, meshcat=meshcat)
+    if args.meshcat:
+        loop.simulator.set_target_realtime_rate(1.0)
+    out.mkdir(parents=True, exist_ok=True)
+    html = out / "recording.html"
+    result = run_episode(loop, instance, meshcat_html=html, time_limit=args.time_limit or spec.time_limit)
+
+    period = loop.station.scenario.policy_period
+    times = np.arange(len(result.rows)) * period
+    skills = np.array([int(r["skill"][0]) for r in result.rows])
+    segments = skill_segments(times, skills)
+    timeline = out / "skill_timeline.png"
+    plot_skill_timeline(times, skills, path=timeline, title=args.instruction)
+    outcome = "success" if result.success else ("done (no success check)" if matched is None else "failure")
+    print(f"outcome: {outcome} after {result.duration:.1f} s simulated")
+    print("skills: " + " -> ".join(f"{SKILLS[s] if s >= 0 else 'none'} ({a:.1f}-{b + period:.1f} s)"
+                                    for a, b, s in segments))
+    summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
+               "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
+               "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
+                          for a, b, s in segments]}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {timeline}, {html}, {out / 'summary.json'}")
+    if args.meshcat:
+        input("Meshcat is still serving the scene; press Enter to quit. ")
+    return 0 if result.success or matched is None else 1
+
+
+def _resolve_checkpoint(value: str | None) -> Path | str:
+    from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
+
+    if value == "expert":
+        return "expert"
+    path = SHIPPED_CHECKPOINT if value is None else Path(value)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}" + (
+            " (the shipped default is missing: train one with `sdp-drake train`)" if value is None else ""))
+    return path
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("sim", help="simulate one instruction with a policy in the station",
+                              description="Simulate one instruction in closed loop and report what the policy did.")
+    p.add_argument("--instruction", required=True, help='e.g. "put the red block in the bin"')
+    p.add_argument("--checkpoint", default=None,
+                   help="policy checkpoint (default: the shipped SDP policy); 'expert' runs the scripted expert")
+    p.add_argument("--meshcat", action="store_true", help="serve the scene live in Meshcat, in real time")
+    p.add_argument("--seed", type=int, default=0, help="scene layout and sampler seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help="seconds of simulated time at most (default: the task's limit; 30 s for other instructions)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
+    p.set_defaults(run=_run)
