@@ -1,0 +1,48 @@
+"""SdpPolicy in the station: layout checks, one inference per consumed chunk, skill override."""
+
+import numpy as np
+import pytest
+
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.systems.rollout import build_closed_loop, run_episode
+from sdp_drake.systems.sdp_policy import PolicyLayoutError, SdpPolicy, sdp_policy_factory
+from sdp_drake.systems.tasks import load_task, sample_instance
+
+
+def tiny(proprio_dim=8, **overrides):
+    return SdpModel(make_config("tiny", "sdp", **overrides), proprio_dim).eval()
+
+
+def test_layout_mismatches_are_named():
+    with pytest.raises(PolicyLayoutError, match="proprioception"):
+        SdpPolicy(tiny(proprio_dim=9), chunk_size=10, period=0.1)
+    with pytest.raises(PolicyLayoutError, match="action chunks of 5"):
+        SdpPolicy(tiny(chunk_size=5), chunk_size=10, period=0.1)
+
+
+@pytest.mark.parametrize("override", [-1, 3])
+def test_closed_loop_one_inference_per_chunk(override):
+    loop = build_closed_loop(policy_factory=sdp_policy_factory(tiny(), seed=1), skill_override=override)
+    inst = sample_instance(load_task("pick_block"), seed=0)
+    result = run_episode(loop, inst, time_limit=1.5)
+    ctx = loop.simulator.get_context()
+    policy = loop.policy
+    status = loop.station.diagram.GetOutputPort("controller_status").Eval(
+        loop.station.diagram.GetMyContextFromRoot(ctx))
+    chunk_id = policy.GetOutputPort("chunk_id").Eval(policy.GetMyContextFromRoot(ctx))[0]
+    # every inference produced a chunk with a new id, and the controller saw them in order
+    assert len(policy.inference_times) == chunk_id >= 1
+    assert status[1] in (chunk_id, chunk_id - 1)
+    scores = policy.GetOutputPort("skill_scores").Eval(policy.GetMyContextFromRoot(ctx))
+    assert scores.sum() == pytest.approx(1.0, abs=1e-5) and np.all(scores >= 0)
+    skills = {int(r["skill"][0]) for r in result.rows[1:]}
+    assert skills <= set(range(8))
+    if override >= 0:
+        assert skills == {override}
+
+
+def test_wrong_image_size_is_reported():
+    loop = build_closed_loop(policy_factory=lambda st: SdpPolicy(tiny(), 10, 0.1, image_size=(64, 64)))
+    with pytest.raises(Exception, match="static_rgb is 128x128"):
+        run_episode(loop, sample_instance(load_task("pick_block"), 0), time_limit=0.3)
