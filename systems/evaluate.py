@@ -1,0 +1,787 @@
+"""Evaluate a policy in closed loop: ``sdp-drake eval``.
+
+* Success rate per task, mean +- std over seeds (the paper's tables), as JSON and Markdown.
+  Episode ``i`` of seed ``s`` uses the task instance of :func:`~sdp_drake.systems.collect.episode_seed`
+  ``(s, i)`` (collection uses the same derivation: keep evaluation seeds apart from the seeds
+  the training data was collected with) and the policy's sampler is seeded from it too, so
+  results do not depend on the number of workers.
+* ``checkpoint="expert"`` runs the scripted expert through the same pipeline.
+* Chain mode (CALVIN-style): chains of 5 instructions in one scene without reset.
+* Visual generalisation: an unseen object as the task's block, or distractor objects.
+* Per-episode artefacts: skill timeline PNG (with the expert's ground truth), camera video
+  with the skill overlaid, Meshcat HTML recording.
+* Skill analysis: agreement (after the best one-to-one matching) and NMI between the router's
+  skills and the expert's; forced-skill experiments through the ``skill_override`` input.
+
+Workers (``spawn`` processes) each build their own diagrams, as in :mod:`.collect`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sdp_drake.analysis import (
+    format_mean_std, markdown_table, mean_std, normalized_mutual_information, plot_skill_timeline,
+    skill_agreement, write_video,
+)
+from sdp_drake.models import MODELS_DIR
+from sdp_drake.skills import NUM_SKILLS, SKILLS
+
+EXPERT = "expert"
+GENERALIZATIONS: dict[str, str | None] = {
+    "none": None,
+    "unseen": str(MODELS_DIR / "scenarios" / "unseen_object.yaml"),
+    "distractors": str(MODELS_DIR / "scenarios" / "distractors.yaml"),
+}
+CHAIN_LENGTH = 5
+# Tasks that can follow each other in one scene (pick_block leaves the block in the hand and
+# block_in_drawer / two_blocks_in_bin are chains of their own).
+CHAIN_TASKS: tuple[str, ...] = ("open_drawer", "close_drawer", "push_block", "rotate_block", "block_in_bin",
+                                "stack_blocks")
+# Distractors: sampled in this table region (x0, x1, y0, y1), this far from blocks and each other.
+DISTRACTOR_REGION = (0.32, 0.66, -0.17, 0.20)
+DISTRACTOR_SPACING = 0.09
+REST_Z = {"orange_cylinder": 0.025 + 1e-4}  # resting height of an object's frame; blocks: half their side
+
+
+# ===================================================================== scenes and instances
+
+@dataclass(frozen=True)
+class Scene:
+    """Which free objects of a scenario play which part.
+
+    ``blocks``: the objects tasks draw their roles from (tasks.yaml's blocks present in the
+    scenario, then novel objects standing in for the missing ones); ``unseen``: those novel
+    stand-ins (the first becomes the task's ``block``); ``distractors``: novel objects beyond
+    that, placed at random at every reset and used by no task.
+    """
+
+    blocks: tuple[str, ...]
+    unseen: tuple[str, ...] = ()
+    distractors: tuple[str, ...] = ()
+
+
+def scene_of(scenario) -> Scene:
+    from sdp_drake.systems.tasks import load_task_file
+
+    known_blocks = load_task_file().blocks
+    free = [o.name for o in scenario.objects if not o.fixed]
+    known = [b for b in known_blocks if b in free]
+    novel = [n for n in free if n not in known_blocks]
+    missing = len(known_blocks) - len(known)
+    return Scene(tuple(known + novel[:missing]), tuple(novel[:missing]), tuple(novel[missing:]))
+
+
+def _swap_colours(text: str, a: str, b: str) -> str:
+    from sdp_drake.systems.tasks import colour_of
+
+    ca, cb = colour_of(a), colour_of(b)
+    return re.sub(rf"\b({re.escape(ca)}|{re.escape(cb)})\b", lambda m: cb if m.group(1) == ca else ca, text)
+
+
+def place_distractors(inst, names: Sequence[str], seed: int) -> dict:
+    """Random poses for ``names``, away from every block of ``inst`` and from a pushed block's path."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from sdp_drake.systems.tasks import BLOCK_SIZE
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xD15]))
+    x0, x1, y0, y1 = DISTRACTOR_REGION
+    taken = [X.translation()[:2] for X in inst.block_poses.values()]
+    pushed = inst.roles.get("block") if inst.spec.success.predicate == "pushed" else None
+    lane = inst.block_poses[pushed].translation()[:2] if pushed else None
+    out = {}
+    for name in names:
+        for _ in range(2000):
+            p = rng.uniform([x0, y0], [x1, y1])
+            if taken and min(np.linalg.norm(p - q) for q in taken) < DISTRACTOR_SPACING:
+                continue
+            if lane is not None and abs(p[0] - lane[0]) < 0.08 and abs(p[1] - lane[1]) < 0.22:
+                continue
+            break
+        else:
+            raise RuntimeError(f"no room for distractor {name!r} on the table")
+        taken.append(p)
+        z = REST_Z.get(name, BLOCK_SIZE / 2 + 1e-4)
+        out[name] = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-math.pi, math.pi)), [p[0], p[1], z])
+    return out
+
+
+def make_instance(spec, seed: int, scene: Scene):
+    """The task instance of ``seed`` in ``scene``: roles drawn from the scene's blocks, the unseen
+    object (if any) as the task's block, distractors placed."""
+    from sdp_drake.systems.tasks import sample_instance
+
+    inst = sample_instance(spec, seed, list(scene.blocks))
+    if scene.unseen and "block" in inst.roles and inst.roles["block"] != scene.unseen[0]:
+        u, old = scene.unseen[0], inst.roles["block"]
+        roles = {r: (u if o == old else old if o == u else o) for r, o in inst.roles.items()}
+        poses = dict(inst.block_poses)
+        poses[u], poses[old] = inst.block_poses[old], inst.block_poses[u]
+        inst = replace(inst, roles=roles, block_poses=poses, instruction=_swap_colours(inst.instruction, old, u))
+    if scene.distractors:
+        inst = replace(inst, block_poses={**inst.block_poses, **place_distractors(inst, scene.distractors, seed)})
+    return inst
+
+
+# ===================================================================== closed loops per process
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """What every worker needs to build its closed loops (pickles)."""
+
+    checkpoint: str                 # "expert" or a policy checkpoint path
+    scenario: str | None = None     # scenario YAML; None: the default scene
+    time_limit: float | None = None  # overrides every task's limit
+    threads: int = 1                # torch threads per worker
+
+    @property
+    def is_expert(self) -> bool:
+        return self.checkpoint == EXPERT
+
+
+_LOOPS: dict[tuple, Any] = {}
+
+
+def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool = True, html: bool = False):
+    """The process's closed loop for ``spec`` (built once, reused across episodes).
+
+    ``expert`` forces the scripted expert (ground-truth runs); cameras are always rendered for
+    a learned policy, and for the expert only when asked (videos)."""
+    from pydrake.geometry import Meshcat
+
+    from sdp_drake.systems.rollout import build_closed_loop, expert_factory
+    from sdp_drake.systems.scenario import load_scenario, scenario_with
+    from sdp_drake.systems.sdp_policy import sdp_policy_factory
+
+    use_expert = spec.is_expert if expert is None else expert
+    cameras = cameras or not use_expert
+    key = (use_expert, spec.checkpoint, spec.scenario, cameras, html)
+    if key not in _LOOPS:
+        scenario = load_scenario(spec.scenario) if spec.scenario else load_scenario()
+        if not cameras:
+            scenario = scenario_with(scenario, render_cameras=False)
+        factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads)
+        _LOOPS[key] = build_closed_loop(scenario, factory, meshcat=Meshcat() if html else None)
+    return _LOOPS[key]
+
+
+def _prepare(loop, instance, policy_seed: int) -> None:
+    from sdp_drake.systems.sdp_policy import SdpPolicy
+
+    if isinstance(loop.policy, SdpPolicy):
+        loop.policy.reseed(policy_seed)
+
+
+def _skills(rows: list[dict]) -> np.ndarray:
+    return np.array([int(round(float(r["skill"][0]))) for r in rows], dtype=np.int64)
+
+
+def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
+    """Ground truth for a learned policy's episode: the expert's skill per tick on the same
+    instance, aligned by time; -1 after the expert's episode ended."""
+    from sdp_drake.systems.rollout import run_episode
+
+    loop = closed_loop(spec, expert=True, cameras=False)
+    result = run_episode(loop, instance, time_limit=spec.time_limit)
+    gt = np.full(n, -1, dtype=np.int64)
+    s = _skills(result.rows)[:n]
+    gt[: len(s)] = s
+    return gt
+
+
+# ===================================================================== single episodes
+
+def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want_gt: bool = False,
+                     timeline: str | None = None, video: str | None = None, html: str | None = None) -> dict:
+    """One evaluation episode; returns its JSON record (artefacts are written to the paths given)."""
+    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.rollout import run_episode
+    from sdp_drake.systems.tasks import load_task
+
+    loop = closed_loop(spec, cameras=video is not None, html=html is not None)
+    inst_seed = episode_seed(seed, index)
+    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
+    _prepare(loop, instance, inst_seed)
+    start = time.perf_counter()
+    result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
+    wall = time.perf_counter() - start
+    skills = _skills(result.rows)
+    record: dict[str, Any] = {
+        "task": task, "seed": seed, "index": index, "instance_seed": inst_seed, "instruction": instance.instruction,
+        "roles": instance.roles, "success": bool(result.success), "duration_s": round(result.duration, 3),
+        "wall_s": round(wall, 3), "ticks": len(skills), "skills": skills.tolist(), "artefacts": {},
+    }
+    if want_gt or timeline:
+        gt = skills.copy() if spec.is_expert else expert_labels(spec, instance, len(skills))
+        record["gt_skills"] = gt.tolist()
+    if timeline:
+        period = loop.station.scenario.policy_period
+        status = "success" if result.success else "failure"
+        plot_skill_timeline(np.arange(len(skills)) * period, skills, np.asarray(record["gt_skills"]), timeline,
+                            title=f"{task} (seed {seed}, episode {index}, {status}): {instance.instruction}")
+        record["artefacts"]["timeline"] = timeline
+    if video:
+        rows = result.rows
+        write_video([r["static_rgb"] for r in rows], [r["wrist_rgb"] for r in rows], skills, video,
+                    fps=round(1.0 / loop.station.scenario.policy_period))
+        record["artefacts"]["video"] = video
+    if html:
+        record["artefacts"]["html"] = html
+    return record
+
+
+# ===================================================================== chains (CALVIN-style)
+
+@dataclass(frozen=True)
+class ChainStep:
+    task: str
+    roles: dict[str, str]
+
+
+def sample_chain(rng: np.random.Generator, blocks: Sequence[str], allowed: Sequence[str] = CHAIN_TASKS,
+                 length: int = CHAIN_LENGTH, drawer_open: bool = False) -> list[ChainStep]:
+    """``length`` tasks that one scene can do one after the other: the drawer toggles, a block
+    put in the bin or stacked (top and base) is used no more; no task twice in a row unless it
+    is the only one possible."""
+    from sdp_drake.systems.tasks import load_task
+
+    free = list(blocks)
+    steps: list[ChainStep] = []
+    for _ in range(length):
+        cands = []
+        for name in allowed:
+            roles = load_task(name).roles
+            if name == "open_drawer" and drawer_open or name == "close_drawer" and not drawer_open:
+                continue
+            if len(roles) <= len(free):
+                cands.append(name)
+        if not cands:
+            raise ValueError(f"tasks {list(allowed)} cannot form a chain of {length} in one scene")
+        fresh = [c for c in cands if not steps or c != steps[-1].task]
+        name = str((fresh or cands)[rng.integers(len(fresh or cands))])
+        spec_roles = load_task(name).roles
+        chosen = rng.choice(len(free), size=len(spec_roles), replace=False) if spec_roles else []
+        roles = {r: free[i] for r, i in zip(spec_roles, chosen)}
+        if name in ("block_in_bin", "stack_blocks"):
+            free = [b for b in free if b not in roles.values()]
+        drawer_open = {"open_drawer": True, "close_drawer": False}.get(name, drawer_open)
+        steps.append(ChainStep(name, roles))
+    return steps
+
+
+def chain_seed(seed: int, index: int) -> int:
+    """The seed of chain ``index`` of evaluation seed ``seed`` (apart from episode seeds)."""
+    return int(np.random.SeedSequence([seed, index, 0xC4A1]).generate_state(1, dtype=np.uint32)[0])
+
+
+def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.random.Generator, seed: int):
+    """The instance of a chain step with the world as it is now: predicates that compare to an
+    initial pose (push, rotate) compare to the pose at the start of this subtask."""
+    from sdp_drake.systems.tasks import TaskInstance, colour_of, load_task
+
+    spec = load_task(step.task)
+    poses = {b: world.body_pose(b) for b in blocks}
+    choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
+    if "side" in choices:  # push towards the side with room (the region's y bounds, no block in the way)
+        p = poses[step.roles["block"]].translation()
+        def clear(side: str) -> bool:
+            sign = 1.0 if side == "left" else -1.0
+            if not -0.2 < p[1] + sign * 0.16 < 0.22:
+                return False
+            return not any(abs(q.translation()[0] - p[0]) < 0.07 and 0 < sign * (q.translation()[1] - p[1]) < 0.2
+                           for n, q in poses.items() if n != step.roles["block"])
+        options = [s for s in spec.choices["side"] if clear(s)] or list(spec.choices["side"])
+        choices["side"] = choices["side"] if choices["side"] in options else options[0]
+    template = spec.instructions[rng.integers(len(spec.instructions))]
+    text = template.format(**{r: colour_of(o) for r, o in step.roles.items()}, **choices)
+    return TaskInstance(spec, dict(step.roles), choices, text, poses, world.drawer_opening(), seed)
+
+
+def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None,
+              length: int = CHAIN_LENGTH) -> dict:
+    """Roll out one chain of ``length`` instructions without resetting the world.
+
+    The scene is reset once (layout of ``seed``); then for each subtask the instruction source's
+    text changes (the expert gets the new task and replans from where it is), and the subtask
+    runs until its predicate holds for :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time
+    limit. The chain stops at the first failure. Returns the chain's JSON record."""
+    from sdp_drake.systems.expert import ScriptedExpert
+    from sdp_drake.systems.rollout import SETTLE_TIME
+    from sdp_drake.systems.tasks import WorldView, check_success, load_task, set_initial_state
+
+    station, sim = loop.station, loop.simulator
+    scene = scene_of(station.scenario)
+    rng = np.random.default_rng(seed)
+    steps = sample_chain(rng, scene.blocks, allowed, length)
+    layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
+    context = sim.get_mutable_context()
+    loop.diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
+    world = WorldView(station.plant, plant_context)
+    loop.recorder.rows, loop.recorder.enabled = [], False
+    _prepare(loop, layout, seed)
+    dt = station.scenario.policy_period
+    record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}
+    t = 0.0
+    for j, step in enumerate(steps):
+        inst = _subtask_instance(step, world, scene.blocks, rng, seed)
+        loop.instruction.text = inst.instruction
+        if isinstance(loop.policy, ScriptedExpert):
+            loop.policy.set_task(inst)
+            if j > 0:  # the first subtask initialises at its first chunk, as in run_episode
+                loop.policy.on_initialize(loop.policy.GetMyContextFromRoot(context))
+        if j == 0:
+            sim.Initialize()
+        t_start = t
+        limit = inst.spec.time_limit if time_limit is None else time_limit
+        success_since = None
+        while t < t_start + limit - 1e-9:
+            t = min(t_start + limit, t + dt)
+            sim.AdvanceTo(t)
+            if check_success(world, inst):
+                success_since = t if success_since is None else success_since
+                if t - success_since >= SETTLE_TIME - 1e-9:
+                    break
+            else:
+                success_since = None
+        ok = success_since is not None
+        record["subtasks"].append({"task": step.task, "instruction": inst.instruction, "roles": step.roles,
+                                   "success": ok, "duration_s": round(t - t_start, 3)})
+        if not ok:
+            break
+        record["completed"] += 1
+    record["planned"] = [s.task for s in steps]
+    return record
+
+
+def chain_summary(completed: Sequence[int], length: int = CHAIN_LENGTH) -> dict:
+    """Success rate for 1..length tasks in a row and the average length, of one set of chains."""
+    c = np.asarray(completed, int)
+    return {"in_a_row": [float((c >= k).mean()) for k in range(1, length + 1)], "average_length": float(c.mean())}
+
+
+# ===================================================================== forced skills
+
+def forced_skill_experiment(loop, instance, t_force: float, skills: Sequence[int] = range(NUM_SKILLS),
+                            seed: int = 0) -> list[dict]:
+    """From the state the policy reaches at ``t_force``, force each skill through the
+    ``skill_override`` input and measure the motion of the first chunk computed under it.
+
+    Every branch restarts from the same saved context (and sampler seed). Per skill: the skill
+    the policy reports, the commanded TCP displacement over the chunk, and the executed TCP
+    displacement, rotation and gripper change over the chunk's duration."""
+    from pydrake.systems.analysis import InitializeParams
+    from scipy.spatial.transform import Rotation
+
+    from sdp_drake.actions import R_DOWN
+    from sdp_drake.systems.rollout import run_episode
+    from sdp_drake.systems.sdp_policy import SdpPolicy
+
+    if not isinstance(loop.policy, SdpPolicy):
+        raise ValueError("forced skills need a learned policy (the scripted expert ignores skill_override)")
+    if loop.policy.model.router is None:
+        raise ValueError(f"variant {loop.policy.variant!r} has no router: no skill to force")
+    loop.policy.reseed(seed)
+    run_episode(loop, instance, record=False, time_limit=t_force, stop_on_success=False)
+    sim, station = loop.simulator, loop.station
+    context = sim.get_mutable_context()
+    saved = context.Clone()
+    override = loop.diagram.GetSubsystemByName("skill_override")
+    policy, sd = loop.policy, station.diagram
+    k, dt = policy.chunk_size, station.scenario.policy_period
+
+    def read(ctx) -> tuple[float, np.ndarray, float, np.ndarray]:
+        pctx, sctx = policy.GetMyContextFromRoot(ctx), sd.GetMyContextFromRoot(ctx)
+        return (float(policy.GetOutputPort("chunk_id").Eval(pctx)[0]), sd.GetOutputPort("ee_pose").Eval(sctx).copy(),
+                float(sd.GetOutputPort("gripper_state").Eval(sctx)[0]), policy.GetOutputPort("skill").Eval(pctx).copy())
+
+    def rotation(ee: np.ndarray) -> Rotation:
+        return Rotation.from_rotvec(ee[3:6]) * Rotation.from_matrix(R_DOWN)
+
+    out = []
+    for s in skills:
+        context.SetTimeStateAndParametersFrom(saved)
+        override.get_mutable_source_value(override.GetMyMutableContextFromRoot(context)).SetFromVector([float(s)])
+        policy.on_initialize(policy.GetMyContextFromRoot(context))  # same sampler seed in every branch
+        sim.Initialize(InitializeParams(suppress_initialization_events=True))
+        t = context.get_time()
+        chunk0, _, _, _ = read(context)
+        emitted = None
+        for _ in range(5 * k):  # the next chunk starts when the controller is done with this one
+            t += dt
+            sim.AdvanceTo(t)
+            cid, ee, grip, reported = read(context)
+            if cid != chunk0:
+                chunk = policy.GetOutputPort("action_chunk").Eval(policy.GetMyContextFromRoot(context)).reshape(k, 7)
+                emitted = (t, ee, grip, int(round(reported[0])), chunk)
+                break
+        if emitted is None:
+            raise RuntimeError(f"no new chunk within {5 * k} ticks of t={t_force}")
+        t_e, ee0, g0, reported, chunk = emitted
+        sim.AdvanceTo(t_e + k * dt)
+        _, ee1, g1, _ = read(context)
+        dp = ee1[:3] - ee0[:3]
+        angle = float(np.degrees((rotation(ee1) * rotation(ee0).inv()).magnitude()))
+        norm = float(np.linalg.norm(dp))
+        out.append({
+            "forced": int(s), "forced_name": SKILLS[int(s)], "reported": reported,
+            "emitted_at_s": round(t_e, 3),
+            "commanded_dp": (chunk[-1, :3] - ee0[:3]).round(5).tolist(),
+            "executed_dp": dp.round(5).tolist(),
+            "direction": (dp / norm).round(4).tolist() if norm > 1e-6 else [0.0, 0.0, 0.0],
+            "distance_m": round(norm, 5), "rotation_deg": round(angle, 3), "gripper_change_m": round(g1 - g0, 5),
+        })
+    return out
+
+
+def run_forced_job(spec: PolicySpec, task: str, seed: int, t_force: float) -> dict:
+    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.tasks import load_task
+
+    loop = closed_loop(spec)
+    inst_seed = episode_seed(seed, 0)
+    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
+    rows = forced_skill_experiment(loop, instance, t_force, seed=inst_seed)
+    return {"task": task, "seed": seed, "instance_seed": inst_seed, "instruction": instance.instruction,
+            "t_force": t_force, "branches": rows}
+
+
+# ===================================================================== the pool
+
+def _job(job: tuple) -> tuple[int, dict | None, str | None]:
+    """Run one job in a worker; exceptions come back as text (a diverging episode is counted)."""
+    import traceback
+
+    index, kind, args, kwargs = job
+    try:
+        fn = {"episode": run_eval_episode, "chain": _chain_job, "forced": run_forced_job}[kind]
+        return index, fn(*args, **kwargs), None
+    except Exception:
+        return index, None, traceback.format_exc()
+
+
+def _chain_job(spec: PolicySpec, seed: int, index: int, allowed: Sequence[str]) -> dict:
+    record = run_chain(closed_loop(spec), chain_seed(seed, index), allowed, spec.time_limit)
+    record.update(eval_seed=seed, index=index)
+    return record
+
+
+def _run_jobs(jobs: list[tuple], workers: int, progress: bool) -> list[tuple[int, dict | None, str | None]]:
+    from tqdm import tqdm
+
+    from sdp_drake.systems.collect import _worker_init
+
+    bar = tqdm(total=len(jobs), desc="eval", unit="job", disable=not progress, dynamic_ncols=True)
+    results = []
+    try:
+        if workers == 1 or len(jobs) == 1:
+            for job in jobs:
+                results.append(_job(job))
+                bar.update(1)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            # the pool's __exit__ terminates the workers, on Ctrl-C too
+            with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(os.getpid(),)) as pool:
+                for r in pool.imap_unordered(_job, jobs, chunksize=1):
+                    results.append(r)
+                    bar.update(1)
+    finally:
+        bar.close()
+    return sorted(results, key=lambda r: r[0])
+
+
+# ===================================================================== the evaluation
+
+def resolve_tasks(tasks: Sequence[str]) -> list[str]:
+    """Task names, with ``all`` and ``long_horizon`` expanded; KeyError for an unknown one."""
+    from sdp_drake.systems.tasks import load_task, load_task_file
+
+    out: list[str] = []
+    for t in tasks:
+        names = ([s.name for s in load_task_file().tasks] if t == "all" else
+                 [s.name for s in load_task_file().tasks if s.long_horizon] if t == "long_horizon" else
+                 [load_task(t).name])
+        out += [n for n in names if n not in out]
+    return out
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise FileExistsError(f"{out} exists and is not an empty directory; refusing to overwrite it")
+
+
+def _check_checkpoint(checkpoint: str) -> str:
+    if checkpoint == EXPERT:
+        return EXPERT
+    from sdp_drake.policy.checkpoint import read_metadata
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} does not exist (use a policy .safetensors file or 'expert')")
+    read_metadata(path)  # a file that is not a checkpoint fails here, in one line
+    return str(path.resolve())
+
+
+def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds: Sequence[int], out: str | Path, *,
+             workers: int = 1, generalization: str = "none", scenario: str | Path | None = None, chains: int = 0,
+             chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
+             video: str | None = None, html: bool = False, artifact_episodes: int = 1,
+             skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
+             progress: bool = True) -> dict:
+    """Evaluate ``checkpoint`` (a policy file or ``"expert"``); write ``out/results.json`` and
+    ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
+
+    ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
+    first ``artifact_episodes`` episodes of each task at the first seed.
+    """
+    from sdp_drake.systems.scenario import load_scenario
+
+    out = Path(out)
+    _check_out(out)
+    if episodes < 0 or (episodes == 0 and not chains) or chains < 0 or workers < 1 or not seeds:
+        raise ValueError(f"need episodes >= 1 (or chains >= 1), workers >= 1 and at least one seed; got "
+                         f"episodes={episodes}, chains={chains}, workers={workers}, seeds={list(seeds)}")
+    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct and non-negative, got {list(seeds)}")
+    if generalization not in GENERALIZATIONS:
+        raise KeyError(f"unknown generalization {generalization!r}; choose one of {', '.join(GENERALIZATIONS)}")
+    if scenario is not None and generalization != "none":
+        raise ValueError("give either --scenario or --generalization, not both")
+    if video not in (None, "mp4", "avi"):
+        raise ValueError(f"video format must be mp4 or avi, got {video!r}")
+    task_list = resolve_tasks(tasks) if episodes else []
+    allowed = resolve_tasks(chain_tasks) if chains else []
+    bad = [t for t in allowed if t not in CHAIN_TASKS]
+    if bad:
+        raise ValueError(f"tasks {bad} cannot be chained; chainable: {', '.join(CHAIN_TASKS)}")
+    if chains:
+        sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
+    ckpt = _check_checkpoint(str(checkpoint))
+    scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
+    if scen is not None:
+        load_scenario(scen)
+    if force_skill_at is not None and ckpt == EXPERT:
+        raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
+    spec = PolicySpec(ckpt, scen, time_limit, threads)
+
+    out.mkdir(parents=True, exist_ok=True)
+    art_dir = out / "episodes"
+    jobs: list[tuple] = []
+    for task in task_list:
+        for seed in seeds:
+            for i in range(episodes):
+                kw: dict[str, Any] = {"want_gt": skill_analysis}
+                if seed == seeds[0] and i < artifact_episodes and (timeline or video or html):
+                    art_dir.mkdir(exist_ok=True)
+                    stem = str(art_dir / f"{task}_s{seed}_e{i}")
+                    kw.update(timeline=f"{stem}_timeline.png" if timeline else None,
+                              video=f"{stem}.{video}" if video else None, html=f"{stem}.html" if html else None)
+                jobs.append((len(jobs), "episode", (spec, task, seed, i), kw))
+    for seed in seeds:
+        for i in range(chains):
+            jobs.append((len(jobs), "chain", (spec, seed, i, tuple(allowed)), {}))
+    if force_skill_at is not None:
+        for task in task_list:
+            jobs.append((len(jobs), "forced", (spec, task, seeds[0], float(force_skill_at)), {}))
+
+    start = time.perf_counter()
+    done = _run_jobs(jobs, workers, progress)
+    wall = time.perf_counter() - start
+    errors = [(jobs[i], err) for i, rec, err in done if err is not None]
+    if errors and len(errors) == len(jobs):
+        raise RuntimeError(f"all {len(jobs)} jobs raised; the first:\n{errors[0][1]}")
+    records = {i: rec for i, rec, _ in done if rec is not None}
+    results = _summarise(jobs, records, errors, task_list, list(seeds), episodes, chains, skill_analysis)
+    results["config"] = {
+        "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else _variant(ckpt), "tasks": task_list,
+        "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
+        "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
+        "force_skill_at": force_skill_at,
+    }
+    results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
+    (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    (out / "results.md").write_text(results_markdown(results))
+    return results
+
+
+def _variant(path: str) -> str:
+    from sdp_drake.policy.checkpoint import read_metadata
+
+    return read_metadata(path)["variant"]
+
+
+def _stat(per_seed: dict[int, float]) -> dict:
+    m, s = mean_std(list(per_seed.values()))
+    return {"mean": m, "std": s, "per_seed": {str(k): v for k, v in per_seed.items()}}
+
+
+def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_analysis) -> dict:
+    res: dict[str, Any] = {"tasks": {}, "errors": [{"job": list(j[2][1:]) if j[1] != "episode" else
+                                                    [j[2][1], j[2][2], j[2][3]], "kind": j[1],
+                                                    "traceback": e} for j, e in errors]}
+    from sdp_drake.systems.tasks import load_task
+
+    eps = [records[j[0]] for j in jobs if j[1] == "episode" and j[0] in records]
+    failed_jobs = {(j[2][1], j[2][2], j[2][3]) for j, _ in errors if j[1] == "episode"}
+    for task in task_list:
+        per_seed = {}
+        for seed in seeds:
+            mine = [e for e in eps if e["task"] == task and e["seed"] == seed]
+            n_err = sum(1 for (t, s, _) in failed_jobs if t == task and s == seed)
+            # an episode that raised counts as a failure of the policy's run
+            per_seed[seed] = sum(e["success"] for e in mine) / max(1, len(mine) + n_err)
+        entry = {"long_horizon": load_task(task).long_horizon, "success_rate": _stat(per_seed),
+                 "episodes": [{k: v for k, v in e.items() if k not in ("skills", "gt_skills")}
+                              for e in eps if e["task"] == task]}
+        if skill_analysis:
+            mine = [e for e in eps if e["task"] == task and "gt_skills" in e]
+            pred = np.concatenate([e["skills"] for e in mine]) if mine else np.zeros(0, int)
+            gt = np.concatenate([e["gt_skills"] for e in mine]) if mine else np.zeros(0, int)
+            acc, mapping = skill_agreement(pred, gt)
+            entry["skill_analysis"] = {
+                "agreement": acc, "nmi": normalized_mutual_information(pred, gt),
+                "mapping": {SKILLS[p] if p < NUM_SKILLS else str(p): SKILLS[g] for p, g in mapping.items()},
+                "ticks": int(((pred >= 0) & (gt >= 0)).sum()),
+            }
+        res["tasks"][task] = entry
+    if task_list:
+        res["average"] = _stat({s: float(np.mean([res["tasks"][t]["success_rate"]["per_seed"][str(s)]
+                                                  for t in task_list])) for s in seeds})
+        walls = [e["wall_s"] for e in eps]
+        res["episode_wall_s"] = {"mean": float(np.mean(walls)), "max": float(np.max(walls))} if walls else {}
+    if chains:
+        chain_recs = [records[j[0]] for j in jobs if j[1] == "chain" and j[0] in records]
+        chain_err = {(j[2][1]) for j, _ in errors if j[1] == "chain"}
+        per_seed = {}
+        for seed in seeds:
+            completed = [c["completed"] for c in chain_recs if c["eval_seed"] == seed]
+            completed += [0] * sum(1 for j, _ in errors if j[1] == "chain" and j[2][1] == seed)
+            per_seed[seed] = chain_summary(completed)
+        res["chains"] = {
+            "length": CHAIN_LENGTH, "chains_per_seed": chains,
+            "in_a_row": [_stat({s: per_seed[s]["in_a_row"][k] for s in seeds}) for k in range(CHAIN_LENGTH)],
+            "average_length": _stat({s: per_seed[s]["average_length"] for s in seeds}),
+            "rollouts": chain_recs, "raised": len(chain_err),
+        }
+    forced = [records[j[0]] for j in jobs if j[1] == "forced" and j[0] in records]
+    if forced:
+        res["forced_skill"] = forced
+    return res
+
+
+def results_markdown(res: dict) -> str:
+    """The Markdown report: success table, chains, skill analysis, forced skills."""
+    cfg = res["config"]
+    seeds = cfg["seeds"]
+    lines = [f"# Evaluation of `{Path(cfg['checkpoint']).name}` ({cfg['policy']})", "",
+             f"{cfg['episodes']} episodes per task and seed, seeds {seeds}; generalization: "
+             f"{cfg['generalization']}; scenario: {cfg['scenario'] or 'default'}"
+             f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}.", ""]
+    if res["tasks"]:
+        lines += ["## Success rate (%), mean ± std over seeds", ""]
+        header = ["Task", "Success"] + [f"seed {s}" for s in seeds]
+        rows = []
+        for task, e in res["tasks"].items():
+            per = e["success_rate"]["per_seed"]
+            name = f"{task} (long-horizon)" if e["long_horizon"] else task
+            rows.append([name, format_mean_std(list(per.values()))] + [f"{100 * per[str(s)]:.1f}" for s in seeds])
+        per = res["average"]["per_seed"]
+        rows.append(["**Average**", f"**{format_mean_std(list(per.values()))}**"]
+                    + [f"{100 * per[str(s)]:.1f}" for s in seeds])
+        lines += [markdown_table(header, rows)]
+    if "chains" in res:
+        c = res["chains"]
+        lines += [f"## Chains of {c['length']} instructions ({c['chains_per_seed']} per seed)", "",
+                  "Success rate (%) for k tasks in a row and the average length, mean ± std over seeds.", ""]
+        header = [f"{k}" for k in range(1, c["length"] + 1)] + ["Avg. Len."]
+        row = [format_mean_std(list(s["per_seed"].values())) for s in c["in_a_row"]]
+        row.append(format_mean_std(list(c["average_length"]["per_seed"].values()), percent=False, digits=2))
+        lines += [markdown_table(["Tasks in a row"] + header, [["chains"] + row])]
+    analysed = {t: e["skill_analysis"] for t, e in res["tasks"].items() if "skill_analysis" in e}
+    if analysed:
+        lines += ["## Router skills vs the expert's ground truth", "",
+                  "Agreement after the best one-to-one matching of skills, and normalised mutual information.", ""]
+        rows = [[t, "-" if math.isnan(a["agreement"]) else f"{100 * a['agreement']:.1f}",
+                 "-" if math.isnan(a["nmi"]) else f"{a['nmi']:.3f}", a["ticks"]] for t, a in analysed.items()]
+        lines += [markdown_table(["Task", "Agreement (%)", "NMI", "Ticks"], rows)]
+    for f in res.get("forced_skill", []):
+        lines += [f"## Forced skills: {f['task']} at t = {f['t_force']} s", "", f"Instruction: *{f['instruction']}*", ""]
+        rows = [[b["forced_name"], SKILLS[b["reported"]] if 0 <= b["reported"] < NUM_SKILLS else b["reported"],
+                 *(f"{100 * v:+.1f}" for v in b["executed_dp"]), f"{b['rotation_deg']:.1f}",
+                 f"{1000 * b['gripper_change_m']:+.1f}"] for b in f["branches"]]
+        lines += [markdown_table(["Forced", "Reported", "dx (cm)", "dy (cm)", "dz (cm)", "Rotation (deg)",
+                                  "Gripper (mm)"], rows)]
+    if res.get("errors"):
+        lines += [f"{len(res['errors'])} job(s) raised (counted as failures); see results.json.", ""]
+    return "\n".join(lines)
+
+
+# ===================================================================== command line
+
+def _run_cli(args: argparse.Namespace) -> int:
+    from sdp_drake.cli import CliError
+
+    if not args.tasks and not args.chains:
+        raise CliError("give --tasks (and --episodes), --chains, or both")
+    if args.tasks and args.episodes is None:
+        raise CliError("--tasks needs --episodes")
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise CliError(f"--time-limit must be > 0, got {args.time_limit}")
+    try:
+        res = evaluate(args.checkpoint, args.tasks or [], args.episodes or 0, args.seeds, args.out,
+                       workers=args.workers, generalization=args.generalization, scenario=args.scenario,
+                       chains=args.chains, chain_tasks=args.chain_tasks or CHAIN_TASKS, time_limit=args.time_limit,
+                       timeline=args.timeline, video=args.video, html=args.html,
+                       artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
+                       force_skill_at=args.force_skill_at, threads=args.threads, progress=not args.no_progress)
+    except ValueError as exc:
+        raise CliError(str(exc).splitlines()[0]) from None
+    print((Path(args.out) / "results.md").read_text())
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "eval", help="evaluate a policy checkpoint (or the expert) in closed loop",
+        description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
+                    "mean ± std over seeds, as results.json and results.md in --out.")
+    p.add_argument("--checkpoint", required=True, help="policy .safetensors file, or 'expert'")
+    p.add_argument("--tasks", nargs="+", default=None, help="task names, 'all' or 'long_horizon'")
+    p.add_argument("--episodes", type=int, default=None, help="episodes per task and seed")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    p.add_argument("--out", type=Path, required=True, help="output directory (must not exist or be empty)")
+    p.add_argument("--chains", type=int, default=0, help="chains of 5 instructions per seed (CALVIN-style)")
+    p.add_argument("--chain-tasks", nargs="+", default=None,
+                   help=f"tasks chains draw from (default: {' '.join(CHAIN_TASKS)})")
+    p.add_argument("--generalization", choices=list(GENERALIZATIONS), default="none",
+                   help="none, unseen (purple block as the task's block) or distractors")
+    p.add_argument("--scenario", type=Path, default=None, help="a scenario YAML instead of --generalization")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds per episode/subtask (default: the task's)")
+    p.add_argument("--timeline", action="store_true", help="skill timeline PNG per artefact episode")
+    p.add_argument("--video", choices=["mp4", "avi"], default=None, help="camera video per artefact episode")
+    p.add_argument("--html", action="store_true", help="Meshcat recording (HTML) per artefact episode")
+    p.add_argument("--artifact-episodes", type=int, default=1,
+                   help="artefacts for the first N episodes of each task at the first seed (default 1)")
+    p.add_argument("--skill-analysis", action="store_true",
+                   help="agreement and NMI of the router's skills with the expert's (runs the expert per episode)")
+    p.add_argument("--force-skill-at", type=float, default=None, metavar="T",
+                   help="force each skill at time T (s) in episode 0 of each task and measure the motion")
+    p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(run=_run_cli)
