@@ -75,6 +75,10 @@ class PolicyConfig:
     # --- losses
     orth_gamma: float = 0.01
     skill_label_weight: float = 0.0  # optional CE on ground-truth skill ids (our data only)
+    # Load balancing of the top-1 router (Switch Transformer's S * sum_i f_i P_i, as MoDE uses
+    # for its experts). Not in the paper; without it the router collapsed onto one skill in
+    # our runs (all 1600 samples of 200 steps routed to "move up"). 0 disables it.
+    router_balance_weight: float = 0.01
     # --- normalisation of actions / proprioception: "minmax" -> [-1, 1], or "meanstd"
     normalization: str = "minmax"
     # --- augmentation (train only)

@@ -181,6 +181,9 @@ class SdpModel(nn.Module):
             out["orth"] = orthogonality_loss(cond.prompts)
             loss = loss + self.cfg.orth_gamma * out["orth"]
             out["skill_index"] = cond.router.index.detach()
+            if self.cfg.router_balance_weight > 0:
+                out["balance"] = router_balance_loss(cond.router.scores, cond.router.index)
+                loss = loss + self.cfg.router_balance_weight * out["balance"]
             labels = batch.get("skills")
             if self.cfg.skill_label_weight > 0 and labels is not None:
                 ce = nn.functional.cross_entropy(cond.router.logits, labels, ignore_index=-1, reduction="sum")
@@ -258,6 +261,20 @@ class SdpModel(nn.Module):
 
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+def router_balance_loss(scores: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """S * sum_i f_i P_i: f_i the fraction of the batch routed to skill i (no gradient), P_i
+    the mean router probability of skill i. Equals 1 for uniform routing, S for a collapse."""
+    num = scores.shape[-1]
+    counts = torch.bincount(index, minlength=num).to(scores.dtype)
+    total = torch.tensor(float(index.numel()), dtype=scores.dtype, device=scores.device)
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        # f over the global batch; DDP's gradient average then makes the local P_i global too,
+        # so N processes take the same step as one process on the concatenated batch.
+        torch.distributed.all_reduce(counts)
+        torch.distributed.all_reduce(total)
+    return num * (counts / total * scores.mean(0)).sum()
 
 
 def build_model(cfg: PolicyConfig, proprio_dim: int, normalizers: dict[str, Normalizer] | None = None) -> SdpModel:

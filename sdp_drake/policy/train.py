@@ -225,11 +225,11 @@ def train(
             bar.update(1)
             bar.set_postfix(loss=f"{loss_value:.4f}")
         if done % cfg.log_every == 0 or done == cfg.steps:
-            stats = torch.tensor([sums.get(k, 0.0) for k in ("loss", "sm", "orth", "skill_ce")] + usage.tolist(),
+            stats = torch.tensor([sums.get(k, 0.0) for k in ("loss", "sm", "orth", "skill_ce", "balance")] + usage.tolist(),
                                  dtype=torch.float64)
             if world > 1:
                 torch.distributed.all_reduce(stats)
-                stats[:4] /= world
+                stats[:5] /= world
             now = time.perf_counter()
             entry = {
                 "step": done,
@@ -239,9 +239,11 @@ def train(
             }
             if "orth" in sums:
                 entry["orth"] = stats[2].item() / count
-                entry["skill_usage"] = [int(x) for x in stats[4:].tolist()]
+                entry["skill_usage"] = [int(x) for x in stats[5:].tolist()]
             if "skill_ce" in sums:
                 entry["skill_ce"] = stats[3].item() / count
+            if "balance" in sums:
+                entry["balance"] = stats[4].item() / count
             log["entries"].append(entry)
             sums, count, t_last = {}, 0, now
             usage.zero_()

@@ -90,3 +90,17 @@ def test_prompt_ensemble_uses_all_skills_and_templates() -> None:
     assert not torch.allclose(sdp.prompts.text_features, one.prompts.text_features)
     cos = one.prompts.text_features @ one.prompts.text_features.T
     assert cos[3, 6] > 0.8  # "move up" vs "move down": why L_orth is needed
+
+
+def test_router_balance_loss_is_one_when_uniform_and_s_when_collapsed():
+    import pytest
+    import torch
+
+    from sdp_drake.policy.model import router_balance_loss
+
+    uniform = torch.full((16, 8), 1 / 8)
+    index = torch.arange(16) % 8
+    assert float(router_balance_loss(uniform, index)) == pytest.approx(1.0)
+    collapsed = torch.zeros(16, 8)
+    collapsed[:, 3] = 1.0
+    assert float(router_balance_loss(collapsed, torch.full((16,), 3))) == pytest.approx(8.0)
