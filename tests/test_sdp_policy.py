@@ -9,6 +9,9 @@ from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.sdp_policy import PolicyLayoutError, SdpPolicy, sdp_policy_factory
 from sdp_drake.systems.tasks import load_task, sample_instance
 
+# An untrained policy commands targets out of reach; the controller's warnings are expected.
+pytestmark = pytest.mark.filterwarnings("ignore::sdp_drake.systems.controller.ControllerWarning")
+
 
 def tiny(proprio_dim=8, **overrides):
     return SdpModel(make_config("tiny", "sdp", **overrides), proprio_dim).eval()
