@@ -72,7 +72,28 @@ class ArmKinematics:
         J_W = np.vstack([R @ J[:3], R @ J[3:]])
         return R @ X_BT.translation + self._p_WB, R @ X_BT.rotation, J_W
 
-    def ik(
+    def ik(self, p_WT: np.ndarray, R_WT: np.ndarray, q_seed: np.ndarray, *, restarts: int = 6,
+           **options) -> IkResult:
+        """Joint angles that put the TCP at ``(p_WT, R_WT)``, near ``q_seed`` (see :meth:`_solve`).
+
+        When the warm-started solve fails, it is repeated from ``restarts`` perturbations of the
+        seed (deterministic: the same call gives the same answer) and the best result is kept:
+        from some seeds the damped least squares stalls a few millimetres short of a reachable
+        target (seen in the two-blocks-in-bin task), and a nearby start gets past it.
+        """
+        best = self._solve(p_WT, R_WT, q_seed, **options)
+        if best.success:
+            return best
+        rng = np.random.default_rng(12345)
+        for _ in range(restarts):
+            trial = self._solve(p_WT, R_WT, np.asarray(q_seed, float) + rng.normal(0.0, 0.3, 6), **options)
+            if trial.success:
+                return trial
+            if trial.position_error + trial.rotation_error < best.position_error + best.rotation_error:
+                best = trial
+        return best
+
+    def _solve(
         self,
         p_WT: np.ndarray,
         R_WT: np.ndarray,
