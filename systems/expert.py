@@ -30,6 +30,8 @@ LINEAR_SPEED = {"translate": 0.15, "move up": 0.08, "move down": 0.08}
 ANGULAR_SPEED = math.radians(60.0)
 GRIPPER_SPEED = 0.08
 GRASP_OPENING = 0.075
+# The expert gives up after this many consecutive chunks the controller rejected.
+MAX_REJECTED_CHUNKS = 10
 # Waypoints of rest added after the gripper closes or opens, for the grasp to settle.
 GRIPPER_DWELL = 3
 
@@ -292,6 +294,8 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._last: Waypoint | None = None
         self._goal: tuple[Waypoint, str] | None = None   # the segment in progress
         self.done = False
+        self.failed = False     # gave up: the rollout may stop the episode early
+        self._rejected = 0      # consecutive chunks the controller could not execute
 
     def set_task(self, instance: TaskInstance) -> None:
         if instance.spec.expert not in PLANS:
@@ -302,7 +306,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         if self._instance is None:
             raise RuntimeError("ScriptedExpert.set_task() must be called before simulating")
         self._segments = list(PLANS[self._instance.spec.expert](self._instance))
-        self._queue, self._goal, self.done = [], None, False
+        self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0
         self._last = self._measured_waypoint(self._world(context))
 
     def _measured_waypoint(self, world: WorldView) -> Waypoint:
@@ -317,7 +321,12 @@ class ScriptedExpert(ChunkedPolicySystem):
 
     def compute_chunk(self, context: Context):
         world = self._world(context)
-        if self.status_port.Eval(context)[2] != 0 and self._goal is not None:
+        rejected = self.status_port.Eval(context)[2] != 0
+        self._rejected = self._rejected + 1 if rejected else 0
+        if self._rejected >= MAX_REJECTED_CHUNKS:
+            # e.g. a block knocked off the table: its pose is out of reach, retrying is futile
+            self.failed = True
+        if rejected and self._goal is not None:
             # The controller rejected our last chunk and holds still: resume the segment in
             # progress from where the arm actually is (the rest of the plan follows as before).
             goal, skill = self._goal

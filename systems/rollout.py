@@ -163,6 +163,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
                 break
         else:
             success_since = None
+            if getattr(loop.policy, "failed", False):  # the expert gave up
+                break
     success = success_since is not None
     if recording:
         station.visualizer.StopRecording()
