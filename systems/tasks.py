@@ -48,7 +48,7 @@ class TaskSpec:
 
 @dataclass
 class TaskFile:
-    block_region: list[float] = field(default_factory=lambda: [0.36, 0.6, -0.13, 0.15])
+    block_region: list[float] = field(default_factory=lambda: [0.36, 0.56, -0.13, 0.15])
     blocks: list[str] = field(default_factory=list)
     tasks: list[TaskSpec] = field(default_factory=list)
 

@@ -75,3 +75,23 @@ def test_episode_ends_failed_at_the_time_limit(loop):
     inst = sample_instance(load_task("block_in_bin"), seed=1)
     result = run_episode(loop, inst, time_limit=2.0)
     assert not result.success and result.duration == pytest.approx(2.0)
+
+
+def test_blocks_start_fully_on_the_table():
+    """The table's collision box (from its SDF) bounds every sampled block layout."""
+    import re
+
+    from sdp_drake.models import MODELS_DIR
+    from sdp_drake.systems.tasks import BLOCK_SIZE
+
+    sdf = (MODELS_DIR / "scene" / "table.sdf").read_text()
+    pose = [float(v) for v in re.search(r'<collision name="top"><pose>([^<]+)</pose>', sdf).group(1).split()]
+    size = [float(v) for v in re.search(r"<size>([^<]+)</size>", sdf).group(1).split()]
+    x_max, y_max = pose[0] + size[0] / 2, pose[1] + size[1] / 2
+    x_min, y_min = pose[0] - size[0] / 2, pose[1] - size[1] / 2
+    margin = BLOCK_SIZE / np.sqrt(2)  # a block turned by 45 degrees reaches this far
+    for task in task_names():
+        for seed in range(50):
+            for X in sample_instance(load_task(task), seed).block_poses.values():
+                x, y, _ = X.translation()
+                assert x_min + margin < x < x_max - margin and y_min + margin < y < y_max - margin, (task, seed, x, y)

@@ -6,7 +6,7 @@
 #   success:      a predicate of the plant state (systems/tasks.py) and its parameters
 #   expert:       the scripted expert's plan (systems/expert.py)
 # Blocks are placed at random (uniform in `block_region`, yaw in [-45, 45] deg, 9 cm apart).
-block_region: [0.36, 0.60, -0.13, 0.15]   # x_min, x_max, y_min, y_max (m, world)
+block_region: [0.36, 0.56, -0.13, 0.15]   # x_min, x_max, y_min, y_max (m, world); the table ends at x = 0.6
 blocks: [red_block, green_block, blue_block, yellow_block]
 tasks:
   - name: pick_block
