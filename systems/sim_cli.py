@@ -43,6 +43,9 @@ def _run(args: argparse.Namespace) -> int:
     from sdp_drake.systems.tasks import TaskSpec, SuccessSpec, match_instruction, sample_instance
 
     matched = match_instruction(args.instruction)
+    if matched is None and checkpoint == "expert":
+        raise CliError(f"the scripted expert only follows the tasks' instructions (see `sdp-drake tasks`), "
+                       f"not {args.instruction!r}")
     if matched is None:
         print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`); "
               f"it is tokenised like any text and the rollout runs for {args.time_limit or 30:g} s with no success check")
