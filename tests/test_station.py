@@ -120,3 +120,16 @@ def test_scenario_without_wrist_camera_is_rejected(tmp_path):
     text = DEFAULT_SCENARIO.read_text().replace("name: wrist", "name: hand")
     with pytest.raises(ScenarioError, match="wrist"):
         load_scenario(_write(tmp_path, text))
+
+
+@pytest.mark.parametrize("broken, named", [("policy_period:", "policy_perod"), ("objects/red_block.sdf", "no_such.sdf")])
+def test_collect_with_a_bad_scenario_prints_one_line_and_writes_nothing(tmp_path, capsys, broken, named):
+    from sdp_drake.cli import main
+
+    bad = DEFAULT_SCENARIO.read_text().replace(broken, "policy_perod:" if broken.endswith(":") else "objects/no_such.sdf")
+    path = _write(tmp_path, bad)
+    out = tmp_path / "demos.hdf5"
+    assert main(["collect", "--task", "pick_block", "--episodes", "1", "--out", str(out), "--scenario", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and named in err[0]
+    assert not out.exists() and not (tmp_path / "demos.hdf5.parts").exists()
