@@ -15,13 +15,15 @@ import torch
 from pydrake.systems.framework import Context
 
 from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 
 PROPRIO_LAYOUT = ("joint_states", "gripper_states")   # what the station's `proprioception` port is
 CAMERA_LAYOUT = ("agentview_rgb", "eye_in_hand_rgb")  # static, wrist: what the station records
 
-SHIPPED_CHECKPOINT: Path = Path(__file__).resolve().parent.parent / "checkpoints" / "sdp_default.safetensors"
+# The trained default policy, committed so that `sdp-drake sim` works out of the box.
+SHIPPED_CHECKPOINT: Path = MODELS_DIR / "checkpoints" / "sdp_default.safetensors"
 
 
 class PolicyLayoutError(ValueError):
