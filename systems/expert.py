@@ -90,10 +90,6 @@ def _grasp_yaw(X: RigidTransform, current_yaw: float) -> float:
     return min(options, key=lambda o: abs(o - current_yaw))
 
 
-def move_to(p_fn: Callable[[WorldView, Waypoint], np.ndarray]) -> Target:
-    return lambda w, last: replace(last, p=np.asarray(p_fn(w, last), float))
-
-
 def above_object(name: str, height: float, body: str | None = None, offset=(0.0, 0.0, 0.0)) -> Target:
     def target(w: WorldView, last: Waypoint) -> Waypoint:
         X = w.body_pose(name, body)

@@ -70,10 +70,6 @@ class ChunkedPolicySystem(LeafSystem):
     def on_initialize(self, context: Context) -> None:
         """Called before the first chunk of a rollout (subclasses reset episode memory)."""
 
-    def hold_chunk(self, context: Context) -> np.ndarray | None:
-        """A chunk to use before the first inference (None: the first update infers)."""
-        return None
-
     # -- helpers for subclasses -----------------------------------------------------------
     def read_image(self, port, context: Context) -> np.ndarray:
         """The RGB pixels (H, W, 3) uint8 of an ImageRgba8U input."""

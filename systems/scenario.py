@@ -92,12 +92,6 @@ class Scenario:
     objects: list[ObjectConfig] = field(default_factory=list)
     render_cameras: bool = True
 
-    def object(self, name: str) -> ObjectConfig:
-        for obj in self.objects:
-            if obj.name == name:
-                return obj
-        raise KeyError(f"scenario has no object {name!r}; it has {[o.name for o in self.objects]}")
-
 
 DEFAULT_SCENARIO: Path = MODELS_DIR / "scenarios" / "default.yaml"
 
@@ -131,8 +125,7 @@ def check_scenario(scenario: Scenario, origin: str = "scenario") -> None:
         if obj.name in seen:
             raise ScenarioError(f"{origin}: object {obj.name!r} appears twice")
         seen.add(obj.name)
-        for url in (obj.file,):
-            resolve_model_url(url, origin=f"{origin}: object {obj.name!r}")
+        resolve_model_url(obj.file, origin=f"{origin}: object {obj.name!r}")
     resolve_model_url(scenario.table, origin=f"{origin}: table")
 
 
