@@ -85,7 +85,12 @@ class PolicyConfig:
     aug_shift: int = 4  # pixels of random shift (pad + random crop), 0 disables
     aug_color: float = 0.1  # strength of brightness/contrast jitter, 0 disables
     # --- optimisation
-    lr: float = 1e-4
+    # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
+    # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
+    # allows in an hour, converges much further this way than at a constant 1e-4.
+    lr: float = 3e-4
+    lr_warmup_steps: int = 200
+    lr_schedule: str = "cosine"  # "cosine" or "constant"
     betas: tuple[float, float] = (0.9, 0.95)
     weight_decay: float = 0.05
     ema_decay: float = 0.999
@@ -128,6 +133,8 @@ class PolicyConfig:
             raise ValueError(f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
         if self.normalization not in ("minmax", "meanstd"):
             raise ValueError(f"unknown normalization {self.normalization!r}")
+        if self.lr_schedule not in ("cosine", "constant"):
+            raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
         if len(self.camera_keys) != 2:
@@ -182,6 +189,7 @@ _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
         max_instruction_tokens=12,
         batch_size=8,
         steps=20,
+        lr_warmup_steps=2,
         checkpoint_every=5,
         log_every=5,
     ),

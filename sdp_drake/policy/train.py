@@ -87,6 +87,17 @@ def make_optimizer(model: nn.Module, cfg: PolicyConfig) -> torch.optim.Optimizer
     return torch.optim.AdamW(groups, lr=cfg.lr, betas=tuple(cfg.betas))
 
 
+def learning_rate(cfg: PolicyConfig, step: int) -> float:
+    """The learning rate of optimiser step `step` (0-based): linear warm-up, then cosine to 0."""
+    if step < cfg.lr_warmup_steps:
+        return cfg.lr * (step + 1) / cfg.lr_warmup_steps
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    span = max(cfg.steps - cfg.lr_warmup_steps, 1)
+    progress = min((step - cfg.lr_warmup_steps) / span, 1.0)
+    return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
 def train(
     data: Sequence[str | Path],
     out: str | Path,
@@ -207,6 +218,8 @@ def train(
         losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
         opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(cfg, step)
         if cfg.grad_clip > 0:
             nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
         opt.step()
@@ -236,6 +249,7 @@ def train(
                 "loss": stats[0].item() / count,
                 "sm": stats[1].item() / count,
                 "samples_per_s": count * cfg.batch_size / max(now - t_last, 1e-9),
+                "lr": learning_rate(cfg, step),
             }
             if "orth" in sums:
                 entry["orth"] = stats[2].item() / count

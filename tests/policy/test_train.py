@@ -18,6 +18,7 @@ from sdp_drake.cli import main
 from sdp_drake.policy.checkpoint import CheckpointError, load_policy, load_weights_into, read_metadata
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.train import learning_rate
 
 TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
 
@@ -33,6 +34,9 @@ def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsy
     log = json.loads((out / "log.json").read_text())
     assert [e["step"] for e in log["entries"]] == [2, 4, 6]
     assert all(np.isfinite(e["loss"]) for e in log["entries"])
+    # the optimiser ran at the scheduled rate: warm-up of 2 steps, then a cosine to 0 at step 6
+    cfg = make_config("tiny", "sdp", steps=6)
+    assert [e["lr"] for e in log["entries"]] == pytest.approx([learning_rate(cfg, s - 1) for s in (2, 4, 6)])
     assert sum(log["entries"][0]["skill_usage"]) == 2 * 4  # router choices of 2 steps x batch 4
     meta = read_metadata(out / "policy.safetensors")
     assert meta["variant"] == "sdp" and meta["step"] == "6" and meta["format_version"] == "1"
@@ -132,3 +136,18 @@ def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
         assert sd16[k].dtype == sd32[k].dtype
         assert torch.allclose(sd16[k].float(), sd32[k].float(), rtol=2e-3, atol=1e-4), k
     assert main(["train", "--data", str(tmp_path / "nope.hdf5"), "--out", str(tmp_path / "x"), *TINY]) == 2
+
+
+def test_learning_rate_schedule_closed_form() -> None:
+    cfg = make_config("tiny", "sdp", lr=2e-3, lr_warmup_steps=10, steps=110)
+    assert learning_rate(cfg, 0) == pytest.approx(2e-4)  # linear warm-up from lr / warmup
+    assert learning_rate(cfg, 9) == pytest.approx(2e-3)
+    assert learning_rate(cfg, 10) == pytest.approx(2e-3)  # cosine starts at the peak
+    assert learning_rate(cfg, 60) == pytest.approx(1e-3)  # half way down: cos(pi / 2) = 0
+    assert learning_rate(cfg, 110) == pytest.approx(0.0, abs=1e-12)
+    rates = [learning_rate(cfg, s) for s in range(10, 111)]
+    assert all(a >= b for a, b in zip(rates, rates[1:]))
+    flat = make_config("tiny", "sdp", lr=2e-3, lr_warmup_steps=10, steps=110, lr_schedule="constant")
+    assert learning_rate(flat, 100) == 2e-3
+    with pytest.raises(ValueError, match="lr_schedule"):
+        make_config("tiny", "sdp", lr_schedule="linear")
