@@ -48,3 +48,13 @@ def chunk_from_vector(vector: np.ndarray) -> np.ndarray:
     if v.size == 0 or v.size % ACTION_DIM:
         raise ValueError(f"an action chunk has a multiple of {ACTION_DIM} entries, got {v.size}")
     return v.reshape(-1, ACTION_DIM)
+
+
+def action_error(action: np.ndarray, target: np.ndarray) -> tuple[float, float, float]:
+    """How far ``action`` is from ``target`` (both single actions): the position error (m), the
+    orientation error (rad, the angle of the rotation between the two TCP orientations) and the
+    gripper opening error (m), all non-negative."""
+    p, R, opening = action_to_pose(action)
+    p_target, R_target, opening_target = action_to_pose(target)
+    angle = Rotation.from_matrix(R.T @ R_target).magnitude()
+    return float(np.linalg.norm(p - p_target)), float(angle), abs(opening - opening_target)

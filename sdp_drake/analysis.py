@@ -44,11 +44,7 @@ def plot_skill_timeline(times: Sequence[float], skills: Sequence[int], gt_skills
     step). With ``gt_skills`` (same length; -1 where unknown), a second panel shows the
     ground truth on the same axes. Saved as PNG when ``path`` is given; returns the Figure.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     t = np.asarray(times, float)
     lanes = [("policy", np.asarray(skills, int))]
     if gt_skills is not None:
@@ -74,11 +70,101 @@ def plot_skill_timeline(times: Sequence[float], skills: Sequence[int], gt_skills
     axes[-1, 0].set_xlabel("time (s)")
     if title:
         axes[0, 0].set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def _pyplot():
+    """matplotlib.pyplot, on the Agg backend unless the caller (a notebook) chose one already."""
+    import sys
+
+    import matplotlib
+
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, path: str | Path | None):
+    """Lay out ``fig``; save it as PNG and close it when ``path`` is given. Returns it."""
     fig.tight_layout()
     if path is not None:
         fig.savefig(str(path), dpi=100)
+        _pyplot().close(fig)
+    return fig
+
+
+def plot_router_scores(times: Sequence[float], scores: np.ndarray, path: str | Path | None = None,
+                       title: str | None = None):
+    """The router's 8 skill probabilities against time, stacked (they sum to 1 at each tick);
+    the chosen skill is the widest band at each time."""
+    plt = _pyplot()
+    t, p = np.asarray(times, float), np.asarray(scores, float)
+    if p.shape != (len(t), NUM_SKILLS):
+        raise ValueError(f"scores must be (len(times), {NUM_SKILLS}), got {p.shape}")
+    fig, ax = plt.subplots(figsize=(9, 3))
+    ax.stackplot(t, p.T, labels=SKILLS, colors=SKILL_COLOURS)
+    ax.set_xlim(t[0] if len(t) else 0, t[-1] if len(t) else 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("router probability")
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def cosine_similarity_matrix(x: np.ndarray) -> np.ndarray:
+    """(n, n) cosine similarities of the rows of ``x`` (e.g. the 8 skill prompts p)."""
+    x = np.asarray(x, float)
+    u = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    return u @ u.T
+
+
+def plot_similarity_matrices(matrices: dict[str, np.ndarray], path: str | Path | None = None):
+    """Side-by-side heat maps of skill-by-skill similarity matrices (e.g. prompts before and
+    after training), on one colour scale from -1 to 1, with the mean off-diagonal value."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(matrices), figsize=(4.6 * len(matrices), 4.2), squeeze=False)
+    image = None
+    for ax, (name, m) in zip(axes[0], matrices.items()):
+        m = np.asarray(m, float)
+        image = ax.imshow(m, vmin=-1, vmax=1, cmap="RdBu_r")
+        off = m[~np.eye(len(m), dtype=bool)]
+        ax.set_title(f"{name}\nmean off-diagonal {off.mean():+.2f}", fontsize=10)
+        ax.set_xticks(range(len(m)))
+        ax.set_yticks(range(len(m)))
+        ax.set_xticklabels(SKILLS[: len(m)], rotation=60, ha="right", fontsize=7)
+        ax.set_yticklabels(SKILLS[: len(m)], fontsize=7)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8)
+    if path is not None:
+        fig.savefig(str(path), dpi=100, bbox_inches="tight")
         plt.close(fig)
     return fig
+
+
+def plot_tcp_traces(runs: dict[str, tuple[Sequence[float], np.ndarray, np.ndarray]], mark_time: float | None = None,
+                    path: str | Path | None = None, title: str | None = None):
+    """TCP height and gripper opening against time for several rollouts of one scene, e.g. with
+    and without a forced skill. ``runs[name] = (times, ee_pose (N x 6), gripper opening (N))``;
+    ``mark_time`` draws a vertical line (the moment a skill was forced)."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 4.5), sharex=True)
+    for name, (t, ee, grip) in runs.items():
+        top.plot(t, np.asarray(ee)[:, 2], label=name)
+        bottom.plot(t, np.asarray(grip) * 100, label=name)
+    for ax in (top, bottom):
+        if mark_time is not None:
+            ax.axvline(mark_time, color="k", ls="--", lw=0.8)
+        ax.grid(alpha=0.3)
+    top.set_ylabel("TCP height (m)")
+    bottom.set_ylabel("gripper opening (cm)")
+    bottom.set_xlabel("time (s)")
+    top.legend(fontsize=8)
+    if title:
+        top.set_title(title, fontsize=10)
+    return _finish(fig, path)
 
 
 # -- agreement and mutual information -----------------------------------------------------

@@ -185,10 +185,6 @@ def _prepare(loop, instance, policy_seed: int) -> None:
         loop.policy.reseed(policy_seed)
 
 
-def _skills(rows: list[dict]) -> np.ndarray:
-    return np.array([int(round(float(r["skill"][0]))) for r in rows], dtype=np.int64)
-
-
 def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
     """Ground truth for a learned policy's episode: the expert's skill per tick on the same
     instance, aligned by time; -1 after the expert's episode ended."""
@@ -197,7 +193,7 @@ def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
     loop = closed_loop(spec, expert=True, cameras=False)
     result = run_episode(loop, instance, time_limit=spec.time_limit)
     gt = np.full(n, -1, dtype=np.int64)
-    s = _skills(result.rows)[:n]
+    s = result.skills[:n]
     gt[: len(s)] = s
     return gt
 
@@ -218,7 +214,7 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     start = time.perf_counter()
     result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
     wall = time.perf_counter() - start
-    skills = _skills(result.rows)
+    skills = result.skills
     record: dict[str, Any] = {
         "task": task, "seed": seed, "index": index, "instance_seed": inst_seed, "instruction": instance.instruction,
         "roles": instance.roles, "success": bool(result.success), "duration_s": round(result.duration, 3),
@@ -228,9 +224,8 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
         gt = skills.copy() if spec.is_expert else expert_labels(spec, instance, len(skills))
         record["gt_skills"] = gt.tolist()
     if timeline:
-        period = loop.station.scenario.policy_period
         status = "success" if result.success else "failure"
-        plot_skill_timeline(np.arange(len(skills)) * period, skills, np.asarray(record["gt_skills"]), timeline,
+        plot_skill_timeline(result.times, skills, np.asarray(record["gt_skills"]), timeline,
                             title=f"{task} (seed {seed}, episode {index}, {status}): {instance.instruction}")
         record["artefacts"]["timeline"] = timeline
     if video:

@@ -17,6 +17,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
+from sdp_drake.skills import NUM_SKILLS
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.scenario import Scenario, load_scenario
@@ -55,6 +56,7 @@ class StepRecorder(LeafSystem):
             self._ports[name] = self.DeclareVectorInputPort(name, sd.GetOutputPort(name).size())
         self._ports["action"] = self.DeclareVectorInputPort("action", 7)
         self._ports["skill"] = self.DeclareVectorInputPort("skill", 1)
+        self._ports["skill_scores"] = self.DeclareVectorInputPort("skill_scores", NUM_SKILLS)
         self.DeclarePeriodicPublishEvent(policy.period, 2 * POLICY_OFFSET, self._record)
 
     def _record(self, context: Context) -> None:
@@ -114,6 +116,7 @@ def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFa
             builder.Connect(sd.GetOutputPort(name), recorder.GetInputPort(name))
     builder.Connect(policy.GetOutputPort("current_action"), recorder.GetInputPort("action"))
     builder.Connect(policy.GetOutputPort("skill"), recorder.GetInputPort("skill"))
+    builder.Connect(policy.GetOutputPort("skill_scores"), recorder.GetInputPort("skill_scores"))
     diagram = builder.Build()
     diagram.set_name("closed_loop")
     simulator = Simulator(diagram)
@@ -122,18 +125,40 @@ def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFa
 
 @dataclass
 class EpisodeResult:
+    """One rollout; ``rows`` holds what :class:`StepRecorder` sampled at every policy tick."""
+
     instance: TaskInstance
     success: bool
     duration: float
     rows: list[dict[str, np.ndarray]] = field(default_factory=list)
     init_state: np.ndarray | None = None
+    period: float = 0.1  # seconds between rows
+
+    def series(self, key: str) -> np.ndarray:
+        """The recorded ``key`` (e.g. ``"ee_pose"``, ``"skill_scores"``) stacked over ticks."""
+        if not self.rows:
+            return np.zeros((0,))
+        return np.stack([r[key] for r in self.rows])
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(len(self.rows)) * self.period
+
+    @property
+    def skills(self) -> np.ndarray:
+        """The policy's skill id per tick (-1: none)."""
+        return np.array([int(round(float(r["skill"][0]))) for r in self.rows], dtype=np.int64)
 
 
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
-                stop_on_success: bool = True) -> EpisodeResult:
+                stop_on_success: bool = True, override: tuple[float, int] | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
-    the time limit, and return what happened."""
+    the time limit, and return what happened.
+
+    ``override = (t, skill)`` forces ``skill`` (an index into ``SKILLS``) through the loop's
+    ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
+    is conditioned on it (a learned policy with a router; the expert ignores it)."""
     station, sim = loop.station, loop.simulator
     context = sim.get_mutable_context()
     loop.diagram.SetDefaultContext(context)
@@ -154,7 +179,11 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     limit = instance.spec.time_limit if time_limit is None else time_limit
     dt = station.scenario.policy_period
     t, success_since = 0.0, None
+    override_source = loop.diagram.GetSubsystemByName("skill_override")
     while t < limit - 1e-9:
+        if override is not None and t >= override[0] - 1e-9:
+            override_source.get_mutable_source_value(
+                override_source.GetMyMutableContextFromRoot(context)).SetFromVector([float(override[1])])
         t = min(limit, t + dt)
         sim.AdvanceTo(t)
         if check_success(world, instance):
@@ -170,7 +199,7 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
         station.visualizer.StopRecording()
         station.visualizer.PublishRecording()
         Path(meshcat_html).write_text(station.meshcat.StaticHtml())
-    return EpisodeResult(instance, success, t, loop.recorder.rows, init_state)
+    return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt)
 
 
 def episode_from_result(result: EpisodeResult):
@@ -178,7 +207,7 @@ def episode_from_result(result: EpisodeResult):
     from sdp_drake.demos import Episode
 
     rows = result.rows
-    stack = lambda key: np.stack([r[key] for r in rows])  # noqa: E731
+    stack = result.series
     proprio = stack("proprioception")
     ee = stack("ee_pose")
     T = len(rows)
@@ -189,7 +218,7 @@ def episode_from_result(result: EpisodeResult):
     dones[-1] = 1.0
     return Episode(
         task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
-        actions=stack("action"), skills=stack("skill")[:, 0].round().astype(np.int64),
+        actions=stack("action"), skills=result.skills,
         agentview_rgb=stack("static_rgb"), eye_in_hand_rgb=stack("wrist_rgb"),
         joint_states=proprio[:, :6], gripper_states=proprio[:, 6:8], ee_pos=ee[:, :3], ee_ori=ee[:, 3:6],
         states=stack("plant_state"), rewards=rewards, dones=dones, init_state=result.init_state,

@@ -22,8 +22,10 @@ from sdp_drake.systems.policy_system import ChunkedPolicySystem
 PROPRIO_LAYOUT = ("joint_states", "gripper_states")   # what the station's `proprioception` port is
 CAMERA_LAYOUT = ("agentview_rgb", "eye_in_hand_rgb")  # static, wrist: what the station records
 
-# The trained default policy, committed so that `sdp-drake sim` works out of the box.
+# The trained default policy, committed so that `sdp-drake sim` works out of the box, and the
+# `dp` baseline trained on the same data for the same steps (to swap in, e.g. in notebook 02).
 SHIPPED_CHECKPOINT: Path = MODELS_DIR / "checkpoints" / "sdp_default.safetensors"
+SHIPPED_BASELINE: Path = MODELS_DIR / "checkpoints" / "dp_default.safetensors"
 
 
 class PolicyLayoutError(ValueError):

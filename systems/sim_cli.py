@@ -68,9 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     html = out / "recording.html"
     result = run_episode(loop, instance, meshcat_html=html, time_limit=args.time_limit or spec.time_limit)
 
-    period = loop.station.scenario.policy_period
-    times = np.arange(len(result.rows)) * period
-    skills = np.array([int(r["skill"][0]) for r in result.rows])
+    period, times, skills = result.period, result.times, result.skills
     segments = skill_segments(times, skills)
     timeline = out / "skill_timeline.png"
     plot_skill_timeline(times, skills, path=timeline, title=args.instruction)

@@ -50,11 +50,12 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
 
-from sdp_drake.actions import pose_to_action
+from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
@@ -217,3 +218,56 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     diagram.set_name("station")
     return Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat)
 
+
+def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chunk_id: float,
+                  *, timeout: float = 5.0) -> np.ndarray:
+    """Send one action chunk to a station simulated on its own and run it to the end.
+
+    For a ``simulator`` of ``station.diagram`` itself (no policy connected, e.g. in a notebook):
+    fixes the ``action_chunk`` input to ``chunk`` (``(k, 7)`` or flattened, sdp_drake.actions)
+    and ``chunk_id`` to ``chunk_id``, which must differ from the id the controller consumed last,
+    then advances in steps of the controller period until ``controller_status`` reports this
+    chunk consumed and its trajectory finished (or stopped, for a chunk that failed). Returns
+    that status, ``[ready, chunk id, code]``; raises ``TimeoutError`` when the chunk has not
+    finished ``timeout`` simulated seconds later.
+    """
+    diagram = station.diagram
+    if simulator.get_system() is not diagram:
+        raise ValueError("execute_chunk needs a Simulator of station.diagram itself")
+    context = simulator.get_mutable_context()
+    chunk_port, id_port = diagram.GetInputPort("action_chunk"), diagram.GetInputPort("chunk_id")
+    vector = np.asarray(chunk, float).ravel()
+    if vector.size != chunk_port.size():
+        raise ValueError(f"a chunk for this station has {chunk_port.size()} entries "
+                         f"({chunk_port.size() // ACTION_DIM} targets), got {vector.size}")
+    status_port = diagram.GetOutputPort("controller_status")
+    chunk_id = float(chunk_id)
+    if status_port.Eval(context)[1] == chunk_id:  # (the status depends on no input)
+        raise ValueError(f"chunk_id {chunk_id:g} is the id of the chunk consumed last; use a new one")
+    chunk_port.FixValue(context, vector)
+    id_port.FixValue(context, [chunk_id])
+    step = station.scenario.controller_period
+    t_end = context.get_time() + timeout
+    while context.get_time() < t_end - 1e-9:
+        simulator.AdvanceTo(min(t_end, context.get_time() + step))
+        status = status_port.Eval(context).copy()
+        if status[1] == chunk_id and status[0] == 1.0:
+            return status
+    raise TimeoutError(f"chunk {chunk_id:g} did not finish within {timeout:g} s of simulated time")
+
+
+def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
+    """The camera outputs of ``station.diagram`` in its root ``context``, as arrays.
+
+    Keys are the exported port names in scenario order (``static_rgb``, ``static_depth``, ...):
+    ``*_rgb`` are ``(H, W, 3)`` uint8, ``*_depth`` ``(H, W)`` float32 in metres (``inf`` beyond
+    the camera's far plane). Empty when the scenario does not render its cameras.
+    """
+    images = {}
+    for cam in station.scenario.cameras:
+        for kind in ("rgb", "depth"):
+            name = f"{cam.name}_{kind}"
+            if station.diagram.HasOutputPort(name):
+                data = np.array(station.diagram.GetOutputPort(name).Eval(context).data)
+                images[name] = data[:, :, :3].copy() if kind == "rgb" else data[:, :, 0].copy()
+    return images

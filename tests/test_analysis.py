@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from sdp_drake.analysis import (
-    confusion_matrix, format_mean_std, markdown_table, mean_std, normalized_mutual_information,
-    plot_skill_timeline, skill_agreement, write_video,
+    SKILL_COLOURS, confusion_matrix, cosine_similarity_matrix, format_mean_std, markdown_table, mean_std,
+    normalized_mutual_information, plot_router_scores, plot_similarity_matrices, plot_skill_timeline,
+    plot_tcp_traces, skill_agreement, write_video,
 )
 from sdp_drake.skills import SKILLS
 
@@ -93,6 +94,42 @@ def test_timeline_png(tmp_path):
     assert labels == list(SKILLS)
     with pytest.raises(ValueError):
         plot_skill_timeline(t, skills[:-1])
+
+
+def test_cosine_similarity_closed_form():
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.normal(size=(8, 8)))
+    assert cosine_similarity_matrix(q * rng.uniform(0.1, 5, (8, 1))) == pytest.approx(np.eye(8), abs=1e-12)
+    x = np.array([[1.0, 0.0], [1.0, 1.0], [-2.0, 0.0]])
+    expected = np.array([[1, 1 / math.sqrt(2), -1], [1 / math.sqrt(2), 1, -1 / math.sqrt(2)],
+                         [-1, -1 / math.sqrt(2), 1]])
+    assert cosine_similarity_matrix(x) == pytest.approx(expected)
+
+
+def test_router_scores_plot_colours_follow_the_skills(tmp_path):
+    t = np.arange(20) * 0.1
+    scores = np.zeros((20, 8))
+    scores[:10, 2] = 1.0  # all mass on "open the gripper" (green), then on "move up" (red)
+    scores[10:, 3] = 1.0
+    plot_router_scores(t, scores, path=tmp_path / "scores.png")
+    img = cv2.cvtColor(cv2.imread(str(tmp_path / "scores.png")), cv2.COLOR_BGR2RGB).astype(float) / 255
+    h, w, _ = img.shape
+    left, right = img[h // 2, int(w * 0.25)], img[h // 2, int(w * 0.6)]
+    assert left == pytest.approx(SKILL_COLOURS[2], abs=0.02) and right == pytest.approx(SKILL_COLOURS[3], abs=0.02)
+    with pytest.raises(ValueError, match="scores must be"):
+        plot_router_scores(t, scores[:, :7])
+
+
+def test_similarity_and_trace_plots_write_pngs(tmp_path):
+    fig = plot_similarity_matrices({"before": np.ones((8, 8)), "after": np.eye(8)}, path=tmp_path / "sim.png")
+    titles = [ax.get_title() for ax in fig.axes[:2]]
+    assert "+1.00" in titles[0] and "+0.00" in titles[1]  # mean off-diagonal similarity
+    t = np.arange(10) * 0.1
+    ee = np.zeros((10, 6))
+    ee[:, 2] = np.linspace(0.1, 0.3, 10)
+    plot_tcp_traces({"free": (t, ee, np.full(10, 0.02))}, mark_time=0.5, path=tmp_path / "tcp.png")
+    for name in ("sim.png", "tcp.png"):
+        assert cv2.imread(str(tmp_path / name)) is not None
 
 
 @pytest.mark.parametrize("suffix", [".avi", ".mp4"])

@@ -49,3 +49,24 @@ def test_wrong_image_size_is_reported():
     loop = build_closed_loop(policy_factory=lambda st: SdpPolicy(tiny(), 10, 0.1, image_size=(64, 64)))
     with pytest.raises(Exception, match="static_rgb is 128x128"):
         run_episode(loop, sample_instance(load_task("pick_block"), 0), time_limit=0.3)
+
+
+def test_override_from_a_time_and_recorded_scores():
+    loop = build_closed_loop(policy_factory=sdp_policy_factory(tiny(), seed=1))
+    inst = sample_instance(load_task("pick_block"), seed=0)
+    free = run_episode(loop, inst, time_limit=2.0)
+    free_skills = [int(r["skill"][0]) for r in free.rows]
+    forced_skill = next(s for s in range(8) if s not in free_skills[1:])  # one the router did not choose
+    forced = run_episode(loop, inst, time_limit=2.0, override=(1.0, forced_skill))
+    skills = [int(r["skill"][0]) for r in forced.rows]
+    t_switch = next(i for i, s in enumerate(skills) if s == forced_skill) * loop.station.scenario.policy_period
+    # same seed, same rollout until the override; the first chunk computed after 1.0 s obeys it
+    assert skills[:10] == free_skills[:10]
+    assert 1.0 <= t_switch <= 2.0 and set(skills[round(t_switch / 0.1):]) == {forced_skill}
+    # the recorder keeps the router's scores; unforced, the reported skill is their argmax
+    for row in free.rows[1:]:
+        assert row["skill_scores"].sum() == pytest.approx(1.0, abs=1e-5)
+        assert int(row["skill"][0]) == int(np.argmax(row["skill_scores"]))
+    # the next episode starts unforced again (the override is reset with the context)
+    again = run_episode(loop, inst, time_limit=2.0)
+    assert [int(r["skill"][0]) for r in again.rows] == free_skills

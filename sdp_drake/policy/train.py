@@ -98,6 +98,14 @@ def learning_rate(cfg: PolicyConfig, step: int) -> float:
     return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
+def initial_model(cfg: PolicyConfig, proprio_dim: int, seed: int = 0,
+                  normalizers: dict[str, Normalizer] | None = None) -> SdpModel:
+    """The untrained model a run with ``seed`` starts from (e.g. to compare the skill prompts
+    before and after training)."""
+    torch.manual_seed(seed)
+    return SdpModel(cfg, proprio_dim, normalizers)
+
+
 def train(
     data: Sequence[str | Path],
     out: str | Path,
@@ -144,8 +152,7 @@ def train(
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
 
     dataset = DemoDataset.from_files(data, cfg, normalizers)
-    torch.manual_seed(seed)
-    model = SdpModel(cfg, dataset.proprio_dim, dataset.normalizers).to(device)
+    model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
     opt = make_optimizer(model, cfg)
     ema = Ema(model, cfg.ema_decay)
     start = 0

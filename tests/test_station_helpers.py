@@ -1,0 +1,54 @@
+"""Tests of the station helpers used by notebook 01: execute_chunk, camera_images, action_error."""
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from sdp_drake.actions import action_error
+from sdp_drake.systems.scenario import load_scenario
+from sdp_drake.systems.station import build_station, camera_images, execute_chunk
+from sdp_drake.systems.tasks import load_task, sample_instance, set_initial_state
+
+
+@pytest.fixture(scope="module")
+def station():
+    return build_station(load_scenario())
+
+
+def _start(station):
+    sim = Simulator(station.diagram)
+    ctx = sim.get_mutable_context()
+    set_initial_state(station.plant, station.plant.GetMyMutableContextFromRoot(ctx),
+                      sample_instance(load_task("pick_block"), seed=0), np.asarray(station.scenario.home_q))
+    d = station.diagram
+    here = np.r_[d.GetOutputPort("ee_pose").Eval(ctx), d.GetOutputPort("gripper_state").Eval(ctx)[0]]
+    return sim, ctx, here
+
+
+def test_execute_chunk_reaches_the_target(station):
+    sim, ctx, here = _start(station)
+    target = here + np.r_[0.0, 0.0, 0.05, 0.0, 0.0, 0.0, -0.03]
+    status = execute_chunk(station, sim, np.tile(target, 10), chunk_id=1)
+    assert list(status) == [1.0, 1.0, 0.0]
+    reached = np.r_[station.diagram.GetOutputPort("ee_pose").Eval(ctx), station.diagram.GetOutputPort("gripper_state").Eval(ctx)[0]]
+    position, rotation, opening = action_error(reached, target)
+    assert position < 5e-3 and rotation < np.radians(2) and opening < 2e-3
+    with pytest.raises(ValueError, match="consumed last"):
+        execute_chunk(station, sim, np.tile(target, 10), chunk_id=1)
+    with pytest.raises(ValueError, match="70 entries"):
+        execute_chunk(station, sim, target, chunk_id=2)
+    unreachable = np.tile(here + np.r_[5.0, 0, 0, 0, 0, 0, 0], 10)
+    assert execute_chunk(station, sim, unreachable, chunk_id=2)[2] == 1.0  # PlanStatus.UNREACHABLE
+
+
+def test_camera_images_are_arrays(station):
+    sim, ctx, _ = _start(station)
+    images = camera_images(station, ctx)
+    assert list(images) == ["static_rgb", "static_depth", "wrist_rgb", "wrist_depth"]
+    assert images["static_rgb"].shape == (128, 128, 3) and images["static_rgb"].dtype == np.uint8
+    assert images["wrist_depth"].shape == (128, 128) and images["wrist_depth"].dtype == np.float32
+
+
+def test_action_error():
+    a = np.array([0.4, 0.0, 0.2, 0.0, 0.0, 0.0, 0.05])
+    b = a + np.r_[0.0, 0.0, 0.1, 0.0, 0.0, 0.3, -0.03]
+    np.testing.assert_allclose(action_error(a, b), [0.1, 0.3, 0.03])
