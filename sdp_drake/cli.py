@@ -19,6 +19,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "train": "sdp_drake.policy.train",
     "eval": "sdp_drake.systems.evaluate",
     "sim": "sdp_drake.systems.sim_cli",
+    "compare": "sdp_drake.comparison",
 }
 
 
