@@ -20,6 +20,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "eval": "sdp_drake.systems.evaluate",
     "sim": "sdp_drake.systems.sim_cli",
     "compare": "sdp_drake.comparison",
+    "skill-report": "sdp_drake.systems.skill_report",
 }
 
 
