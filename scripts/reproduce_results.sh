@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEMOS=${DEMOS:-30}        # attempts per task (the expert succeeds on all; failures would be dropped)
-STEPS=${STEPS:-4500}      # optimiser steps per policy (batch 32)
+STEPS=${STEPS:-5500}      # optimiser steps per policy (batch 32)
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
