@@ -6,7 +6,8 @@ closes the gripper (by default "move up": lifting before the grasp). Writes, in 
 ``timeline.png`` (router against expert), ``router_scores.png``, ``override.png`` (TCP height
 and gripper opening with and without the forced skill, and the forced run's timeline),
 ``prompts.png`` (the skill prompts' cosine similarities before and after training) and
-``report.json`` with the numbers.
+``report.json`` with the numbers, among them how much the predicted chunk changes when each
+skill is forced on the observation at the forcing time.
 """
 
 from __future__ import annotations
@@ -25,6 +26,18 @@ def grasp_time(times: np.ndarray, gt_skills: np.ndarray) -> float | None:
     """When the expert first closes the gripper (None if it never does in ``gt_skills``)."""
     ticks = np.nonzero(np.asarray(gt_skills) == SKILLS.index("close the gripper"))[0]
     return float(times[ticks[0]]) if len(ticks) else None
+
+
+def skill_sensitivity(model, row: dict[str, np.ndarray], instruction: str, seed: int = 0) -> list[float]:
+    """For one recorded tick, the largest change of the predicted chunk (m for positions, rad
+    for rotation vectors, m for the gripper) when each skill is forced instead of skill 0,
+    with the same sampler noise: how much the policy's actions depend on its skill."""
+    import torch
+
+    chunks = [model.predict_chunk(row["static_rgb"], row["wrist_rgb"], row["proprioception"], instruction,
+                                  skill_override=s, generator=torch.Generator().manual_seed(seed))[0]
+              for s in range(len(SKILLS))]
+    return [float(np.abs(c - chunks[0]).max()) for c in chunks]
 
 
 def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, seed: int = 0,
@@ -64,6 +77,8 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
 
     t_grasp = grasp_time(free.times, gt)
     t_force = t_grasp if t_grasp is not None else free.duration / 2
+    sensitivity = skill_sensitivity(model, free.rows[min(int(round(t_force / free.period)), len(free.rows) - 1)],
+                                    instruction, seed)
     forced = run_episode(loop, instance, time_limit=free.duration, override=(t_force, SKILLS.index(force)),
                          stop_on_success=False)
     trace = lambda r: (r.times, r.series("ee_pose"), r.series("gripper_state")[:, 0])  # noqa: E731
@@ -82,6 +97,8 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
         "agreement": agreement, "nmi": normalized_mutual_information(free.skills, gt),
         "mapping": {SKILLS[a]: SKILLS[b] for a, b in mapping.items()},
         "grasp_time_s": t_grasp, "forced": force, "forced_at_s": t_force, "forced_success": forced.success,
+        "forced_max_tcp_gap_m": float(np.abs(forced.series("ee_pose")[:, :3] - free.series("ee_pose")[:, :3]).max()),
+        "skill_sensitivity_at_force": dict(zip(SKILLS, sensitivity)),
         "l_orth_before": float(orthogonality_loss(p_before)), "l_orth_after": float(orthogonality_loss(p_after)),
     }
     (out / "report.json").write_text(json.dumps(report, indent=1))

@@ -30,6 +30,9 @@ def test_report_files_and_numbers(tiny_checkpoint, tmp_path, capsys):
     assert 0.0 <= report["agreement"] <= 1.0 and 0.0 <= report["nmi"] <= 1.0
     # no grasp within 1.5 s: the skill is forced half-way through the free rollout
     assert report["grasp_time_s"] is None and report["forced_at_s"] == pytest.approx(report["duration_s"] / 2)
+    # the random tiny policy's actions depend on the forced skill (its skill FFN weights are not 0)
+    sens = report["skill_sensitivity_at_force"]
+    assert list(sens) == list(SKILLS) and sens[SKILLS[0]] == 0.0 and max(sens.values()) > 1e-3
 
 
 def test_report_input_errors(tiny_checkpoint, tmp_path):
