@@ -86,11 +86,15 @@ def _pyplot():
     return plt
 
 
-def _finish(fig, path: str | Path | None):
-    """Lay out ``fig``; save it as PNG and close it when ``path`` is given. Returns it."""
-    fig.tight_layout()
+def _finish(fig, path: str | Path | None, tight: bool = True):
+    """Lay out ``fig``; save it as PNG and close it when ``path`` is given. Returns it.
+
+    ``tight=False`` for figures whose layout tight_layout cannot handle (a colour bar shared by
+    several axes): they are cropped to their content when saved instead."""
+    if tight:
+        fig.tight_layout()
     if path is not None:
-        fig.savefig(str(path), dpi=100)
+        fig.savefig(str(path), dpi=100, bbox_inches=None if tight else "tight")
         _pyplot().close(fig)
     return fig
 
@@ -138,10 +142,7 @@ def plot_similarity_matrices(matrices: dict[str, np.ndarray], path: str | Path |
         ax.set_xticklabels(SKILLS[: len(m)], rotation=60, ha="right", fontsize=7)
         ax.set_yticklabels(SKILLS[: len(m)], fontsize=7)
     fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8)
-    if path is not None:
-        fig.savefig(str(path), dpi=100, bbox_inches="tight")
-        plt.close(fig)
-    return fig
+    return _finish(fig, path, tight=False)
 
 
 def plot_tcp_traces(runs: dict[str, tuple[Sequence[float], np.ndarray, np.ndarray]], mark_time: float | None = None,

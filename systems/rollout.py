@@ -179,11 +179,13 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     limit = instance.spec.time_limit if time_limit is None else time_limit
     dt = station.scenario.policy_period
     t, success_since = 0.0, None
-    override_source = loop.diagram.GetSubsystemByName("skill_override")
+    pending_override = override
     while t < limit - 1e-9:
-        if override is not None and t >= override[0] - 1e-9:
-            override_source.get_mutable_source_value(
-                override_source.GetMyMutableContextFromRoot(context)).SetFromVector([float(override[1])])
+        if pending_override is not None and t >= pending_override[0] - 1e-9:
+            source = loop.diagram.GetSubsystemByName("skill_override")
+            source.get_mutable_source_value(source.GetMyMutableContextFromRoot(context)).SetFromVector(
+                [float(pending_override[1])])
+            pending_override = None  # set once; it holds until the next reset
         t = min(limit, t + dt)
         sim.AdvanceTo(t)
         if check_success(world, instance):

@@ -31,7 +31,7 @@ def _run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} exists and is not empty; choose another --out")
-    checkpoint = _resolve_checkpoint(args.checkpoint)
+    checkpoint = resolve_checkpoint(args.checkpoint)
     if not args.instruction.strip():
         raise CliError("--instruction is empty")
 
@@ -87,7 +87,8 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.success or matched is None else 1
 
 
-def _resolve_checkpoint(value: str | None) -> Path | str:
+def resolve_checkpoint(value: str | None) -> Path | str:
+    """The checkpoint a `--checkpoint` value names: "expert", a file, or (None) the shipped one."""
     from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
 
     if value == "expert":

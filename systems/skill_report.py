@@ -107,10 +107,10 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
 
 def _run(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
-    from sdp_drake.systems.sim_cli import _resolve_checkpoint
+    from sdp_drake.systems.sim_cli import resolve_checkpoint
 
     try:
-        report = skill_report(_resolve_checkpoint(args.checkpoint), args.instruction, args.out, seed=args.seed,
+        report = skill_report(resolve_checkpoint(args.checkpoint), args.instruction, args.out, seed=args.seed,
                               force=args.force, time_limit=args.time_limit)
     except ValueError as exc:
         raise CliError(str(exc)) from None
