@@ -3,6 +3,11 @@
 # demonstrations of the 9 tasks, sdp / lcdp / dp trained on them at the default preset, each
 # evaluated on the same seeds, and the shipped checkpoints exported.
 #
+# Training has two stages, as the README's table was made: STEPS steps for each variant (sdp
+# with the paper's unsupervised router), then a warm restart (--init) of sdp and lcdp for
+# FT_STEPS more steps with a fresh schedule, sdp now with the router supervised by the expert's
+# skill labels (skill_label_weight 0.05, the default). dp keeps its first-stage weights.
+#
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
 #
@@ -11,7 +16,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEMOS=${DEMOS:-30}        # attempts per task (the expert succeeds on all; failures would be dropped)
-STEPS=${STEPS:-5500}      # optimiser steps per policy (batch 32)
+STEPS=${STEPS:-5500}      # first-stage optimiser steps per policy (batch 32)
+FT_STEPS=${FT_STEPS:-6000}  # second-stage steps of sdp and lcdp
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -25,17 +31,27 @@ done
 
 for v in $VARIANTS; do
   if [ -f "runs/$v/train_state.pt" ]; then resume=--resume; else resume=; fi
+  [ "$v" = sdp ] && [ -z "$resume" ] && unsupervised="--set skill_label_weight=0" || unsupervised=
   sdp-drake train --data data/*.hdf5 --variant "$v" --out "runs/$v" --steps "$STEPS" --seed 0 \
-    --fp16-export --no-progress $resume > "logs/train_$v.log" 2>&1 &
+    --fp16-export --no-progress $resume $unsupervised > "logs/train_$v.log" 2>&1 &
+done
+wait
+
+for v in sdp lcdp; do
+  if [ -f "runs/${v}_ft/train_state.pt" ]; then start="--resume"; else start="--init runs/$v"; fi
+  [ "$v" = sdp ] && [ "$start" != --resume ] && labels="--set skill_label_weight=0.05" || labels=
+  sdp-drake train --data data/*.hdf5 --variant "$v" --out "runs/${v}_ft" --steps "$FT_STEPS" --seed 1 \
+    --fp16-export --no-progress $start $labels > "logs/train_${v}_ft.log" 2>&1 &
 done
 wait
 
 for v in $VARIANTS; do
-  [ -f "results/$v/results.json" ] || sdp-drake eval --checkpoint "runs/$v/policy.safetensors" --tasks all \
+  run="runs/$v"; [ -d "runs/${v}_ft" ] && run="runs/${v}_ft"
+  [ -f "results/$v/results.json" ] || sdp-drake eval --checkpoint "$run/policy.safetensors" --tasks all \
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "results/$v"
 done
 
-cp runs/sdp/policy.safetensors models/checkpoints/sdp_default.safetensors
-cp runs/sdp/log.json models/checkpoints/sdp_default.log.json
+cp runs/sdp_ft/policy.safetensors models/checkpoints/sdp_default.safetensors
+cp runs/sdp_ft/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md

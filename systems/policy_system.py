@@ -26,7 +26,7 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from sdp_drake.actions import ACTION_DIM
 from sdp_drake.skills import NUM_SKILLS
-from sdp_drake.systems.station import POLICY_OFFSET
+from sdp_drake.systems.station import POLICY_OFFSET, rgb_pixels
 
 
 class ChunkedPolicySystem(LeafSystem):
@@ -73,7 +73,7 @@ class ChunkedPolicySystem(LeafSystem):
     # -- helpers for subclasses -----------------------------------------------------------
     def read_image(self, port, context: Context) -> np.ndarray:
         """The RGB pixels (H, W, 3) uint8 of an ImageRgba8U input."""
-        return np.asarray(port.Eval(context).data)[:, :, :3]
+        return rgb_pixels(port.Eval(context))
 
     def read_skill_override(self, context: Context) -> int:
         if not self.override_port.HasValue(context):

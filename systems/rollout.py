@@ -21,7 +21,7 @@ from sdp_drake.skills import NUM_SKILLS
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.scenario import Scenario, load_scenario
-from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station
+from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
 
 # Seconds the world must stay successful before an episode counts as solved (objects settle).
@@ -65,7 +65,7 @@ class StepRecorder(LeafSystem):
         row = {}
         for name, port in self._ports.items():
             value = port.Eval(context)
-            row[name] = np.array(value.data)[:, :, :3].copy() if name.endswith("rgb") else np.array(value, copy=True)
+            row[name] = rgb_pixels(value) if name.endswith("rgb") else np.array(value, copy=True)
         self.rows.append(row)
 
 

@@ -256,6 +256,11 @@ def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chu
     raise TimeoutError(f"chunk {chunk_id:g} did not finish within {timeout:g} s of simulated time")
 
 
+def rgb_pixels(image) -> np.ndarray:
+    """A copy of the RGB channels (H, W, 3) uint8 of a Drake ``ImageRgba8U``."""
+    return np.array(image.data)[:, :, :3].copy()
+
+
 def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
     """The camera outputs of ``station.diagram`` in its root ``context``, as arrays.
 
@@ -268,6 +273,6 @@ def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
         for kind in ("rgb", "depth"):
             name = f"{cam.name}_{kind}"
             if station.diagram.HasOutputPort(name):
-                data = np.array(station.diagram.GetOutputPort(name).Eval(context).data)
-                images[name] = data[:, :, :3].copy() if kind == "rgb" else data[:, :, 0].copy()
+                image = station.diagram.GetOutputPort(name).Eval(context)
+                images[name] = rgb_pixels(image) if kind == "rgb" else np.array(image.data)[:, :, 0].copy()
     return images

@@ -74,7 +74,11 @@ class PolicyConfig:
     num_denoise_steps: int = 4  # N_d
     # --- losses
     orth_gamma: float = 0.01
-    skill_label_weight: float = 0.0  # optional CE on ground-truth skill ids (our data only)
+    # Cross-entropy of the router's logits against the expert's skill ids, where the data has
+    # them (ours does, LIBERO files do not: -1 is ignored). Not in the paper, whose router learns
+    # only through the diffusion loss: trained that way ours stayed uniform (0.125 +- 0.001 over
+    # whole episodes) and forcing any skill moved the chunk by < 0.1 mm. 0 gives the paper's router.
+    skill_label_weight: float = 0.05
     # Load balancing of the top-1 router (Switch Transformer's S * sum_i f_i P_i, as MoDE uses
     # for its experts). Not in the paper; without it the router collapsed onto one skill in
     # our runs (all 1600 samples of 200 steps routed to "move up"). 0 disables it.

@@ -6,6 +6,11 @@ Output directory layout::
     OUT/train_state.pt       raw + EMA weights, optimiser, step (for --resume)
     OUT/log.json             config, and per log interval: losses, router skill usage, samples/s
 
+``--init RUN`` starts a new run from the raw and EMA weights (and normalisation statistics)
+of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
+warm restart, e.g. to train longer or with a changed loss weight (``--set``). Fields that
+change the architecture cannot be changed this way (the weights would not load).
+
 All randomness of step s (batch indices, noise levels, noise, augmentation) is drawn from
 generators seeded by (seed, s), so a resumed run repeats exactly what an uninterrupted run
 does, and DDP ranks draw the same global batch and keep their own slice of it:
@@ -116,6 +121,7 @@ def train(
     batch_size: int | None = None,
     seed: int = 0,
     resume: bool = False,
+    init: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     fp16_export: bool = False,
     progress: bool = True,
@@ -124,6 +130,9 @@ def train(
     rank, world = _dist_info()
     out = Path(out)
     state_path = out / STATE_FILE
+    if resume and init is not None:
+        raise ValueError("--resume continues the run in --out; --init starts a new one: pass one of them")
+    base = None
     if resume:
         state = load_train_state(state_path, variant)
         cfg = PolicyConfig.from_dict(state["config"])
@@ -140,9 +149,15 @@ def train(
             values["steps"] = steps
         if batch_size is not None:
             values["batch_size"] = batch_size
-        cfg = make_config(preset, variant, **values)
         normalizers = None
         state = None
+        if init is not None:
+            init = Path(init)
+            base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
+            cfg = PolicyConfig.from_dict({**base["config"], **values})
+            normalizers = {k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()}
+        else:
+            cfg = make_config(preset, variant, **values)
     if cfg.batch_size % world:
         raise ValueError(f"batch size {cfg.batch_size} is not divisible by the {world} DDP processes")
 
@@ -157,6 +172,13 @@ def train(
     ema = Ema(model, cfg.ema_decay)
     start = 0
     log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
+    if base is not None:
+        try:
+            model.load_state_dict(base["model"])
+        except RuntimeError as exc:
+            raise CheckpointError(f"--init {init}: its weights do not fit this config ({exc})") from None
+        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()}
+        log["init"] = {"from": str(init), "step": int(base["step"])}
     if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
@@ -289,6 +311,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--steps", type=int, help="total optimiser steps (default: the preset's)")
     p.add_argument("--preset", choices=PRESETS, default="default")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+    p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
+                   "train_state.pt) with a fresh optimiser and schedule; --set may change loss weights")
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
@@ -316,6 +340,7 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         seed=args.seed,
         resume=args.resume,
+        init=args.init,
         overrides=parse_overrides(args.set),
         fp16_export=args.fp16_export,
         progress=not args.no_progress,

@@ -104,3 +104,24 @@ def test_router_balance_loss_is_one_when_uniform_and_s_when_collapsed():
     collapsed = torch.zeros(16, 8)
     collapsed[:, 3] = 1.0
     assert float(router_balance_loss(collapsed, torch.full((16,), 3))) == pytest.approx(8.0)
+
+
+def test_skill_label_loss_is_the_cross_entropy_of_labelled_rows() -> None:
+    """The supervised-router term against F.nll_loss on the router's own log-softmax: unlabelled
+    rows (-1) contribute nothing, and the sum is divided by the whole local batch."""
+    torch.manual_seed(0)
+    model = SdpModel(make_config("tiny", "sdp", skill_label_weight=0.5, router_balance_weight=0.0), proprio_dim=8)
+    b = 4
+    img = torch.randint(0, 255, (b, 3, 32, 32), dtype=torch.uint8)
+    labels = torch.tensor([2, -1, 5, 5])
+    batch = dict(static=img, wrist=img, proprio=torch.zeros(b, 8), actions=torch.zeros(b, 10, 7),
+                 instruction=["pick up the red block"] * b, skills=labels)
+    sigma, noise = torch.ones(b), torch.zeros(b, 10, 7)
+    out = model(batch, sigma, noise)
+    cond = model.encode(img, img, batch["proprio"], batch["instruction"])
+    logp = cond.router.logits.log_softmax(-1)
+    expected = -(logp[0, 2] + logp[2, 5] + logp[3, 5]) / b
+    assert abs(float(out["skill_ce"] - expected)) < 1e-6
+    no_labels = model({**batch, "skills": torch.full((b,), -1)}, sigma, noise)
+    assert float(no_labels["skill_ce"]) == 0.0
+    assert abs(float(out["loss"] - no_labels["loss"]) - 0.5 * float(expected)) < 1e-5

@@ -81,6 +81,30 @@ def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
         train([demo_file], b, variant="dp", resume=True, steps=5)
 
 
+def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(demo_file, a, "--steps", "3", "--variant", "skill") == 0
+    # --steps 0: the new run saves the state it starts from, which must be a's weights
+    assert _train(demo_file, b, "--steps", "0", "--variant", "skill", "--init", str(a),
+                  "--set", "skill_label_weight=0.5") == 0
+    sa = torch.load(a / "train_state.pt", weights_only=False)
+    sb = torch.load(b / "train_state.pt", weights_only=False)
+    assert sb["step"] == 0 and sb["config"]["skill_label_weight"] == 0.5 != sa["config"]["skill_label_weight"]
+    assert sb["normalizers"] == sa["normalizers"]
+    for k in sa["model"]:
+        assert torch.equal(sa["model"][k], sb["model"][k]), k
+        assert torch.equal(sa["ema"][k], sb["ema"][k]), k
+    assert json.loads((b / "log.json").read_text())["init"] == {"from": str(a), "step": 3}
+    from sdp_drake.policy.train import train
+
+    with pytest.raises(CheckpointError, match="do not fit"):  # an architecture change cannot warm-start
+        train([demo_file], tmp_path / "c", variant="skill", steps=1, init=a, overrides={"width": 48})
+    with pytest.raises(CheckpointError, match="wrong variant"):
+        train([demo_file], tmp_path / "d", variant="dp", steps=1, init=a)
+    with pytest.raises(ValueError, match="one of them"):
+        train([demo_file], a, variant="skill", steps=4, init=a, resume=True)
+
+
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
