@@ -4,9 +4,10 @@
 # evaluated on the same seeds, and the shipped checkpoints exported.
 #
 # Training has two stages, as the README's table was made: STEPS steps for each variant (sdp
-# with the paper's unsupervised router), then a warm restart (--init) of sdp and lcdp for
-# FT_STEPS more steps with a fresh schedule, sdp now with the router supervised by the expert's
-# skill labels (skill_label_weight 0.05, the default). dp keeps its first-stage weights.
+# with the paper's unsupervised router and its L_orth, a mean of cosines), then a warm restart
+# (--init) of sdp and lcdp for FT_STEPS more steps with a fresh schedule, sdp now with the
+# router supervised by the expert's skill labels and the squared-cosine L_orth (both today's
+# defaults). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -31,7 +32,7 @@ done
 
 for v in $VARIANTS; do
   if [ -f "runs/$v/train_state.pt" ]; then resume=--resume; else resume=; fi
-  [ "$v" = sdp ] && [ -z "$resume" ] && unsupervised="--set skill_label_weight=0" || unsupervised=
+  [ "$v" = sdp ] && [ -z "$resume" ] && unsupervised="--set skill_label_weight=0 --set orth_form=cos" || unsupervised=
   sdp-drake train --data data/*.hdf5 --variant "$v" --out "runs/$v" --steps "$STEPS" --seed 0 \
     --fp16-export --no-progress $resume $unsupervised > "logs/train_$v.log" 2>&1 &
 done
@@ -39,7 +40,7 @@ wait
 
 for v in sdp lcdp; do
   if [ -f "runs/${v}_ft/train_state.pt" ]; then start="--resume"; else start="--init runs/$v"; fi
-  [ "$v" = sdp ] && [ "$start" != --resume ] && labels="--set skill_label_weight=0.05" || labels=
+  [ "$v" = sdp ] && [ "$start" != --resume ] && labels="--set skill_label_weight=0.05 --set orth_form=cos2" || labels=
   sdp-drake train --data data/*.hdf5 --variant "$v" --out "runs/${v}_ft" --steps "$FT_STEPS" --seed 1 \
     --fp16-export --no-progress $start $labels > "logs/train_${v}_ft.log" 2>&1 &
 done
@@ -47,8 +48,9 @@ wait
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_ft" ] && run="runs/${v}_ft"
+  [ "$v" = sdp ] && analysis="--skill-analysis --timeline" || analysis=
   [ -f "results/$v/results.json" ] || sdp-drake eval --checkpoint "$run/policy.safetensors" --tasks all \
-    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "results/$v"
+    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
 done
 
 cp runs/sdp_ft/policy.safetensors models/checkpoints/sdp_default.safetensors

@@ -74,6 +74,10 @@ class PolicyConfig:
     num_denoise_steps: int = 4  # N_d
     # --- losses
     orth_gamma: float = 0.01
+    # "cos": the paper's mean of pairwise cosines, which antipodal groups of prompts minimise
+    # as well as orthogonal ones (our first runs ended with 2 directions for 8 skills);
+    # "cos2": the mean of squared cosines, zero only for orthogonal prompts.
+    orth_form: str = "cos2"
     # Cross-entropy of the router's logits against the expert's skill ids, where the data has
     # them (ours does, LIBERO files do not: -1 is ignored). Not in the paper, whose router learns
     # only through the diffusion loss: trained that way ours stayed uniform (0.125 +- 0.001 over
@@ -137,6 +141,8 @@ class PolicyConfig:
             raise ValueError(f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
         if self.normalization not in ("minmax", "meanstd"):
             raise ValueError(f"unknown normalization {self.normalization!r}")
+        if self.orth_form not in ("cos", "cos2"):
+            raise ValueError(f"orth_form must be 'cos' or 'cos2', not {self.orth_form!r}")
         if self.lr_schedule not in ("cosine", "constant"):
             raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         if self.width % self.heads:
@@ -152,6 +158,8 @@ class PolicyConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "PolicyConfig":
         names = {f.name: f for f in dataclasses.fields(cls)}
+        # checkpoints from before a field existed were trained with its then-only behaviour
+        d = {**_FIELDS_ADDED_LATER, **d}
         unknown = set(d) - set(names)
         if unknown:
             raise ValueError(f"unknown config fields: {sorted(unknown)}")
@@ -160,6 +168,9 @@ class PolicyConfig:
             kwargs[k] = tuple(v) if isinstance(v, list) else v
         return cls(**kwargs).validate()
 
+
+# field -> the value that reproduces what the code did before the field was added
+_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos"}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

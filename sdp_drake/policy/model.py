@@ -178,7 +178,7 @@ class SdpModel(nn.Module):
         out: dict[str, torch.Tensor] = {"sm": sm.mean()}
         loss = out["sm"]
         if cond.prompts is not None and cond.router is not None:
-            out["orth"] = orthogonality_loss(cond.prompts)
+            out["orth"] = orthogonality_loss(cond.prompts, self.cfg.orth_form)
             loss = loss + self.cfg.orth_gamma * out["orth"]
             out["skill_index"] = cond.router.index.detach()
             if self.cfg.router_balance_weight > 0:

@@ -42,12 +42,20 @@ class SkillPrompts(nn.Module):
         return self.mlp(self.text_features)
 
 
-def orthogonality_loss(p: torch.Tensor) -> torch.Tensor:
-    """L_orth = (1/n^2) sum_{i != j} cos(p_i, p_j) (the paper's 1/64 for 8 skills).
+def orthogonality_loss(p: torch.Tensor, form: str = "cos") -> torch.Tensor:
+    """L_orth = (1/n^2) sum_{i != j} cos(p_i, p_j) (``form="cos"``: the paper's formula, its 1/64
+    for 8 skills), or the same mean of squared cosines (``form="cos2"``).
 
     The paper's sum runs over all i, j; the diagonal adds the constant n/n^2 (= 1/8) with no
-    gradient, so it is left out: the loss is 0 exactly when the prompts are orthogonal.
+    gradient, so it is left out. The paper's form is not minimised by orthogonal prompts:
+    sum_{i != j} cos = |sum_i u_i|^2 - n, so any unit vectors summing to zero reach its minimum
+    -1/n, two antipodal groups included, which is where our training took the prompts. The
+    squared form is 0 exactly when the prompts are orthogonal.
     """
+    if form not in ("cos", "cos2"):
+        raise ValueError(f"orthogonality form must be 'cos' or 'cos2', not {form!r}")
     u = nn.functional.normalize(p, dim=-1)
     cos = u @ u.T
+    if form == "cos2":
+        cos = cos.square()
     return (cos.sum() - cos.diagonal().sum()) / p.shape[0] ** 2

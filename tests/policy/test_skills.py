@@ -80,6 +80,17 @@ def test_orthogonality_loss() -> None:
     assert abs(orthogonality_loss(p).item() - (full - 8 / 64)) < 1e-5
     same = torch.ones(8, 32)
     assert abs(orthogonality_loss(same).item() - 56 / 64) < 1e-5
+    # squared cosines: the same closed form with cos^2; zero for orthogonal prompts
+    full2 = sum(float(u[i] @ u[j]) ** 2 for i in range(8) for j in range(8)) / 64
+    assert abs(orthogonality_loss(p, "cos2").item() - (full2 - 8 / 64)) < 1e-5
+    assert orthogonality_loss(eye, "cos2").item() < 1e-7
+    # two antipodal groups of 4: the paper's form reaches its minimum -1/8 there, as low as any
+    # configuration gets, while the squared form is at its maximum 56/64
+    v = torch.randn(32)
+    antipodal = torch.stack([v if i % 2 else -v for i in range(8)])
+    assert abs(orthogonality_loss(antipodal).item() + 1 / 8) < 1e-6
+    assert orthogonality_loss(p).item() > -1 / 8 - 1e-6
+    assert abs(orthogonality_loss(antipodal, "cos2").item() - 56 / 64) < 1e-5
 
 
 def test_prompt_ensemble_uses_all_skills_and_templates() -> None:
