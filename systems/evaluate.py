@@ -684,7 +684,8 @@ def results_markdown(res: dict) -> str:
     cfg = res["config"]
     seeds = cfg["seeds"]
     lines = [f"# Evaluation of `{Path(cfg['checkpoint']).name}` ({cfg['policy']})", "",
-             f"{cfg['episodes']} episodes per task and seed, seeds {seeds}; generalization: "
+             (f"{cfg['episodes']} episodes per task and seed" if res["tasks"] else f"{cfg['chains']} chains per seed")
+             + f", seeds {seeds}; generalization: "
              f"{cfg['generalization']}; scenario: {cfg['scenario'] or 'default'}"
              f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}.", ""]
     if res["tasks"]:
