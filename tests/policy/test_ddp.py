@@ -11,8 +11,13 @@ import torch
 
 from sdp_drake.cli import main
 
+# conv_channels: the tiny preset's 8-channel first conv feeds GroupNorm(8, 8), one channel per
+# group, which cancels that conv's bias exactly; its gradient is then rounding noise, which Adam
+# scales to full-size steps that differ with the process layout (measured: 1.2e-5 apart after 3
+# steps, every other parameter within 1e-6). With 16 channels each group has two and the bias
+# has a real gradient.
 ARGS = ["--preset", "tiny", "--variant", "sdp", "--no-progress", "--batch-size", "8", "--steps", "3",
-        "--set", "aug_shift=0", "--set", "aug_color=0", "--set", "dropout=0.0"]
+        "--set", "aug_shift=0", "--set", "aug_color=0", "--set", "dropout=0.0", "--set", "conv_channels=[16, 16]"]
 
 
 def test_two_process_ddp_matches_single_process(demo_file: Path, tmp_path: Path) -> None:
