@@ -144,8 +144,17 @@ def shots(chromium, recording, tmp_path_factory) -> dict[str, np.ndarray]:
     images = {}
     for name, ms in (("early", EARLY_MS), ("late", LATE_MS), ("late_again", LATE_MS)):
         png = out / f"{name}.png"
-        screenshot_html(recording, png, width=WIDTH, height=HEIGHT, virtual_time_ms=ms, timeout_s=90,
-                        user_data_dir=out / f"profile_{name}", chromium=chromium)
+        # Chromium hung past the timeout once in four full-suite runs here (nothing else running;
+        # the same file rendered in seconds right after), so a hang gets one retry in a fresh
+        # profile. A page that renders wrongly still fails the assertions below.
+        for attempt in range(2):
+            try:
+                screenshot_html(recording, png, width=WIDTH, height=HEIGHT, virtual_time_ms=ms, timeout_s=90,
+                                user_data_dir=out / f"profile_{name}_{attempt}", chromium=chromium)
+                break
+            except RuntimeError as exc:
+                if attempt or "ran past" not in str(exc):
+                    raise
         images[name] = _read_rgb(png)
     return images
 
