@@ -82,7 +82,9 @@ class Episode:
     source: str
 
 
-def _instruction(data_group: Any, demo: Any, path: Path) -> str:
+def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
+    """The instruction of one demo: its own `language_instruction` attribute, else the file's
+    LIBERO-style `problem_info`."""
     if "language_instruction" in demo.attrs:
         return str(demo.attrs["language_instruction"])
     info = data_group.attrs.get("problem_info")
@@ -124,7 +126,7 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                 skills = (
                     np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
                 )
-                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, _instruction(data, demo, path), f"{path}:{name}"))
+                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path), f"{path}:{name}"))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
