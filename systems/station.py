@@ -258,7 +258,7 @@ def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chu
 
 def rgb_pixels(image) -> np.ndarray:
     """A copy of the RGB channels (H, W, 3) uint8 of a Drake ``ImageRgba8U``."""
-    return np.array(image.data)[:, :, :3].copy()
+    return np.asarray(image.data)[:, :, :3].copy()  # one copy: np.array would copy twice
 
 
 def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
@@ -274,5 +274,5 @@ def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
             name = f"{cam.name}_{kind}"
             if station.diagram.HasOutputPort(name):
                 image = station.diagram.GetOutputPort(name).Eval(context)
-                images[name] = rgb_pixels(image) if kind == "rgb" else np.array(image.data)[:, :, 0].copy()
+                images[name] = rgb_pixels(image) if kind == "rgb" else np.asarray(image.data)[:, :, 0].copy()
     return images

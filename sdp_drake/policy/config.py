@@ -21,6 +21,7 @@ from typing import Any
 
 VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
+ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
@@ -141,8 +142,8 @@ class PolicyConfig:
             raise ValueError(f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
         if self.normalization not in ("minmax", "meanstd"):
             raise ValueError(f"unknown normalization {self.normalization!r}")
-        if self.orth_form not in ("cos", "cos2"):
-            raise ValueError(f"orth_form must be 'cos' or 'cos2', not {self.orth_form!r}")
+        if self.orth_form not in ORTH_FORMS:
+            raise ValueError(f"orth_form must be one of {ORTH_FORMS}, not {self.orth_form!r}")
         if self.lr_schedule not in ("cosine", "constant"):
             raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         if self.width % self.heads:

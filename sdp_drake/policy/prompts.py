@@ -13,6 +13,7 @@ from torch import nn
 
 from sdp_drake.skills import SKILLS
 
+from .config import ORTH_FORMS
 from .text import FrozenTextEncoder
 
 
@@ -52,8 +53,8 @@ def orthogonality_loss(p: torch.Tensor, form: str = "cos") -> torch.Tensor:
     -1/n, two antipodal groups included, which is where our training took the prompts. The
     squared form is 0 exactly when the prompts are orthogonal.
     """
-    if form not in ("cos", "cos2"):
-        raise ValueError(f"orthogonality form must be 'cos' or 'cos2', not {form!r}")
+    if form not in ORTH_FORMS:
+        raise ValueError(f"orthogonality form must be one of {ORTH_FORMS}, not {form!r}")
     u = nn.functional.normalize(p, dim=-1)
     cos = u @ u.T
     if form == "cos2":
