@@ -174,13 +174,15 @@ def collect_demos(
     progress: bool = True,
     meshcat_html: str | Path | None = None,
     scenario: str | Path | None = None,
+    action_noise: float = 0.0,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
     ``run_episode(task, seed, **kwargs)`` defaults to
     ``sdp_drake.systems.rollout.run_expert_episode``; ``meshcat_html`` is passed to the first
     attempt only, as ``meshcat_html=``; ``scenario`` (a scenario YAML) to every attempt, as
-    ``scenario=``. ``out`` must not exist; its folder must.
+    ``scenario=``; ``action_noise`` (m, > 0 only) as ``action_noise=``. ``out`` must not
+    exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -188,6 +190,8 @@ def collect_demos(
         raise ValueError(f"workers must be >= 1, got {workers}")
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
+    if not action_noise >= 0.0:
+        raise ValueError(f"action_noise must be >= 0, got {action_noise}")
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
     if workers > 1:
@@ -197,13 +201,16 @@ def collect_demos(
             raise ValueError(
                 f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}"
             ) from None
-    common = {"scenario": str(scenario)} if scenario else {}
+    common: dict[str, Any] = {"scenario": str(scenario)} if scenario else {}
+    if action_noise:
+        common["action_noise"] = float(action_noise)
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
     ]
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
-    env_args = {"type": "sdp_drake", "env_name": task, "env_kwargs": {"task": task, "seed": seed}}
+    env_args = {"type": "sdp_drake", "env_name": task,
+                "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise)}}
 
     start = time.perf_counter()
     attempts = successes = errors = 0
@@ -275,6 +282,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--workers must be >= 1, got {args.workers}")
     if args.seed < 0:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
+    if not args.action_noise >= 0.0:
+        raise CliError(f"--action-noise must be >= 0, got {args.action_noise}")
     out: Path = args.out
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite it")
@@ -307,6 +316,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         meshcat_html=args.meshcat_html,
         scenario=args.scenario,
+        action_noise=args.action_noise,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -324,6 +334,14 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     p.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the packaged default scene)")
+    p.add_argument(
+        "--action-noise",
+        type=float,
+        default=0.0,
+        metavar="METRES",
+        help="perturb the expert's executed free-space chunks by a random walk of this std per "
+        "horizontal axis; the recorded actions stay on the plan (DART-style; default 0)",
+    )
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(
         "--run-episode",

@@ -21,7 +21,7 @@ from pydrake.systems.framework import Context
 from scipy.spatial.transform import Rotation, Slerp
 
 from sdp_drake.actions import GRIPPER_MAX_OPENING, R_DOWN, pose_to_action
-from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX
+from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX, SKILLS
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.tasks import BLOCK_SIZE, TaskInstance, WorldView, yaw_mod_90
 
@@ -34,6 +34,14 @@ GRASP_OPENING = 0.075
 MAX_REJECTED_CHUNKS = 10
 # Waypoints of rest added after the gripper closes or opens, for the grasp to settle.
 GRIPPER_DWELL = 3
+# Noise-injected demonstrations (DART-style: the arm is pushed off the plan, the labels stay on
+# it, so a policy sees how to come back). Only chunks made entirely of these skills are
+# perturbed: free-space motion, turning above an object and carrying; near a grasp, a handle
+# or a release the arm returns to the plan.
+PERTURBED_SKILLS = frozenset({"translate", "move up", "yaw"})
+NOISE_MEMORY = 0.5        # the offset of a chunk keeps this fraction of the previous one
+NOISE_Z_SCALE = 0.5       # vertical noise relative to horizontal
+NOISE_MAX_SIGMAS = 2.5    # offsets are clipped to this many sigma (norm)
 
 
 @dataclass(frozen=True)
@@ -292,11 +300,19 @@ class ScriptedExpert(ChunkedPolicySystem):
         self.done = False
         self.failed = False     # gave up: the rollout may stop the episode early
         self._rejected = 0      # consecutive chunks the controller could not execute
+        self.action_noise = 0.0
+        self._rng = np.random.default_rng(0)
+        self._offset = np.zeros(3)
 
-    def set_task(self, instance: TaskInstance) -> None:
+    def set_task(self, instance: TaskInstance, action_noise: float = 0.0) -> None:
+        """The episode to solve; ``action_noise`` (m, per horizontal axis) perturbs the chunks
+        sent to the controller (seeded by the instance), never the recorded actions."""
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
+        if not (action_noise >= 0.0 and math.isfinite(action_noise)):
+            raise ValueError(f"action_noise must be a finite number >= 0, got {action_noise}")
         self._instance = instance
+        self.action_noise = float(action_noise)
 
     def on_initialize(self, context: Context) -> None:
         if self._instance is None:
@@ -304,6 +320,30 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._segments = list(PLANS[self._instance.spec.expert](self._instance))
         self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0
         self._last = self._measured_waypoint(self._world(context))
+        self._rng = np.random.default_rng([self._instance.seed, 1])
+        self._offset = np.zeros(3)
+
+    def executed_chunk(self, chunk: np.ndarray, skills: np.ndarray) -> np.ndarray:
+        """The plan's chunk plus a position offset that ramps from the previous chunk's offset
+        to a new one: a random walk while the chunk is free-space motion or carrying
+        (:data:`PERTURBED_SKILLS`), back to zero otherwise."""
+        if self.action_noise == 0.0:
+            return chunk
+        start = self._offset
+        if all(SKILLS[int(i)] in PERTURBED_SKILLS for i in skills):
+            sigma = self.action_noise * np.array([1.0, 1.0, NOISE_Z_SCALE])
+            new = NOISE_MEMORY * start + self._rng.normal(0.0, sigma)
+            limit = NOISE_MAX_SIGMAS * self.action_noise
+            norm = float(np.linalg.norm(new))
+            if norm > limit:
+                new *= limit / norm
+        else:
+            new = np.zeros(3)
+        ramp = np.arange(1, len(chunk) + 1)[:, None] / len(chunk)
+        out = np.array(chunk, float, copy=True)
+        out[:, :3] += start + ramp * (new - start)
+        self._offset = new
+        return out
 
     def _measured_waypoint(self, world: WorldView) -> Waypoint:
         X = world.tcp_pose()

@@ -9,8 +9,10 @@ inputs
     (the station's 3-vector [ready, executing chunk id, code]).
 outputs
     ``action_chunk`` (7k), ``chunk_id`` (1), ``skill`` (1: the skill behind the current
-    action), ``skill_scores`` (8), ``current_action`` (7: the target the arm heads to during
-    this policy tick; what demonstrations record as the action of the step).
+    action), ``skill_scores`` (8), ``current_action`` (7: the target of this policy tick in the
+    chunk :meth:`compute_chunk` returned; what demonstrations record as the action of the step).
+    A subclass may send the controller a perturbed copy of its chunk (:meth:`executed_chunk`,
+    for noise-injected demonstrations); ``current_action`` stays the unperturbed label.
 
 Every output is served from discrete state, updated by one periodic event at the policy rate:
 a new chunk is computed only when the controller is ready *and* executes our latest chunk,
@@ -45,9 +47,10 @@ class ChunkedPolicySystem(LeafSystem):
         self.status_port = self.DeclareVectorInputPort("controller_status", 3)
 
         k = self.chunk_size
-        # One discrete group: [chunk (7k), chunk_id, tick of emission, scores (8), skills per action (k)]
-        self._layout = {"chunk": slice(0, ACTION_DIM * k)}
-        i = ACTION_DIM * k
+        # One discrete group: [chunk sent (7k), chunk labelled (7k), chunk_id, tick of emission,
+        # scores (8), skills per action (k), tick]
+        self._layout = {"chunk": slice(0, ACTION_DIM * k), "label": slice(ACTION_DIM * k, 2 * ACTION_DIM * k)}
+        i = 2 * ACTION_DIM * k
         for name, n in (("chunk_id", 1), ("emit_tick", 1), ("scores", NUM_SKILLS), ("skills", k), ("tick", 1)):
             self._layout[name] = slice(i, i + n)
             i += n
@@ -69,6 +72,11 @@ class ChunkedPolicySystem(LeafSystem):
 
     def on_initialize(self, context: Context) -> None:
         """Called before the first chunk of a rollout (subclasses reset episode memory)."""
+
+    def executed_chunk(self, chunk: np.ndarray, skills: np.ndarray) -> np.ndarray:
+        """The chunk (k, 7) sent to the controller for the chunk :meth:`compute_chunk` returned;
+        the same chunk unless a subclass perturbs it."""
+        return chunk
 
     # -- helpers for subclasses -----------------------------------------------------------
     def read_image(self, port, context: Context) -> np.ndarray:
@@ -102,7 +110,7 @@ class ChunkedPolicySystem(LeafSystem):
 
     def _calc_current_action(self, context: Context, output: BasicVector) -> None:
         x = context.get_discrete_state(self._state).value()
-        chunk = x[self._layout["chunk"]].reshape(self.chunk_size, ACTION_DIM)
+        chunk = x[self._layout["label"]].reshape(self.chunk_size, ACTION_DIM)
         output.SetFromVector(chunk[self._index_in_chunk(x)])
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
@@ -117,8 +125,10 @@ class ChunkedPolicySystem(LeafSystem):
                 self.on_initialize(context)
             chunk, skills, scores = self.compute_chunk(context)
             chunk = np.asarray(chunk, float).reshape(self.chunk_size, ACTION_DIM)
-            x[L["chunk"]] = chunk.ravel()
-            x[L["skills"]] = np.asarray(skills, float).reshape(self.chunk_size)
+            skills = np.asarray(skills).reshape(self.chunk_size)
+            x[L["label"]] = chunk.ravel()
+            x[L["chunk"]] = np.asarray(self.executed_chunk(chunk, skills), float).reshape(-1)
+            x[L["skills"]] = skills.astype(float)
             x[L["scores"]] = np.asarray(scores, float).reshape(NUM_SKILLS)
             x[L["chunk_id"]] = our_id + 1
             x[L["emit_tick"]] = tick

@@ -152,13 +152,15 @@ class EpisodeResult:
 
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
-                stop_on_success: bool = True, override: tuple[float, int] | None = None) -> EpisodeResult:
+                stop_on_success: bool = True, override: tuple[float, int] | None = None,
+                action_noise: float = 0.0) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
     the time limit, and return what happened.
 
     ``override = (t, skill)`` forces ``skill`` (an index into ``SKILLS``) through the loop's
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
-    is conditioned on it (a learned policy with a router; the expert ignores it)."""
+    is conditioned on it (a learned policy with a router; the expert ignores it).
+    ``action_noise`` (m) perturbs the expert's executed chunks (:meth:`ScriptedExpert.set_task`)."""
     station, sim = loop.station, loop.simulator
     context = sim.get_mutable_context()
     loop.diagram.SetDefaultContext(context)
@@ -166,7 +168,9 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     set_initial_state(station.plant, plant_context, instance, np.asarray(station.scenario.home_q))
     if isinstance(loop.policy, ScriptedExpert):
-        loop.policy.set_task(instance)
+        loop.policy.set_task(instance, action_noise)
+    elif action_noise:
+        raise ValueError("action_noise applies to the scripted expert only")
     loop.instruction.text = instance.instruction
     loop.recorder.rows = []
     loop.recorder.enabled = record
@@ -231,8 +235,9 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       **_ignored):
+                       action_noise: float = 0.0, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
+    With ``action_noise`` > 0 the executed chunks are perturbed and the recorded actions are not.
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
     collection worker builds its own)."""
@@ -242,5 +247,5 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
     loop = _WORKER_LOOPS[key]
     instance = sample_instance(load_task(task), seed)
-    result = run_episode(loop, instance, meshcat_html=meshcat_html)
+    result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise)
     return episode_from_result(result) if result.success else None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import json
 import os
 import signal
 import subprocess
@@ -80,6 +81,11 @@ def fake_episode_slow(task: str, seed: int, **kwargs: Any) -> Episode | None:
 
 def fake_episode_cli(task: str, seed: int, **kwargs: Any) -> Episode | None:
     return fake_episode(task, seed, fail_rate=0.3, **kwargs)
+
+
+def fake_episode_needs_noise(task: str, seed: int, action_noise: float = 0.0, **kwargs: Any) -> Episode | None:
+    """Succeeds only when collect passed ``action_noise=0.02`` through to the episode function."""
+    return fake_episode(task, seed, **kwargs) if action_noise == 0.02 else None
 
 
 def file_arrays(path: Path) -> dict[str, bytes]:
@@ -280,6 +286,15 @@ def _run_cli(args: list[str], cwd: Path = REPO) -> subprocess.CompletedProcess:
                           cwd=cwd, env=_cli_env(), capture_output=True, text=True, timeout=120)
 
 
+def test_cli_passes_action_noise_to_the_episodes_and_records_it(tmp_path: Path) -> None:
+    out = tmp_path / "noisy.hdf5"
+    r = _run_cli(["--task", "fake", "--episodes", "3", "--out", str(out), "--action-noise", "0.02",
+                  "--run-episode", "test_collect:fake_episode_needs_noise", "--no-progress"])
+    assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
+    with h5py.File(out) as f:
+        assert json.loads(f["data"].attrs["env_args"])["env_kwargs"]["action_noise"] == 0.02
+
+
 def test_cli_collects_into_a_new_folder(tmp_path: Path) -> None:
     out = tmp_path / "new" / "deeper" / "d.hdf5"
     r = _run_cli(["--task", "fake", "--episodes", "6", "--out", str(out), "--seed", "2",
@@ -296,6 +311,7 @@ def test_cli_collects_into_a_new_folder(tmp_path: Path) -> None:
         (["--episodes", "0"], "--episodes must be >= 1"),
         (["--workers", "0"], "--workers must be >= 1"),
         (["--seed", "-1"], "--seed must be >= 0"),
+        (["--action-noise", "-0.1"], "--action-noise must be >= 0"),
         (["--run-episode", "no_such_module_xyz:f"], "no_such_module_xyz"),
         (["--run-episode", "test_collect"], "MODULE:FUNCTION"),
         (["--run-episode", "test_collect:nope"], "no function nope"),

@@ -60,15 +60,43 @@ def test_expert_solves_and_labels_its_skills(loop, task):
     # The episode stops once the task holds, which may be before the last "move up".
     assert runs == plan_runs[: len(runs)] and len(runs) >= len(plan_runs) - 1, (runs, plan_runs)
     # The actions are executed: the TCP at the next tick is near the action of this tick.
-    plant = loop.station.plant
-    ctx = plant.CreateDefaultContext()
-    gaps = []
-    for row, nxt in zip(result.rows[:-1], result.rows[1:]):
-        plant.SetPositionsAndVelocities(ctx, nxt["plant_state"])
-        gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation() - row["action"][:3]))
+    gaps = _tcp_gaps(loop, result.rows)
     assert np.median(gaps) < 0.01 and max(gaps) < 0.05, (np.median(gaps), max(gaps))
     # no step skipped or duplicated: one row per policy tick
     assert len(result.rows) == pytest.approx(result.duration / loop.station.scenario.policy_period, abs=1)
+
+
+def _tcp_gaps(loop, rows) -> np.ndarray:
+    """Distance from the TCP at the next tick to the action of this tick, per tick (m)."""
+    plant = loop.station.plant
+    ctx = plant.CreateDefaultContext()
+    gaps = []
+    for row, nxt in zip(rows[:-1], rows[1:]):
+        plant.SetPositionsAndVelocities(ctx, nxt["plant_state"])
+        gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation() - row["action"][:3]))
+    return np.array(gaps)
+
+
+def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
+    """DART-style demonstrations: the arm is pushed off the plan, the labels are the plan's.
+
+    The pick plan depends on the block's pose and the previously commanded waypoint, not on
+    where the arm is, so until the grasp the noisy episode records the very actions of the clean
+    one, while its TCP lags them by more than the controller's tracking alone explains."""
+    inst = sample_instance(load_task("pick_block"), seed=5)
+    clean = run_episode(loop, inst, time_limit=3.0)
+    noisy = run_episode(loop, inst, time_limit=3.0, action_noise=0.025)
+    a_clean, a_noisy = clean.series("action"), noisy.series("action")
+    assert a_clean.shape == a_noisy.shape
+    np.testing.assert_allclose(a_noisy, a_clean, atol=1e-9)
+    g_clean, g_noisy = _tcp_gaps(loop, clean.rows), _tcp_gaps(loop, noisy.rows)
+    assert g_noisy.max() > g_clean.max() + 0.01, (g_noisy.max(), g_clean.max())
+    # bounded: the offset is clipped at 2.5 sigma (62 mm), plus the tracking lag
+    assert g_noisy.max() < 2.5 * 0.025 + g_clean.max() + 0.01
+    again = run_episode(loop, inst, time_limit=3.0, action_noise=0.025)  # seeded by the instance
+    np.testing.assert_allclose(_tcp_gaps(loop, again.rows), g_noisy, atol=1e-6)
+    with pytest.raises(ValueError, match="action_noise"):
+        run_episode(loop, inst, time_limit=0.5, action_noise=-1.0)
 
 
 def test_episode_ends_failed_at_the_time_limit(loop):

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,16 +35,29 @@ class CheckpointError(ValueError):
     """A file is not a policy checkpoint, or does not fit the model it is loaded into."""
 
 
+@contextmanager
+def staged_replace(*paths: Path) -> Iterator[list[Path]]:
+    """Temporary paths beside ``paths`` to write to; on a clean exit each replaces its target.
+
+    The renames come back to back, after every file is complete, so a process killed at any
+    moment leaves complete files that belong together (all old or all new), except within the
+    microseconds between two renames. On an exception the targets are left untouched."""
+    paths = tuple(Path(p) for p in paths)
+    tmps = [p.with_name(f".{p.name}.tmp{os.getpid()}") for p in paths]
+    try:
+        yield tmps
+        for tmp, path in zip(tmps, paths):
+            os.replace(tmp, path)
+    finally:
+        for tmp in tmps:
+            if tmp.exists():
+                tmp.unlink()
+
+
 def atomic_write(path: Path, write: Any) -> None:
     """``write(tmp_path)`` then rename over ``path``: readers never see a partial file."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with staged_replace(Path(path)) as (tmp,):
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def model_metadata(model: SdpModel, step: int) -> dict[str, str]:

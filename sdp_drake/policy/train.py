@@ -31,7 +31,9 @@ from typing import Any, Sequence
 import torch
 from torch import nn
 
-from .checkpoint import CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state
+from .checkpoint import (
+    CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
+)
 from .config import PRESETS, VARIANTS, PolicyConfig, make_config
 from .data import DemoDataset, Normalizer, augment_images
 from .diffusion import sample_training_sigmas
@@ -203,20 +205,22 @@ def train(
     def save(step: int) -> None:
         if rank != 0:
             return
-        save_train_state(
-            state_path,
-            {
-                "model": model.state_dict(),
-                "ema": ema.shadow,
-                "optimizer": opt.state_dict(),
-                "step": step,
-                "variant": cfg.variant,
-                "config": cfg.to_dict(),
-                "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
-                "metadata": model_metadata(model, step),
-            },
-        )
-        save_policy(model, out / POLICY_FILE, state_dict=ema.shadow, step=step, fp16=fp16_export)
+        # Both files staged, then renamed back to back: a kill leaves a matching pair.
+        with staged_replace(state_path, out / POLICY_FILE) as (state_tmp, policy_tmp):
+            save_train_state(
+                state_tmp,
+                {
+                    "model": model.state_dict(),
+                    "ema": ema.shadow,
+                    "optimizer": opt.state_dict(),
+                    "step": step,
+                    "variant": cfg.variant,
+                    "config": cfg.to_dict(),
+                    "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
+                    "metadata": model_metadata(model, step),
+                },
+            )
+            save_policy(model, policy_tmp, state_dict=ema.shadow, step=step, fp16=fp16_export)
         atomic_write(out / LOG_FILE, lambda tmp: tmp.write_text(json.dumps(log, indent=1)))
 
     bar = None

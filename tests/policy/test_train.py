@@ -129,6 +129,25 @@ def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path
     assert log["entries"] == sorted(log["entries"], key=lambda e: e["step"])
 
 
+def test_staged_replace_writes_all_files_or_none(tmp_path: Path) -> None:
+    from sdp_drake.policy.checkpoint import staged_replace
+
+    a, b = tmp_path / "a.pt", tmp_path / "b.safetensors"
+    a.write_text("old a")
+    b.write_text("old b")
+    with pytest.raises(RuntimeError):
+        with staged_replace(a, b) as (ta, tb):
+            ta.write_text("new a")
+            raise RuntimeError("killed while writing the second file")
+    assert (a.read_text(), b.read_text()) == ("old a", "old b")
+    with staged_replace(a, b) as (ta, tb):
+        ta.write_text("new a")
+        tb.write_text("new b")
+        assert (a.read_text(), b.read_text()) == ("old a", "old b")  # nothing visible before the end
+    assert (a.read_text(), b.read_text()) == ("new a", "new b")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["a.pt", "b.safetensors"]  # no temporaries left
+
+
 def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert _train(demo_file, out, "--steps", "1", "--variant", "lcdp") == 0
