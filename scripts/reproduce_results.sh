@@ -7,7 +7,10 @@
 # with the paper's unsupervised router and its L_orth, a mean of cosines), then a warm restart
 # (--init) of sdp and lcdp for FT_STEPS more steps with a fresh schedule, sdp now with the
 # router supervised by the expert's skill labels and the squared-cosine L_orth (both today's
-# defaults). dp keeps its first-stage weights.
+# defaults). A third stage adds noise-injected demonstrations (collect --action-noise: the arm
+# pushed off the expert's plan, the labels on it) of every task and restarts sdp and lcdp from
+# the second stage on all the demonstrations for NOISE_STEPS steps. dp keeps its first-stage
+# weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -19,6 +22,8 @@ cd "$(dirname "$0")/.."
 DEMOS=${DEMOS:-30}        # attempts per task (the expert succeeds on all; failures would be dropped)
 STEPS=${STEPS:-5500}      # first-stage optimiser steps per policy (batch 32)
 FT_STEPS=${FT_STEPS:-6000}  # second-stage steps of sdp and lcdp
+NOISE_STEPS=${NOISE_STEPS:-7000}  # third-stage steps of sdp and lcdp
+NOISE=${NOISE:-0.02}      # metres per horizontal axis of the noise-injected demonstrations
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -46,13 +51,30 @@ for v in sdp lcdp; do
 done
 wait
 
+# Stage 3: noise-injected demonstrations (seed 1: other scenes than the first 270), 60 per block
+# task and 30 per drawer and long-horizon task, then sdp and lcdp on all of them.
+mkdir -p data/noise
+for spec in pick_block:60 block_in_bin:60 stack_blocks:60 push_block:60 rotate_block:60 \
+            block_in_drawer:30 two_blocks_in_bin:30 open_drawer:30 close_drawer:30; do
+  t=${spec%%:*}
+  [ -f "data/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
+    --seed 1 --workers 2 --action-noise "$NOISE" --no-progress
+done
+for v in sdp lcdp; do
+  if [ -f "runs/${v}_noise/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_ft"; fi
+  sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_noise" \
+    --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_noise.log" 2>&1 &
+done
+wait
+
 for v in $VARIANTS; do
-  run="runs/$v"; [ -d "runs/${v}_ft" ] && run="runs/${v}_ft"
+  run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
   [ "$v" = sdp ] && analysis="--skill-analysis --timeline" || analysis=
   [ -f "results/$v/results.json" ] || sdp-drake eval --checkpoint "$run/policy.safetensors" --tasks all \
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
 done
 
+# The shipped sdp checkpoint is the second stage's: the third did not improve sdp (README, Results).
 cp runs/sdp_ft/policy.safetensors models/checkpoints/sdp_default.safetensors
 cp runs/sdp_ft/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
