@@ -14,12 +14,11 @@ from __future__ import annotations
 import argparse
 import json
 
-import h5py
 import numpy as np
 import torch
 
 from sdp_drake.policy.checkpoint import load_policy
-from sdp_drake.policy.data import demo_instruction
+from sdp_drake.policy.data import load_episodes
 from sdp_drake.skills import SKILLS
 
 CLOSE = SKILLS.index("close the gripper")
@@ -29,18 +28,12 @@ def chunk_end_errors(checkpoint: str, data: str, demos: int) -> dict[str, float]
     model = load_policy(checkpoint).eval()
     k = model.chunk_size
     errors: dict[str, list[float]] = {"at_1.5s": [], "before_grasp": []}
-    with h5py.File(data) as h:
-        group = h["data"]
-        for name in sorted(group.keys())[:demos]:
-            d = group[name]
-            instruction = demo_instruction(group, d, data)
-            skills = np.asarray(d["skills"])
-            for key, t in (("at_1.5s", 15), ("before_grasp", int(np.argmax(skills == CLOSE)) - 5)):
-                proprio = np.concatenate([d["obs"][key_][t] for key_ in model.proprio_keys])
-                chunk, _, _ = model.predict_chunk(d["obs"][model.camera_keys[0]][t], d["obs"][model.camera_keys[1]][t],
-                                                  proprio, instruction, generator=torch.Generator().manual_seed(0))
-                expert = np.asarray(d["actions"][min(t + k - 1, len(d["actions"]) - 1)])
-                errors[key].append(float(np.linalg.norm(chunk[-1, :3] - expert[:3])))
+    for ep in load_episodes([data], model.cfg)[:demos]:
+        for key, t in (("at_1.5s", 15), ("before_grasp", int(np.argmax(ep.skills == CLOSE)) - 5)):
+            chunk, _, _ = model.predict_chunk(ep.static[t], ep.wrist[t], ep.proprio[t], ep.instruction,
+                                              generator=torch.Generator().manual_seed(0))
+            expert = ep.actions[min(t + k - 1, len(ep.actions) - 1)]
+            errors[key].append(float(np.linalg.norm(chunk[-1, :3] - expert[:3])))
     return {f"{key}_mm": round(1000 * float(np.median(v)), 1) for key, v in errors.items()}
 
 
