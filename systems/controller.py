@@ -410,6 +410,8 @@ class TrajectoryController(LeafSystem):
     Ports (sizes for the 8 actuated dofs of :func:`sdp_drake.systems.arm.add_arm`):
 
     - input ``action_chunk`` (7 k): the flattened ``(k, 7)`` chunk, sdp_drake.actions convention.
+      With ``execute_steps`` n < k only its first n targets are executed (receding horizon:
+      the producer predicts k actions and re-plans after n, as Diffusion Policy does).
     - input ``chunk_id`` (1): the producer increments it for every new chunk; a value different
       from the last consumed one is a new chunk (the initial "last consumed" value is
       ``initial_chunk_id``, 0 by default, so producers count from 1).
@@ -437,10 +439,14 @@ class TrajectoryController(LeafSystem):
         kinematics: ArmKinematics | None = None,
         initial_chunk_id: float = 0.0,
         sample_dt: float = 1e-3,
+        execute_steps: int | None = None,
     ) -> None:
         super().__init__()
         if not plant.is_finalized():
             raise ValueError("TrajectoryController needs the finalized plant")
+        self.execute_steps = int(chunk_size) if execute_steps is None else int(execute_steps)
+        if not 1 <= self.execute_steps <= chunk_size:
+            raise ValueError(f"execute_steps must be in [1, {chunk_size}] (the chunk size), got {execute_steps}")
         self._kinematics = kinematics if kinematics is not None else ArmKinematics(arm.X_WB)
         self._limits = PathLimits.from_arm(arm)
         self._min_duration = min_duration
@@ -544,7 +550,7 @@ class TrajectoryController(LeafSystem):
         plan = plan_chunk_trajectory(
             self._kinematics,
             self._limits,
-            self._chunk_port.Eval(context),
+            self._chunk_port.Eval(context)[: ACTION_DIM * self.execute_steps],
             q0,
             v0,
             min_duration=self._min_duration,

@@ -146,6 +146,7 @@ class PolicySpec:
     scenario: str | None = None     # scenario YAML; None: the default scene
     time_limit: float | None = None  # overrides every task's limit
     threads: int = 1                # torch threads per worker
+    execute_steps: int | None = None  # actions executed per chunk; None: the scenario's
 
     @property
     def is_expert(self) -> bool:
@@ -168,9 +169,11 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
 
     use_expert = spec.is_expert if expert is None else expert
     cameras = cameras or not use_expert
-    key = (use_expert, spec.checkpoint, spec.scenario, cameras, html)
+    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, cameras, html)
     if key not in _LOOPS:
         scenario = load_scenario(spec.scenario) if spec.scenario else load_scenario()
+        if spec.execute_steps is not None:
+            scenario = scenario_with(scenario, execute_steps=spec.execute_steps)
         if not cameras:
             scenario = scenario_with(scenario, render_cameras=False)
         factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads)
@@ -537,14 +540,15 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
              chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
              video: str | None = None, html: bool = False, artifact_episodes: int = 1,
              skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
-             progress: bool = True) -> dict:
+             execute_steps: int | None = None, progress: bool = True) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``); write ``out/results.json`` and
     ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
 
     ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
-    first ``artifact_episodes`` episodes of each task at the first seed.
+    first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
+    executes the first n actions of every chunk before the policy predicts again.
     """
-    from sdp_drake.systems.scenario import load_scenario
+    from sdp_drake.systems.scenario import load_scenario, scenario_with
 
     out = Path(out)
     _check_out(out)
@@ -568,11 +572,12 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
     ckpt = _check_checkpoint(str(checkpoint))
     scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
-    if scen is not None:
-        load_scenario(scen)
+    base = load_scenario(scen) if scen is not None else load_scenario()
+    if execute_steps is not None:
+        scenario_with(base, execute_steps=execute_steps)  # out of range: ScenarioError here
     if force_skill_at is not None and ckpt == EXPERT:
         raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
-    spec = PolicySpec(ckpt, scen, time_limit, threads)
+    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps)
 
     out.mkdir(parents=True, exist_ok=True)
     art_dir = out / "episodes"
@@ -606,7 +611,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else _variant(ckpt), "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
-        "force_skill_at": force_skill_at,
+        "force_skill_at": force_skill_at, "execute_steps": execute_steps or base.execute_steps or base.chunk_size,
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
@@ -687,7 +692,9 @@ def results_markdown(res: dict) -> str:
              (f"{cfg['episodes']} episodes per task and seed" if res["tasks"] else f"{cfg['chains']} chains per seed")
              + f", seeds {seeds}; generalization: "
              f"{cfg['generalization']}; scenario: {cfg['scenario'] or 'default'}"
-             f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}.", ""]
+             f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}"
+             f"{'; ' + str(cfg['execute_steps']) + ' actions executed per chunk' if cfg.get('execute_steps') else ''}.",
+             ""]
     if res["tasks"]:
         lines += ["## Success rate (%), mean ± std over seeds", ""]
         header = ["Task", "Success"] + [f"seed {s}" for s in seeds]
@@ -744,7 +751,8 @@ def _run_cli(args: argparse.Namespace) -> int:
                        chains=args.chains, chain_tasks=args.chain_tasks or CHAIN_TASKS, time_limit=args.time_limit,
                        timeline=args.timeline, video=args.video, html=args.html,
                        artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
-                       force_skill_at=args.force_skill_at, threads=args.threads, progress=not args.no_progress)
+                       force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
+                       progress=not args.no_progress)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -779,5 +787,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--force-skill-at", type=float, default=None, metavar="T",
                    help="force each skill at time T (s) in episode 0 of each task and measure the motion")
     p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
+    p.add_argument("--execute-steps", type=int, default=None, metavar="N",
+                   help="execute the first N actions of each chunk, then predict again (default: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_cli)

@@ -287,8 +287,12 @@ class ScriptedExpert(ChunkedPolicySystem):
     """The expert as a policy-shaped LeafSystem (ports: :mod:`sdp_drake.systems.policy_system`),
     plus the privileged ``plant_state`` input. Set the episode with :meth:`set_task`."""
 
-    def __init__(self, plant: MultibodyPlant, chunk_size: int, period: float, image_size=(128, 128)):
+    def __init__(self, plant: MultibodyPlant, chunk_size: int, period: float, image_size=(128, 128),
+                 execute_steps: int | None = None):
         super().__init__(chunk_size, period, image_size)
+        # The station's controller executes this many actions of each chunk; the rest are
+        # offered again at the head of the next one.
+        self.execute_steps = chunk_size if execute_steps is None else int(execute_steps)
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
         self.plant_state_port = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
@@ -339,7 +343,7 @@ class ScriptedExpert(ChunkedPolicySystem):
                 new *= limit / norm
         else:
             new = np.zeros(3)
-        ramp = np.arange(1, len(chunk) + 1)[:, None] / len(chunk)
+        ramp = np.minimum(np.arange(1, len(chunk) + 1) / self.execute_steps, 1.0)[:, None]
         out = np.array(chunk, float, copy=True)
         out[:, :3] += start + ramp * (new - start)
         self._offset = new
@@ -376,10 +380,10 @@ class ScriptedExpert(ChunkedPolicySystem):
                 self._queue.append((wp, seg.skill))
             self._last = goal
             self._goal = (goal, seg.skill)
-        if not self._segments and len(self._queue) <= self.chunk_size:
+        if not self._segments and len(self._queue) <= self.execute_steps:
             self.done = True
         take = self._queue[: self.chunk_size]
-        self._queue = self._queue[self.chunk_size:]
+        self._queue = self._queue[self.execute_steps:]
         last_skill = take[-1][1] if take else "move up"
         while len(take) < self.chunk_size:  # the plan is over: hold the last pose
             take.append((self._last, last_skill))

@@ -20,7 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from sdp_drake.skills import NUM_SKILLS
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
-from sdp_drake.systems.scenario import Scenario, load_scenario
+from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
 
@@ -86,7 +86,8 @@ PolicyFactory = Callable[[Station], ChunkedPolicySystem]
 def expert_factory(station: Station) -> ScriptedExpert:
     sc = station.scenario
     static = sc.cameras[[c.name for c in sc.cameras].index("static")]
-    return ScriptedExpert(station.plant, sc.chunk_size, sc.policy_period, (static.width, static.height))
+    return ScriptedExpert(station.plant, sc.chunk_size, sc.policy_period, (static.width, static.height),
+                          executed_steps(sc))
 
 
 def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFactory = expert_factory,

@@ -85,6 +85,9 @@ class Scenario:
     policy_period: float = 0.1
     controller_period: float = 0.01
     chunk_size: int = 10
+    # Actions of each chunk the controller executes before the policy predicts the next one
+    # (Diffusion Policy's action horizon); None: all of them.
+    execute_steps: int | None = None
     arm_base: Pose = field(default_factory=Pose)
     home_q: list[float] = field(default_factory=lambda: [0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
     table: str = "package://sdp_drake_models/scene/table.sdf"
@@ -120,6 +123,9 @@ def check_scenario(scenario: Scenario, origin: str = "scenario") -> None:
             raise ScenarioError(f"{origin}: camera {cam.name!r} image {cam.width}x{cam.height} is too small")
     if scenario.time_step <= 0 or scenario.policy_period < scenario.time_step:
         raise ScenarioError(f"{origin}: need 0 < time_step <= policy_period")
+    if scenario.execute_steps is not None and not 1 <= scenario.execute_steps <= scenario.chunk_size:
+        raise ScenarioError(f"{origin}: execute_steps must be in [1, chunk_size = {scenario.chunk_size}], "
+                            f"got {scenario.execute_steps}")
     seen: set[str] = set()
     for obj in scenario.objects:
         if obj.name in seen:
@@ -138,6 +144,14 @@ def resolve_model_url(url: str, origin: str = "") -> Path:
     return path
 
 
+def executed_steps(scenario: Scenario) -> int:
+    """How many actions of each chunk the station's controller executes."""
+    return scenario.chunk_size if scenario.execute_steps is None else int(scenario.execute_steps)
+
+
 def scenario_with(scenario: Scenario, **changes) -> Scenario:
-    """A copy of ``scenario`` with top-level fields replaced (the original is untouched)."""
-    return dataclasses.replace(scenario, **changes)
+    """A copy of ``scenario`` with top-level fields replaced (the original is untouched),
+    checked like a loaded file."""
+    changed = dataclasses.replace(scenario, **changes)
+    check_scenario(changed, origin=f"scenario with {', '.join(f'{k}={v!r}' for k, v in changes.items())}")
+    return changed

@@ -39,6 +39,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from sdp_drake.analysis import plot_skill_timeline
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
+    from sdp_drake.systems.scenario import ScenarioError, executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
     from sdp_drake.systems.tasks import TaskSpec, SuccessSpec, match_instruction, sample_instance
 
@@ -61,7 +62,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.meshcat:
         print(f"Meshcat: {meshcat.web_url()}")
     factory = expert_factory if checkpoint == "expert" else sdp_policy_factory(checkpoint, seed=args.seed)
-    loop = build_closed_loop(policy_factory=factory, meshcat=meshcat)
+    scenario = load_scenario()
+    if args.execute_steps is not None:
+        try:
+            scenario = scenario_with(scenario, execute_steps=args.execute_steps)
+        except ScenarioError as exc:
+            raise CliError(f"--execute-steps: {exc}") from None
+    loop = build_closed_loop(scenario, policy_factory=factory, meshcat=meshcat)
     if args.meshcat:
         loop.simulator.set_target_realtime_rate(1.0)
     out.mkdir(parents=True, exist_ok=True)
@@ -78,6 +85,7 @@ def _run(args: argparse.Namespace) -> int:
                                     for a, b, s in segments))
     summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
                "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
+               "execute_steps": executed_steps(scenario),
                "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
                           for a, b, s in segments]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -110,5 +118,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="scene layout and sampler seed (default 0)")
     p.add_argument("--time-limit", type=float, default=None,
                    help="seconds of simulated time at most (default: the task's limit; 30 s for other instructions)")
+    p.add_argument("--execute-steps", type=int, default=None, metavar="N",
+                   help="execute the first N actions of each chunk, then predict again (default: all)")
     p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
     p.set_defaults(run=_run)

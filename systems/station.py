@@ -59,7 +59,7 @@ from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
-from sdp_drake.systems.scenario import CameraConfig, Scenario
+from sdp_drake.systems.scenario import CameraConfig, Scenario, executed_steps
 
 RENDERER = "vtk"
 # Policy-shaped systems update this long after each camera sample (see module docstring).
@@ -166,9 +166,10 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
             arm=arm,
             chunk_size=scenario.chunk_size,
             update_period=scenario.controller_period,
-            # A chunk of k targets lasts k policy ticks: it ends two controller periods early,
-            # so that the controller is ready at the policy tick that follows.
-            min_duration=scenario.chunk_size * scenario.policy_period - 2 * scenario.controller_period,
+            # A chunk of n executed targets lasts n policy ticks: it ends two controller periods
+            # early, so that the controller is ready at the policy tick that follows.
+            min_duration=executed_steps(scenario) * scenario.policy_period - 2 * scenario.controller_period,
+            execute_steps=executed_steps(scenario),
         ),
     )
     state_port = plant.get_state_output_port(arm.instance)

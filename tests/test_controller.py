@@ -75,12 +75,13 @@ class Loop:
         return self.controller.GetOutputPort("status").Eval(self.controller.GetMyContextFromRoot(self.root))
 
 
-def build_loop(min_duration: float | None = None) -> Loop:
+def build_loop(min_duration: float | None = None, execute_steps: int | None = None) -> Loop:
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, DT)
     arm = add_arm(plant, Parser(plant), X_WB)
     plant.Finalize()
-    controller = builder.AddSystem(TrajectoryController(plant, arm, K, min_duration=min_duration))
+    controller = builder.AddSystem(TrajectoryController(plant, arm, K, min_duration=min_duration,
+                                                        execute_steps=execute_steps))
     chunk_source = builder.AddSystem(ConstantVectorSource(np.zeros(7 * K)))
     id_source = builder.AddSystem(ConstantVectorSource([0.0]))
     builder.Connect(chunk_source.get_output_port(), controller.GetInputPort("action_chunk"))
@@ -288,6 +289,24 @@ def test_min_duration_makes_a_chunk_last_k_policy_periods(kin: ArmKinematics) ->
     assert loop.status()[0] == 1.0
     position_error, angle_error = pose_error(loop.tcp(), chunk[-1])
     assert position_error < 5e-3 and angle_error < 2.0
+
+
+def test_execute_steps_runs_the_head_of_a_chunk_only(kin: ArmKinematics) -> None:
+    # 4 of 10 targets executed: the arm stops at target 3 (the measured TCP, by Drake's
+    # kinematics, against the target) after 4 policy periods, never reaching the chunk's end.
+    n = 4
+    loop = build_loop(min_duration=n * 0.1, execute_steps=n)
+    chunk = line_chunk(kin, Q_HOME, np.array([0.01, 0.0, 0.0]), 0.0, (OPENING_HOME, OPENING_HOME))
+    loop.send(chunk, 1)
+    loop.simulator.AdvanceTo(n * 0.1 - 0.05)
+    assert loop.status()[0] == 0.0
+    loop.simulator.AdvanceTo(n * 0.1 + 0.3)
+    assert loop.status()[0] == 1.0
+    position_error, angle_error = pose_error(loop.tcp(), chunk[n - 1])
+    assert position_error < 5e-3 and angle_error < 2.0
+    assert pose_error(loop.tcp(), chunk[-1])[0] > 0.05  # 6 targets (6 cm) short of the end
+    with pytest.raises(ValueError, match="execute_steps must be in"):
+        build_loop(execute_steps=K + 1)
 
 
 def _hold_still_after(loop: Loop, chunk: np.ndarray, chunk_id: float, code: PlanStatus, reason: str) -> None:

@@ -144,6 +144,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["--checkpoint", "expert", "--tasks", "pick_block", "--out", str(full)], "not an empty directory"),
         (["--checkpoint", "expert", "--chains", "1", "--chain-tasks", "pick_block"], "cannot be chained"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "learned policy"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--execute-steps", "11"], "execute_steps must be in"),
     ]
     for extra, message in cases:
         argv = ["eval", "--episodes", "1", "--no-progress"] + extra

@@ -99,6 +99,26 @@ def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
         run_episode(loop, inst, time_limit=0.5, action_noise=-1.0)
 
 
+def test_executing_half_of_each_chunk_replans_twice_as_often(loop):
+    """execute_steps 5 of 10: the expert (which offers the unexecuted tail again) still solves
+    the task at the same pace, one target per policy tick, with twice the chunks."""
+    half = build_closed_loop(scenario_with(load_scenario(), render_cameras=False, execute_steps=5))
+    inst = sample_instance(load_task("pick_block"), seed=4)
+    runs = {}
+    for name, lp in (("full", loop), ("half", half)):
+        result = run_episode(lp, inst)
+        chunks = lp.policy.GetOutputPort("chunk_id").Eval(lp.policy.GetMyContextFromRoot(lp.simulator.get_context()))
+        runs[name] = (result, float(chunks[0]))
+        assert result.success, name
+        gaps = _tcp_gaps(lp, result.rows)
+        assert np.median(gaps) < 0.01 and max(gaps) < 0.05, (name, np.median(gaps), max(gaps))
+    (full, n_full), (half_result, n_half) = runs["full"], runs["half"]
+    assert abs(half_result.duration - full.duration) <= 1.0, (half_result.duration, full.duration)
+    assert n_half == pytest.approx(2 * n_full, abs=2), (n_half, n_full)
+    with pytest.raises(ValueError, match="execute_steps must be in"):
+        scenario_with(load_scenario(), execute_steps=0)
+
+
 def test_episode_ends_failed_at_the_time_limit(loop):
     inst = sample_instance(load_task("block_in_bin"), seed=1)
     result = run_episode(loop, inst, time_limit=2.0)
