@@ -7,6 +7,12 @@ observation; the distance between its last target position and the expert's is r
 --seed`` other than the training seed) to separate fitting from generalisation::
 
     python scripts/offline_chunk_error.py --data data/pick_block.hdf5 --checkpoint runs/sdp_ft/policy.safetensors
+
+It also reports how much the predicted chunk end moves (median, mm) when one camera's image is
+shifted sideways by ``--shift`` pixels, the other unchanged: a policy that places the block
+from where it appears in the image must follow such a shift (5 px of the static camera's 128
+are about 3 cm on the table), one trained to be invariant to it (random-shift augmentation)
+hardly moves.
 """
 
 from __future__ import annotations
@@ -24,16 +30,35 @@ from sdp_drake.skills import SKILLS
 CLOSE = SKILLS.index("close the gripper")
 
 
-def chunk_end_errors(checkpoint: str, data: str, demos: int) -> dict[str, float]:
+def shift_image(image: np.ndarray, dx: int) -> np.ndarray:
+    """``image`` (H, W, 3) with its content moved ``dx`` pixels right, the edge column repeated."""
+    out = np.roll(image, dx, axis=1)
+    if dx > 0:
+        out[:, :dx] = image[:, :1]
+    elif dx < 0:
+        out[:, dx:] = image[:, -1:]
+    return out
+
+
+def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> dict[str, float]:
     model = load_policy(checkpoint).eval()
     k = model.chunk_size
-    errors: dict[str, list[float]] = {"at_1.5s": [], "before_grasp": []}
+    errors: dict[str, list[float]] = {}
     for ep in load_episodes([data], model.cfg)[:demos]:
         for key, t in (("at_1.5s", 15), ("before_grasp", int(np.argmax(ep.skills == CLOSE)) - 5)):
-            chunk, _, _ = model.predict_chunk(ep.static[t], ep.wrist[t], ep.proprio[t], ep.instruction,
-                                              generator=torch.Generator().manual_seed(0))
+            def chunk_end(static: np.ndarray, wrist: np.ndarray) -> np.ndarray:
+                chunk, _, _ = model.predict_chunk(static, wrist, ep.proprio[t], ep.instruction,
+                                                  generator=torch.Generator().manual_seed(0))
+                return chunk[-1, :3]
+
+            end = chunk_end(ep.static[t], ep.wrist[t])
             expert = ep.actions[min(t + k - 1, len(ep.actions) - 1)]
-            errors[key].append(float(np.linalg.norm(chunk[-1, :3] - expert[:3])))
+            errors.setdefault(key, []).append(float(np.linalg.norm(end - expert[:3])))
+            for dx in (-shift, shift) if shift else ():
+                moved = {"static": chunk_end(shift_image(ep.static[t], dx), ep.wrist[t]),
+                         "wrist": chunk_end(ep.static[t], shift_image(ep.wrist[t], dx))}
+                for camera, e in moved.items():
+                    errors.setdefault(f"{key}_{camera}_shift", []).append(float(np.linalg.norm(e - end)))
     return {f"{key}_mm": round(1000 * float(np.median(v)), 1) for key, v in errors.items()}
 
 
@@ -42,9 +67,10 @@ def main() -> None:
     p.add_argument("--data", required=True)
     p.add_argument("--checkpoint", required=True, nargs="+")
     p.add_argument("--demos", type=int, default=12)
+    p.add_argument("--shift", type=int, default=5, help="image shift in pixels for the sensitivity (0: skip)")
     args = p.parse_args()
     torch.set_num_threads(1)
-    results = {c: chunk_end_errors(c, args.data, args.demos) for c in args.checkpoint}
+    results = {c: chunk_end_errors(c, args.data, args.demos, args.shift) for c in args.checkpoint}
     print(json.dumps(results))
 
 

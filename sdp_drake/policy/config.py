@@ -93,6 +93,13 @@ class PolicyConfig:
     # --- augmentation (train only)
     aug_shift: int = 4  # pixels of random shift (pad + random crop), 0 disables
     aug_color: float = 0.1  # strength of brightness/contrast jitter, 0 disables
+    # Std of Gaussian noise added to the normalised proprioception (train only; [-1, 1] spans
+    # the data's range). Every episode starts from the same home pose and the expert moves in
+    # straight lines, so the arm's position part-way predicts where it is heading: without noise
+    # our policies learned to extrapolate proprioception and to ignore where the block is in
+    # the images (scripts/block_sensitivity.py: gain ~0), a "copycat" shortcut that fails in
+    # closed loop. 0 disables.
+    aug_proprio: float = 0.0
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -148,6 +155,8 @@ class PolicyConfig:
             raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
+        if not self.aug_proprio >= 0:
+            raise ValueError(f"aug_proprio must be >= 0, got {self.aug_proprio}")
         if len(self.camera_keys) != 2:
             raise ValueError("camera_keys must name exactly two cameras: static, wrist")
         return self
@@ -171,7 +180,7 @@ class PolicyConfig:
 
 
 # field -> the value that reproduces what the code did before the field was added
-_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos"}
+_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

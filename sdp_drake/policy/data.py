@@ -198,3 +198,12 @@ def augment_images(images: torch.Tensor, shift: int, color: float, generator: to
         x = ((x - mean) * contrast + mean) * bright
         x = x.clamp(0, 255)
     return x
+
+
+def jitter_proprio(proprio: torch.Tensor, std: float, generator: torch.Generator) -> torch.Tensor:
+    """Normalised proprioception (B, D) plus Gaussian noise of standard deviation ``std``
+    (``PolicyConfig.aug_proprio``: it keeps the policy from extrapolating the arm's position
+    instead of looking at the images)."""
+    if std <= 0:
+        return proprio
+    return proprio + std * torch.randn(proprio.shape, generator=generator)

@@ -35,7 +35,7 @@ from .checkpoint import (
     CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
 )
 from .config import PRESETS, VARIANTS, PolicyConfig, make_config
-from .data import DemoDataset, Normalizer, augment_images
+from .data import DemoDataset, Normalizer, augment_images, jitter_proprio
 from .diffusion import sample_training_sigmas
 from .model import SdpModel
 
@@ -246,6 +246,7 @@ def train(
             if cfg.aug_shift > 0 or cfg.aug_color > 0:
                 batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, ga)
             batch[cam] = batch[cam].to(device)
+        batch["proprio"] = jitter_proprio(batch["proprio"], cfg.aug_proprio, ga)
         for key in ("proprio", "actions", "skills"):
             batch[key] = batch[key].to(device)
         losses = net(batch, sigma[sl].to(device), noise[sl].to(device))

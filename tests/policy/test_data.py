@@ -10,7 +10,9 @@ import torch
 
 from conftest import write_demo_file
 from sdp_drake.policy.config import make_config
-from sdp_drake.policy.data import DemoDataset, Normalizer, augment_images, load_episodes, resize_image
+from sdp_drake.policy.data import (
+    DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes, resize_image,
+)
 
 
 def test_reads_both_layouts_and_resizes(demo_file: Path, libero_file: Path) -> None:
@@ -75,6 +77,18 @@ def test_augmentations() -> None:
     assert shifted.shape == (4, 3, 16, 16) and not torch.equal(shifted, img.float())
     jittered = augment_images(img, 0, 0.3, g)
     assert jittered.min() >= 0 and jittered.max() <= 255 and not torch.equal(jittered, img.float())
+
+
+def test_proprio_jitter_has_the_configured_spread() -> None:
+    proprio = torch.linspace(-1, 1, 8).repeat(50000, 1)
+    assert jitter_proprio(proprio, 0.0, torch.Generator().manual_seed(0)) is proprio
+    noisy = jitter_proprio(proprio, 0.05, torch.Generator().manual_seed(0))
+    delta = noisy - proprio
+    assert abs(float(delta.mean())) < 1e-3
+    assert torch.allclose(delta.std(0), torch.full((8,), 0.05), rtol=0.02)  # per dimension
+    assert torch.equal(noisy, jitter_proprio(proprio, 0.05, torch.Generator().manual_seed(0)))
+    with pytest.raises(ValueError, match="aug_proprio"):
+        make_config("tiny", "sdp", aug_proprio=-0.1)
 
 
 def test_missing_keys_are_reported(tmp_path: Path) -> None:
