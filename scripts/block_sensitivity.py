@@ -1,28 +1,31 @@
 """Does a policy's target follow the block? A counterfactual test on demonstration states.
 
-For each of the first ``--demos`` demonstrations of a block task, at four ticks -- the start
-(the arm at its home pose, as in every episode), 1.5 s into the approach, the hover (the first tick of the yaw or gripper opening that follows the
-approach, the arm still above the block) and half a second before the expert closes the
-gripper -- the recorded simulator state is restored in the station, the task's block is moved
-by ``--step`` metres along world x and y (both signs), both cameras are rendered anew and the
-policy predicts a chunk (same sampler seed throughout). The *gain* is how far the predicted
-chunk end moves along the block's displacement, divided by the displacement. The expert's
-targets give about 1 at the first three ticks (its approach and hover point are placed on the
-block) and 0 before the grasp (it descends vertically from the hover it chose, so the
-demonstrations never correct sideways there); a policy that ignores where the block appears in
-the images has gain 0 throughout. Medians over demonstrations and directions::
+For each of the first ``--demos`` demonstrations of a block task, at four ticks (the start,
+the arm at its home pose as in every episode; 1.5 s into the approach; the hover, the first
+tick of the yaw or gripper opening that follows the approach; half a second before the expert
+closes the gripper) the recorded simulator state is restored in the station, the task's block
+is moved by ``--step`` metres along world x and y (both signs), both cameras are rendered anew
+and the policy predicts a chunk (same sampler seed throughout). The *gain* is how far the
+predicted chunk end moves along the block's displacement, divided by the displacement. The
+expert's first chunk gives 0.49 (measured here: it ends 15 cm along the approach, whose
+direction turns with the block), its hover point 1 (it is placed on the block) and its descent
+0 (it descends vertically from the hover it chose, so the demonstrations never correct
+sideways there). A policy that ignores where the block appears in the images has gain 0
+throughout. Medians over demonstrations and directions::
 
     python scripts/block_sensitivity.py --data data/pick_block.hdf5 --checkpoint runs/sdp_ft/policy.safetensors
 
 Prints one JSON object: per checkpoint and time, the median gain and the median distance
 between the chunk predicted from the re-rendered unmoved scene and from the recorded images
-(the renderer reproduces the recording, so this is ~0).
+(the renderer reproduces the recording, so this is ~0); and under ``expert`` the reference at
+the start, the gain of the expert's first chunk replanned in the simulator with the block moved.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -31,9 +34,10 @@ from pydrake.math import RigidTransform
 from sdp_drake.demos import load_episode, num_demos
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.scenario import load_scenario
+from sdp_drake.systems.rollout import build_closed_loop, run_episode
+from sdp_drake.systems.scenario import load_scenario, scenario_with
 from sdp_drake.systems.station import build_station, rgb_pixels
-from sdp_drake.systems.tasks import match_instruction
+from sdp_drake.systems.tasks import load_task, match_instruction, sample_instance
 
 CLOSE = SKILLS.index("close the gripper")
 HOVER = [SKILLS.index("yaw"), SKILLS.index("open the gripper")]  # what follows the approach
@@ -62,6 +66,27 @@ class Renderer:
             port = sensor.color_image_output_port()
             out.append(rgb_pixels(port.Eval(sensor.GetMyContextFromRoot(self.context))))
         return out
+
+
+def expert_start_gains(data: str, demos: int, step: float) -> list[float]:
+    """The reference: the gain of the expert's own first chunk, planned anew by the expert in
+    the simulator for the demonstration's task instance with the block moved."""
+    loop = build_closed_loop(scenario_with(load_scenario(), render_cameras=False))
+    context = loop.policy.GetMyContextFromRoot(loop.simulator.get_context())
+    found = []
+    for i in range(min(demos, num_demos(data))):
+        ep = load_episode(data, i)
+        instance = sample_instance(load_task(ep.task), ep.seed)
+        block = instance.roles["block"]
+        ends = []
+        for offset in [np.zeros(3), *(step * DIRECTIONS)]:
+            X = instance.block_poses[block]
+            moved = replace(instance, block_poses={**instance.block_poses,
+                                                   block: RigidTransform(X.rotation(), X.translation() + offset)})
+            run_episode(loop, moved, record=False, time_limit=loop.policy.period)
+            ends.append(loop.policy.GetOutputPort("action_chunk").Eval(context)[-7:-4].copy())
+        found += [float((end - ends[0]) @ d) / step for end, d in zip(ends[1:], DIRECTIONS)]
+    return found
 
 
 def gains(checkpoint: str, data: str, demos: int, step: float, renderer: Renderer) -> dict[str, float]:
@@ -102,7 +127,9 @@ def main() -> None:
         raise SystemExit(f"--step must be in (0, 0.1] m, got {args.step}")
     torch.set_num_threads(1)
     renderer = Renderer()
-    print(json.dumps({c: gains(c, args.data, args.demos, args.step, renderer) for c in args.checkpoint}))
+    results = {"expert": {"start_gain": round(float(np.median(expert_start_gains(args.data, args.demos, args.step))), 3)}}
+    results.update({c: gains(c, args.data, args.demos, args.step, renderer) for c in args.checkpoint})
+    print(json.dumps(results))
 
 
 if __name__ == "__main__":
