@@ -121,14 +121,17 @@ def train(
     preset: str = "default",
     steps: int | None = None,
     batch_size: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     resume: bool = False,
     init: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     fp16_export: bool = False,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Train (or resume) a policy; returns a summary dict."""
+    """Train (or resume) a policy; returns a summary dict.
+
+    ``seed`` (default 0) picks the batches, noise and augmentations of every step; a resumed run
+    keeps the seed it was started with (giving another one is an error)."""
     rank, world = _dist_info()
     out = Path(out)
     state_path = out / STATE_FILE
@@ -143,6 +146,10 @@ def train(
             cfg.steps = steps
         if batch_size is not None and batch_size != cfg.batch_size:
             raise CheckpointError(f"--batch-size {batch_size} differs from the run's {cfg.batch_size}: cannot resume")
+        stored = state.get("seed")  # absent in runs saved before the seed was stored
+        if seed is not None and stored is not None and seed != stored:
+            raise CheckpointError(f"--seed {seed} differs from the run's {stored}: cannot resume")
+        seed = stored if seed is None else seed
     else:
         if state_path.exists():
             raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
@@ -160,6 +167,7 @@ def train(
             normalizers = {k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()}
         else:
             cfg = make_config(preset, variant, **values)
+    seed = 0 if seed is None else int(seed)
     if cfg.batch_size % world:
         raise ValueError(f"batch size {cfg.batch_size} is not divisible by the {world} DDP processes")
 
@@ -214,6 +222,7 @@ def train(
                     "ema": ema.shadow,
                     "optimizer": opt.state_dict(),
                     "step": step,
+                    "seed": seed,
                     "variant": cfg.variant,
                     "config": cfg.to_dict(),
                     "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
@@ -319,7 +328,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
                    "train_state.pt) with a fresh optimiser and schedule; --set may change loss weights")
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
     p.add_argument("--no-progress", action="store_true")

@@ -65,15 +65,16 @@ def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsy
 
 def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "4", "--variant", "skill") == 0
-    assert _train(demo_file, b, "--steps", "2", "--variant", "skill") == 0
-    assert _train(demo_file, b, "--steps", "4", "--variant", "skill", "--resume") == 0
+    assert _train(demo_file, a, "--steps", "4", "--variant", "skill", "--seed", "3") == 0
+    assert _train(demo_file, b, "--steps", "2", "--variant", "skill", "--seed", "3") == 0
+    assert _train(demo_file, b, "--steps", "4", "--variant", "skill", "--resume") == 0  # keeps seed 3
     sa = torch.load(a / "train_state.pt", weights_only=False)
     sb = torch.load(b / "train_state.pt", weights_only=False)
     assert sa["step"] == sb["step"] == 4
     for k in sa["model"]:
         assert torch.equal(sa["model"][k], sb["model"][k]), k
         assert torch.equal(sa["ema"][k], sb["ema"][k]), k
+    assert _train(demo_file, b, "--steps", "5", "--variant", "skill", "--resume", "--seed", "4") == 2
     # resuming under a different variant is refused with a clear error
     with pytest.raises(CheckpointError, match="wrong variant"):
         from sdp_drake.policy.train import train
