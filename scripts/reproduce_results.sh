@@ -9,7 +9,9 @@
 # router supervised by the expert's skill labels and the squared-cosine L_orth (both today's
 # defaults). A third stage adds noise-injected demonstrations (collect --action-noise: the arm
 # pushed off the expert's plan, the labels on it) of every task and restarts sdp and lcdp from
-# the second stage on all the demonstrations for NOISE_STEPS steps. dp keeps its first-stage
+# the second stage on all the demonstrations for NOISE_STEPS steps. A fourth stage repeats the
+# third with noise on the proprioception in training (aug_proprio), which keeps the policy from
+# extrapolating the arm's position instead of looking for the block. dp keeps its first-stage
 # weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
@@ -24,6 +26,7 @@ STEPS=${STEPS:-5500}      # first-stage optimiser steps per policy (batch 32)
 FT_STEPS=${FT_STEPS:-6000}  # second-stage steps of sdp and lcdp
 NOISE_STEPS=${NOISE_STEPS:-7000}  # third-stage steps of sdp and lcdp
 NOISE=${NOISE:-0.02}      # metres per horizontal axis of the noise-injected demonstrations
+PROPRIO_NOISE=${PROPRIO_NOISE:-0.05}  # stage 4: std of the noise on normalised proprioception
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -64,6 +67,14 @@ for v in sdp lcdp; do
   if [ -f "runs/${v}_noise/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_ft"; fi
   sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_noise" \
     --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_noise.log" 2>&1 &
+done
+wait
+
+# Stage 4: the third stage again from the second stage's weights, with proprioception noise.
+for v in sdp lcdp; do
+  if [ -f "runs/${v}_pn/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_ft --set aug_proprio=$PROPRIO_NOISE"; fi
+  sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_pn" \
+    --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_pn.log" 2>&1 &
 done
 wait
 

@@ -331,6 +331,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: torch's; use 1 per run when runs share the cores)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(run=run)
 
@@ -345,6 +347,12 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--steps must be >= 0")
     if args.resume and args.set:
         raise CliError("--set cannot change a run being resumed")
+    if args.threads is not None:
+        if args.threads < 1:
+            raise CliError(f"--threads must be >= 1, got {args.threads}")
+        # Two runs side by side on 2 cores, each with torch's default of 2 threads, measured
+        # 23 samples/s each against 50-60 with one thread each.
+        torch.set_num_threads(args.threads)
     summary = train(
         args.data,
         args.out,

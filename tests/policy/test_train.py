@@ -63,6 +63,17 @@ def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsy
     assert _train(demo_file, out, "--steps", "1") == 2  # CLI reports it as a one-line error
 
 
+def test_threads_flag_sets_torchs_thread_count(demo_file: Path, tmp_path: Path) -> None:
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        assert _train(demo_file, tmp_path / "t", "--steps", "1", "--threads", "1") == 0
+        assert torch.get_num_threads() == 1
+        assert _train(demo_file, tmp_path / "u", "--steps", "1", "--threads", "0") == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(demo_file, a, "--steps", "4", "--variant", "skill", "--seed", "3") == 0
