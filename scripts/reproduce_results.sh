@@ -63,20 +63,21 @@ for spec in pick_block:60 block_in_bin:60 stack_blocks:60 push_block:60 rotate_b
   [ -f "data/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
     --seed 1 --workers 2 --action-noise "$NOISE" --no-progress
 done
-for v in sdp lcdp; do
-  if [ -f "runs/${v}_noise/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_ft"; fi
-  sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_noise" \
-    --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_noise.log" 2>&1 &
-done
-wait
+# sdp and lcdp from runs/V_$1 into runs/V_$2 on all demonstrations, side by side; $3...: the
+# extra flags of a fresh start (a run already in runs/V_$2 is resumed instead).
+warm_restart() {
+  local from=$1 to=$2 v start; shift 2
+  for v in sdp lcdp; do
+    if [ -f "runs/${v}_$to/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_$from $*"; fi
+    sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_$to" \
+      --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_$to.log" 2>&1 &
+  done
+  wait
+}
+warm_restart ft noise
 
 # Stage 4: the third stage again from the second stage's weights, with proprioception noise.
-for v in sdp lcdp; do
-  if [ -f "runs/${v}_pn/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_ft --set aug_proprio=$PROPRIO_NOISE"; fi
-  sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_pn" \
-    --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_pn.log" 2>&1 &
-done
-wait
+warm_restart ft pn --set "aug_proprio=$PROPRIO_NOISE"
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
