@@ -164,7 +164,7 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
     from pydrake.geometry import Meshcat
 
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory
-    from sdp_drake.systems.scenario import load_scenario, scenario_with
+    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
 
     use_expert = spec.is_expert if expert is None else expert
@@ -548,7 +548,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
     executes the first n actions of every chunk before the policy predicts again.
     """
-    from sdp_drake.systems.scenario import load_scenario, scenario_with
+    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
 
     out = Path(out)
     _check_out(out)
@@ -572,9 +572,9 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
     ckpt = _check_checkpoint(str(checkpoint))
     scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
-    base = load_scenario(scen) if scen is not None else load_scenario()
-    if execute_steps is not None:
-        scenario_with(base, execute_steps=execute_steps)  # out of range: ScenarioError here
+    run_scenario = load_scenario(scen) if scen is not None else load_scenario()
+    if execute_steps is not None:  # out of range: ScenarioError here
+        run_scenario = scenario_with(run_scenario, execute_steps=execute_steps)
     if force_skill_at is not None and ckpt == EXPERT:
         raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
     spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps)
@@ -611,7 +611,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else _variant(ckpt), "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
-        "force_skill_at": force_skill_at, "execute_steps": execute_steps or base.execute_steps or base.chunk_size,
+        "force_skill_at": force_skill_at, "execute_steps": executed_steps(run_scenario),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")

@@ -113,6 +113,7 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
     res = ev.evaluate(tiny_checkpoint, ["pick_block"], 1, [3], tmp_path / "tiny", time_limit=1.5,
                       timeline=True, video="avi", skill_analysis=True, force_skill_at=0.5, progress=False)
     assert res["config"]["policy"] == "sdp" and not res["errors"]
+    assert res["config"]["execute_steps"] == 10  # the default scenario executes whole chunks
     (episode,) = res["tasks"]["pick_block"]["episodes"]
     assert episode["ticks"] == 15 and not episode["success"]
     import cv2
