@@ -37,11 +37,24 @@ from sdp_drake.skills import SKILLS
 from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.scenario import load_scenario, scenario_with
 from sdp_drake.systems.station import build_station, rgb_pixels
-from sdp_drake.systems.tasks import load_task, match_instruction, sample_instance
+from sdp_drake.systems.tasks import load_task, sample_instance
 
 CLOSE = SKILLS.index("close the gripper")
 HOVER = [SKILLS.index("yaw"), SKILLS.index("open the gripper")]  # what follows the approach
 DIRECTIONS = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def demo_instance_and_block(ep) -> tuple:
+    """The task instance a demonstration was recorded from (its seed) and the name of its block."""
+    instance = sample_instance(load_task(ep.task), ep.seed)
+    if "block" not in instance.roles:
+        raise ValueError(f"task {ep.task!r} has no block to move")
+    return instance, instance.roles["block"]
+
+
+def moved(X: RigidTransform, offset: np.ndarray) -> RigidTransform:
+    """``X`` translated by ``offset`` in the world frame."""
+    return RigidTransform(X.rotation(), X.translation() + offset)
 
 
 class Renderer:
@@ -59,8 +72,8 @@ class Renderer:
         self.plant.SetPositionsAndVelocities(self.plant_context, state)
         if block is not None:
             body = self.plant.GetBodyByName(block)
-            X = self.plant.EvalBodyPoseInWorld(self.plant_context, body)
-            self.plant.SetFreeBodyPose(self.plant_context, body, RigidTransform(X.rotation(), X.translation() + offset))
+            self.plant.SetFreeBodyPose(self.plant_context, body,
+                                       moved(self.plant.EvalBodyPoseInWorld(self.plant_context, body), offset))
         out = []
         for sensor in self.sensors.values():
             port = sensor.color_image_output_port()
@@ -76,14 +89,11 @@ def expert_start_gains(data: str, demos: int, step: float) -> list[float]:
     found = []
     for i in range(min(demos, num_demos(data))):
         ep = load_episode(data, i)
-        instance = sample_instance(load_task(ep.task), ep.seed)
-        block = instance.roles["block"]
+        instance, block = demo_instance_and_block(ep)
         ends = []
         for offset in [np.zeros(3), *(step * DIRECTIONS)]:
-            X = instance.block_poses[block]
-            moved = replace(instance, block_poses={**instance.block_poses,
-                                                   block: RigidTransform(X.rotation(), X.translation() + offset)})
-            run_episode(loop, moved, record=False, time_limit=loop.policy.period)
+            poses = {**instance.block_poses, block: moved(instance.block_poses[block], offset)}
+            run_episode(loop, replace(instance, block_poses=poses), record=False, time_limit=loop.policy.period)
             ends.append(loop.policy.GetOutputPort("action_chunk").Eval(context)[-7:-4].copy())
         found += [float((end - ends[0]) @ d) / step for end, d in zip(ends[1:], DIRECTIONS)]
     return found
@@ -94,10 +104,7 @@ def gains(checkpoint: str, data: str, demos: int, step: float, renderer: Rendere
     found: dict[str, list[float]] = {}
     for i in range(min(demos, num_demos(data))):
         ep = load_episode(data, i)
-        matched = match_instruction(ep.instruction)
-        if matched is None or "block" not in matched[1]:
-            raise ValueError(f"demo {i} of {data}: {ep.instruction!r} names no block")
-        block = matched[1]["block"]
+        _, block = demo_instance_and_block(ep)
         proprio = np.concatenate([ep.joint_states, ep.gripper_states], 1)
         hover = int(np.argmax(np.isin(ep.skills, HOVER)))  # the arm has stopped above the block
         ticks = (("start", 0), ("at_1.5s", 15), ("hover", hover), ("before_grasp", int(np.argmax(ep.skills == CLOSE)) - 5))

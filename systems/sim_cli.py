@@ -39,7 +39,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from sdp_drake.analysis import plot_skill_timeline
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
-    from sdp_drake.systems.scenario import ScenarioError, executed_steps, load_scenario, scenario_with
+    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
     from sdp_drake.systems.tasks import TaskSpec, SuccessSpec, match_instruction, sample_instance
 
@@ -63,11 +63,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"Meshcat: {meshcat.web_url()}")
     factory = expert_factory if checkpoint == "expert" else sdp_policy_factory(checkpoint, seed=args.seed)
     scenario = load_scenario()
-    if args.execute_steps is not None:
-        try:
-            scenario = scenario_with(scenario, execute_steps=args.execute_steps)
-        except ScenarioError as exc:
-            raise CliError(f"--execute-steps: {exc}") from None
+    if args.execute_steps is not None:  # out of range: a ScenarioError, a one-line CLI error
+        scenario = scenario_with(scenario, execute_steps=args.execute_steps)
     loop = build_closed_loop(scenario, policy_factory=factory, meshcat=meshcat)
     if args.meshcat:
         loop.simulator.set_target_realtime_rate(1.0)
