@@ -27,6 +27,7 @@ FT_STEPS=${FT_STEPS:-6000}  # second-stage steps of sdp and lcdp
 NOISE_STEPS=${NOISE_STEPS:-7000}  # third-stage steps of sdp and lcdp
 NOISE=${NOISE:-0.02}      # metres per horizontal axis of the noise-injected demonstrations
 PROPRIO_NOISE=${PROPRIO_NOISE:-0.05}  # stage 4: std of the noise on normalised proprioception
+LATE_STEPS=${LATE_STEPS:-5000}  # steps of stages 5 and 6
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -63,21 +64,25 @@ for spec in pick_block:60 block_in_bin:60 stack_blocks:60 push_block:60 rotate_b
   [ -f "data/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
     --seed 1 --workers 2 --action-noise "$NOISE" --no-progress
 done
-# sdp and lcdp from runs/V_$1 into runs/V_$2 on all demonstrations, side by side; $3...: the
-# extra flags of a fresh start (a run already in runs/V_$2 is resumed instead).
+# sdp and lcdp from runs/V_$1 into runs/V_$2 on all demonstrations for $3 steps with seed $4,
+# side by side; $5...: the extra flags of a fresh start (a run already in runs/V_$2 is resumed).
 warm_restart() {
-  local from=$1 to=$2 v start; shift 2
+  local from=$1 to=$2 steps=$3 seed=$4 v start; shift 4
   for v in sdp lcdp; do
     if [ -f "runs/${v}_$to/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_$from $*"; fi
     sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_$to" \
-      --steps "$NOISE_STEPS" --seed 2 --fp16-export --no-progress $start > "logs/train_${v}_$to.log" 2>&1 &
+      --steps "$steps" --seed "$seed" --fp16-export --no-progress $start > "logs/train_${v}_$to.log" 2>&1 &
   done
   wait
 }
-warm_restart ft noise
+warm_restart ft noise "$NOISE_STEPS" 2
 
 # Stage 4: the third stage again from the second stage's weights, with proprioception noise.
-warm_restart ft pn --set "aug_proprio=$PROPRIO_NOISE"
+warm_restart ft pn "$NOISE_STEPS" 2 --set "aug_proprio=$PROPRIO_NOISE"
+# Stage 5: from stage 4 without the random image shift (it hid where the block is, README).
+warm_restart pn ns "$LATE_STEPS" 3 --set aug_shift=0
+# Stage 6: from stage 5 with spatial-softmax keypoint tokens and the start frames weighted up.
+warm_restart ns kp "$LATE_STEPS" 4 --set keypoints=8 --set start_weight=3
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"

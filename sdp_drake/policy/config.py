@@ -56,7 +56,8 @@ class PolicyConfig:
     heads: int = 4
     # --- image encoder (conv, trained from scratch, shared by both cameras)
     conv_channels: tuple[int, ...] = (32, 64, 128)
-    token_grid: int = 4  # N_img = token_grid ** 2 tokens per image
+    token_grid: int = 4  # token_grid ** 2 pooled tokens per image
+    keypoints: int = 0  # spatial-softmax keypoint tokens per image (vlm.ImageEncoder), 0: none
     # --- VLM transformer
     vlm_layers: int = 2
     # --- denoiser
@@ -100,6 +101,10 @@ class PolicyConfig:
     # the images (scripts/block_sensitivity.py: gain ~0), a "copycat" shortcut that fails in
     # closed loop. 0 disables.
     aug_proprio: float = 0.0
+    # Sampling weight, relative to the others, of the samples in an episode's first chunk_size
+    # ticks (train only). There the arm is at the same home pose in every episode, so only the
+    # images tell where to go, and those frames are ~1 in 7 of the data. 1: uniform sampling.
+    start_weight: float = 1.0
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -120,7 +125,7 @@ class PolicyConfig:
     # ------------------------------------------------------------------ derived
     @property
     def num_image_tokens(self) -> int:
-        return self.token_grid**2
+        return self.token_grid**2 + self.keypoints
 
     @property
     def uses_language(self) -> bool:
@@ -157,6 +162,10 @@ class PolicyConfig:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
         if not self.aug_proprio >= 0:
             raise ValueError(f"aug_proprio must be >= 0, got {self.aug_proprio}")
+        if self.keypoints < 0:
+            raise ValueError(f"keypoints must be >= 0, got {self.keypoints}")
+        if not self.start_weight > 0:
+            raise ValueError(f"start_weight must be > 0, got {self.start_weight}")
         if len(self.camera_keys) != 2:
             raise ValueError("camera_keys must name exactly two cameras: static, wrist")
         return self
@@ -180,7 +189,7 @@ class PolicyConfig:
 
 
 # field -> the value that reproduces what the code did before the field was added
-_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0}
+_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

@@ -72,6 +72,7 @@ class SdpModel(nn.Module):
             layers=cfg.vlm_layers,
             channels=tuple(cfg.conv_channels),
             token_grid=cfg.token_grid,
+            keypoints=cfg.keypoints,
             text_dim=text_dim,
             max_text_tokens=cfg.max_instruction_tokens,
             proprio_dim=0 if cfg.proprio_in_adaln else self.proprio_dim,

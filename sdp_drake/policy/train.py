@@ -8,8 +8,9 @@ Output directory layout::
 
 ``--init RUN`` starts a new run from the raw and EMA weights (and normalisation statistics)
 of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
-warm restart, e.g. to train longer or with a changed loss weight (``--set``). Fields that
-change the architecture cannot be changed this way (the weights would not load).
+warm restart, e.g. to train longer or with a changed loss weight (``--set``). A field that
+adds parameters (``keypoints``) may be set: the new ones start from their initialisation and
+are listed in the log; one that changes or removes parameters is an error.
 
 All randomness of step s (batch indices, noise levels, noise, augmentation) is drawn from
 generators seeded by (seed, s), so a resumed run repeats exactly what an uninterrupted run
@@ -105,6 +106,17 @@ def learning_rate(cfg: PolicyConfig, step: int) -> float:
     return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
+def sample_indices(n: int, batch_size: int, generator: torch.Generator,
+                   weights: torch.Tensor | None = None) -> torch.Tensor:
+    """The sample indices of one global batch: uniformly (``weights`` None) or in proportion
+    to ``weights``; without replacement unless the dataset is smaller than the batch."""
+    if weights is None:
+        if batch_size <= n:
+            return torch.randperm(n, generator=generator)[:batch_size]
+        return torch.randint(n, (batch_size,), generator=generator)
+    return torch.multinomial(weights, batch_size, replacement=batch_size > n, generator=generator)
+
+
 def initial_model(cfg: PolicyConfig, proprio_dim: int, seed: int = 0,
                   normalizers: dict[str, Normalizer] | None = None) -> SdpModel:
     """The untrained model a run with ``seed`` starts from (e.g. to compare the skill prompts
@@ -183,12 +195,18 @@ def train(
     start = 0
     log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
     if base is not None:
+        new = [k for k in model.state_dict() if k not in base["model"]]
         try:
-            model.load_state_dict(base["model"])
+            model.load_state_dict(base["model"], strict=False)
+            if set(base["model"]) - set(model.state_dict()):
+                raise RuntimeError(f"parameters not in this model: {sorted(set(base['model']) - set(model.state_dict()))}")
         except RuntimeError as exc:
             raise CheckpointError(f"--init {init}: its weights do not fit this config ({exc})") from None
-        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()}
-        log["init"] = {"from": str(init), "step": int(base["step"])}
+        # parameters the earlier run lacks (e.g. keypoint tokens added) start from this run's init
+        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()} | {
+            k: model.state_dict()[k].detach().clone() for k in new
+        }
+        log["init"] = {"from": str(init), "step": int(base["step"]), "new_parameters": new}
     if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
@@ -204,6 +222,7 @@ def train(
 
     local_b = cfg.batch_size // world
     n = len(dataset)
+    weights = dataset.start_weights(cfg.start_weight) if cfg.start_weight != 1.0 else None
     loc = cfg.train_sigma_loc if cfg.train_sigma_loc is not None else math.log(cfg.sigma_data)
     usage = torch.zeros(len(model.skills), dtype=torch.long)
     sums: dict[str, float] = {}
@@ -240,9 +259,7 @@ def train(
     model.train()
     for step in range(start, cfg.steps):
         g = _step_generator(seed, step, 0)
-        idx = torch.randperm(n, generator=g)[: cfg.batch_size] if cfg.batch_size <= n else torch.randint(
-            n, (cfg.batch_size,), generator=g
-        )
+        idx = sample_indices(n, cfg.batch_size, g, weights)
         sigma = sample_training_sigmas(
             cfg.batch_size, loc=loc, scale=cfg.train_sigma_scale, sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max,
             generator=g,

@@ -38,6 +38,9 @@ def test_chunk_padding_repeats_last_action(demo_file: Path) -> None:
     assert np.array_equal(ds.chunk(0, 0), acts[:5])
     b = ds.batch([11])
     assert torch.equal(b["actions"][0], torch.from_numpy(np.repeat(acts[11:12], 5, 0)))
+    w = ds.start_weights(3.0)  # the samples of each episode's first 5 ticks weigh 3
+    assert torch.equal(w, torch.where(torch.from_numpy(ds.index[:, 1] < 5), 3.0, 1.0).double())
+    assert int((w == 3.0).sum()) == 5 * len(ds.episodes)
 
 
 @pytest.mark.parametrize("kind", ["minmax", "meanstd"])

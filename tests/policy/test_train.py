@@ -106,8 +106,22 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
     for k in sa["model"]:
         assert torch.equal(sa["model"][k], sb["model"][k]), k
         assert torch.equal(sa["ema"][k], sb["ema"][k]), k
-    assert json.loads((b / "log.json").read_text())["init"] == {"from": str(a), "step": 3}
+    assert json.loads((b / "log.json").read_text())["init"] == {"from": str(a), "step": 3, "new_parameters": []}
+    # a field that adds parameters may change: the shared ones load, the new ones are listed
+    assert _train(demo_file, tmp_path / "k", "--steps", "0", "--variant", "skill", "--init", str(a),
+                  "--set", "keypoints=3") == 0
+    sk = torch.load(tmp_path / "k" / "train_state.pt", weights_only=False)
+    new = json.loads((tmp_path / "k" / "log.json").read_text())["init"]["new_parameters"]
+    assert set(new) == set(sk["model"]) - set(sa["model"]) and any("keypoint_maps" in k for k in new)
+    for k in sa["model"]:
+        assert torch.equal(sa["model"][k], sk["model"][k]), k
+    for k in new:
+        assert torch.equal(sk["ema"][k], sk["model"][k]), k
     from sdp_drake.policy.train import train
+
+    with pytest.raises(CheckpointError, match="not in this model"):  # nor can one drop parameters
+        train([demo_file], tmp_path / "e", variant="skill", steps=1, init=tmp_path / "k",
+              overrides={"keypoints": 0})
 
     with pytest.raises(CheckpointError, match="do not fit"):  # an architecture change cannot warm-start
         train([demo_file], tmp_path / "c", variant="skill", steps=1, init=a, overrides={"width": 48})
@@ -191,6 +205,21 @@ def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
         assert sd16[k].dtype == sd32[k].dtype
         assert torch.allclose(sd16[k].float(), sd32[k].float(), rtol=2e-3, atol=1e-4), k
     assert main(["train", "--data", str(tmp_path / "nope.hdf5"), "--out", str(tmp_path / "x"), *TINY]) == 2
+
+
+def test_start_weight_oversamples_the_first_chunk_of_each_episode() -> None:
+    from sdp_drake.policy.train import sample_indices
+
+    # 10 episodes of 50 ticks, chunk 10: a fifth of the samples are early ones
+    early = torch.tensor(([True] * 10 + [False] * 40) * 10)
+    weights = torch.where(early, 4.0, 1.0)
+    g = torch.Generator().manual_seed(0)
+    drawn = torch.cat([sample_indices(500, 32, g, weights) for _ in range(300)])
+    # closed form: 4 * 100 / (4 * 100 + 400) = 0.5 of the draws (without replacement, slightly less)
+    assert 0.46 < early[drawn].float().mean().item() < 0.52
+    uniform = torch.cat([sample_indices(500, 32, g) for _ in range(300)])
+    assert 0.17 < early[uniform].float().mean().item() < 0.23
+    assert len(set(sample_indices(500, 32, g, weights).tolist())) == 32  # no repeats within a batch
 
 
 def test_learning_rate_schedule_closed_form() -> None:
