@@ -1,7 +1,7 @@
 """How far a policy's predicted chunk ends from the expert's, on demonstration frames.
 
-For each of the first ``--demos`` demonstrations of an HDF5 file, at 1.5 s (tick 15) and half a
-second before the expert closes the gripper, the policy predicts a chunk from the recorded
+For each of the first ``--demos`` demonstrations of an HDF5 file, at the start (the home pose of
+every episode), at 1.5 s (tick 15) and half a second before the expert closes the gripper, the policy predicts a chunk from the recorded
 observation; the distance between its last target position and the expert's is reported
 (median, millimetres). Run it on training demonstrations and on fresh ones (``sdp-drake collect
 --seed`` other than the training seed) to separate fitting from generalisation::
@@ -45,7 +45,7 @@ def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> 
     k = model.chunk_size
     errors: dict[str, list[float]] = {}
     for ep in load_episodes([data], model.cfg)[:demos]:
-        for key, t in (("at_1.5s", 15), ("before_grasp", int(np.argmax(ep.skills == CLOSE)) - 5)):
+        for key, t in (("start", 0), ("at_1.5s", 15), ("before_grasp", int(np.argmax(ep.skills == CLOSE)) - 5)):
             def chunk_end(static: np.ndarray, wrist: np.ndarray) -> np.ndarray:
                 chunk, _, _ = model.predict_chunk(static, wrist, ep.proprio[t], ep.instruction,
                                                   generator=torch.Generator().manual_seed(0))

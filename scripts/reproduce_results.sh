@@ -11,8 +11,9 @@
 # pushed off the expert's plan, the labels on it) of every task and restarts sdp and lcdp from
 # the second stage on all the demonstrations for NOISE_STEPS steps. A fourth stage repeats the
 # third with noise on the proprioception in training (aug_proprio), which keeps the policy from
-# extrapolating the arm's position instead of looking for the block. dp keeps its first-stage
-# weights.
+# extrapolating the arm's position instead of looking for the block. A fifth drops the random
+# image shift and a sixth adds spatial-softmax keypoint tokens and oversamples the start frames
+# (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -89,6 +90,14 @@ for v in $VARIANTS; do
   [ "$v" = sdp ] && analysis="--skill-analysis --timeline" || analysis=
   [ -f "results/$v/results.json" ] || sdp-drake eval --checkpoint "$run/policy.safetensors" --tasks all \
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
+done
+
+# Stages 4 and 6, on the first two episodes per task and seed of the table's.
+for stage in pn:stage4 kp:stage6; do
+  for v in sdp lcdp; do
+    [ -f "results/${stage#*:}/$v/results.json" ] || sdp-drake eval --checkpoint "runs/${v}_${stage%%:*}/policy.safetensors" \
+      --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
+  done
 done
 
 # The shipped sdp checkpoint is the second stage's: the third did not improve sdp (README, Results).

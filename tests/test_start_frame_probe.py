@@ -1,0 +1,37 @@
+"""scripts/start_frame_probe.py: its targets are the recorded scene's blocks."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sdp_drake.demos import load_episode
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.collect import collect_demos
+from sdp_drake.systems.tasks import match_instruction
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "start_frame_probe.py"
+
+
+def test_targets_are_the_blocks_of_the_recorded_scene(tiny_checkpoint, tmp_path):
+    spec = importlib.util.spec_from_file_location("start_frame_probe", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    data = tmp_path / "pick_block.hdf5"
+    assert collect_demos("pick_block", 1, data, seed=12, progress=False).successes == 1
+    cfg = load_policy(tiny_checkpoint).cfg
+    static, wrist, target = script.start_samples([str(data)], cfg, ticks=2)
+    assert static.shape == wrist.shape == (2, 3, cfg.image_size, cfg.image_size) and target.shape == (2, 8)
+    # Independent of the task rebuilt from the seed: where the expert closed the gripper in the
+    # recording is above the instruction's block (to within 1 cm), and only that block.
+    ep = load_episode(data, 0)
+    grasp = ep.ee_pos[int(np.argmax(ep.skills == SKILLS.index("close the gripper"))), :2]
+    names = sorted(["blue_block", "green_block", "red_block", "yellow_block"])
+    distances = (target[0].view(4, 2) - torch.from_numpy(grasp).float()).norm(dim=1)
+    block = names.index(match_instruction(ep.instruction)[1]["block"])
+    assert distances[block] < 0.01 and all(d > 0.05 for i, d in enumerate(distances) if i != block)
+    probe = script.Probe(load_policy(tiny_checkpoint).vlm.image_encoder, cfg.num_image_tokens, cfg.width, 8)
+    mean, std = script.fit(probe, (static, wrist, target), steps=2, seed=0)
+    assert probe(static, wrist).shape == (2, 8) and torch.allclose(mean, target.mean(0))
