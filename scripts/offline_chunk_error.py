@@ -1,10 +1,11 @@
 """How far a policy's predicted chunk ends from the expert's, on demonstration frames.
 
 For each of the first ``--demos`` demonstrations of an HDF5 file, at the start (the home pose of
-every episode), at 1.5 s (tick 15) and half a second before the expert closes the gripper, the policy predicts a chunk from the recorded
-observation; the distance between its last target position and the expert's is reported
-(median, millimetres). Run it on training demonstrations and on fresh ones (``sdp-drake collect
---seed`` other than the training seed) to separate fitting from generalisation::
+every episode), at 1.5 s (tick 15) and half a second before the expert closes the gripper, the
+policy predicts a chunk from the recorded observation; the distance between its last target
+position and the expert's is reported (median, millimetres). Run it on training demonstrations
+and on fresh ones (``sdp-drake collect --seed`` other than the training seed) to separate
+fitting from generalisation::
 
     python scripts/offline_chunk_error.py --data data/pick_block.hdf5 --checkpoint runs/sdp_ft/policy.safetensors
 

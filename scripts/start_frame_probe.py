@@ -72,12 +72,12 @@ class Probe(nn.Module):
         return self.head(torch.cat([feats[:b], feats[b:]], 1))
 
 
-def fit(probe: Probe, train, steps: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+def fit(probe: Probe, train, steps: int, seed: int, lr: float = 3e-4) -> tuple[torch.Tensor, torch.Tensor]:
     """Trains ``probe`` on normalised targets; returns their mean and std (to unnormalise)."""
     static, wrist, target = train
     mean, std = target.mean(0), target.std(0)
     params = [p for p in probe.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=1e-3, weight_decay=1e-4)
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
     g = torch.Generator().manual_seed(seed)
     for _ in range(steps):
         idx = torch.randint(len(target), (32,), generator=g)
@@ -103,6 +103,7 @@ def main() -> None:
     p.add_argument("--ticks", type=int, default=3, help="start frames per demonstration (default 3)")
     p.add_argument("--steps", type=int, default=800)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--lr", type=float, default=3e-4, help="AdamW learning rate (at 1e-3 a fresh encoder did not fit even its training frames)")
     args = p.parse_args()
 
     policy = load_policy(args.checkpoint).eval()
@@ -117,7 +118,7 @@ def main() -> None:
     frozen = copy.deepcopy(policy.vlm.image_encoder).requires_grad_(False)
     for name, encoder, n in (("fresh", fresh, fresh_cfg.num_image_tokens), ("frozen", frozen, cfg.num_image_tokens)):
         probe = Probe(encoder, n, cfg.width, train[2].shape[1])
-        mean, std = fit(probe, train, args.steps, args.seed)
+        mean, std = fit(probe, train, args.steps, args.seed, args.lr)
         with torch.no_grad():
             out[f"{name}_mm"] = median_mm(probe(*test[:2]) * std + mean, test[2])
             seen = slice(0, len(train[2]), max(1, len(train[2]) // 200))  # ~200 training samples

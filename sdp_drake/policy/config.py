@@ -103,7 +103,7 @@ class PolicyConfig:
     aug_proprio: float = 0.0
     # Sampling weight, relative to the others, of the samples in an episode's first chunk_size
     # ticks (train only). There the arm is at the same home pose in every episode, so only the
-    # images tell where to go, and those frames are ~1 in 7 of the data. 1: uniform sampling.
+    # images tell where to go, and those frames are ~1 in 7 of a pick_block demonstration. 1: uniform sampling.
     start_weight: float = 1.0
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
