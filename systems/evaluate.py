@@ -156,6 +156,15 @@ class PolicySpec:
 _LOOPS: dict[tuple, Any] = {}
 
 
+def run_scenario(path: str | None, execute_steps: int | None):
+    """The scenario episodes run in: ``path`` (None: the default) with ``execute_steps`` set
+    when given (out of range: a ScenarioError)."""
+    from sdp_drake.systems.scenario import load_scenario, scenario_with
+
+    scenario = load_scenario(path) if path else load_scenario()
+    return scenario_with(scenario, execute_steps=execute_steps) if execute_steps is not None else scenario
+
+
 def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool = True, html: bool = False):
     """The process's closed loop for ``spec`` (built once, reused across episodes).
 
@@ -164,16 +173,14 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
     from pydrake.geometry import Meshcat
 
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory
-    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
+    from sdp_drake.systems.scenario import scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
 
     use_expert = spec.is_expert if expert is None else expert
     cameras = cameras or not use_expert
     key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, cameras, html)
     if key not in _LOOPS:
-        scenario = load_scenario(spec.scenario) if spec.scenario else load_scenario()
-        if spec.execute_steps is not None:
-            scenario = scenario_with(scenario, execute_steps=spec.execute_steps)
+        scenario = run_scenario(spec.scenario, spec.execute_steps)
         if not cameras:
             scenario = scenario_with(scenario, render_cameras=False)
         factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads)
@@ -548,7 +555,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
     executes the first n actions of every chunk before the policy predicts again.
     """
-    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
+    from sdp_drake.systems.scenario import executed_steps
 
     out = Path(out)
     _check_out(out)
@@ -572,9 +579,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
     ckpt = _check_checkpoint(str(checkpoint))
     scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
-    run_scenario = load_scenario(scen) if scen is not None else load_scenario()
-    if execute_steps is not None:  # out of range: ScenarioError here
-        run_scenario = scenario_with(run_scenario, execute_steps=execute_steps)
+    scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
     if force_skill_at is not None and ckpt == EXPERT:
         raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
     spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps)
@@ -611,7 +616,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else _variant(ckpt), "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
-        "force_skill_at": force_skill_at, "execute_steps": executed_steps(run_scenario),
+        "force_skill_at": force_skill_at, "execute_steps": executed_steps(scenario_run),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")

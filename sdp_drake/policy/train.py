@@ -195,17 +195,16 @@ def train(
     start = 0
     log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
     if base is not None:
-        new = [k for k in model.state_dict() if k not in base["model"]]
+        own = model.state_dict()
+        new = [k for k in own if k not in base["model"]]
         try:
+            if set(base["model"]) - set(own):
+                raise RuntimeError(f"parameters not in this model: {sorted(set(base['model']) - set(own))}")
             model.load_state_dict(base["model"], strict=False)
-            if set(base["model"]) - set(model.state_dict()):
-                raise RuntimeError(f"parameters not in this model: {sorted(set(base['model']) - set(model.state_dict()))}")
         except RuntimeError as exc:
             raise CheckpointError(f"--init {init}: its weights do not fit this config ({exc})") from None
         # parameters the earlier run lacks (e.g. keypoint tokens added) start from this run's init
-        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()} | {
-            k: model.state_dict()[k].detach().clone() for k in new
-        }
+        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()} | {k: own[k].detach().clone() for k in new}
         log["init"] = {"from": str(init), "step": int(base["step"]), "new_parameters": new}
     if state is not None:
         model.load_state_dict(state["model"])
