@@ -59,7 +59,8 @@ from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
-from sdp_drake.systems.scenario import CameraConfig, Scenario, executed_steps
+from sdp_drake.systems.scenario import CameraConfig, Scenario, executed_steps, load_scenario, scenario_with
+from sdp_drake.systems.tasks import load_task_file
 
 RENDERER = "vtk"
 # Policy-shaped systems update this long after each camera sample (see module docstring).
@@ -277,3 +278,26 @@ def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
                 image = station.diagram.GetOutputPort(name).Eval(context)
                 images[name] = rgb_pixels(image) if kind == "rgb" else np.asarray(image.data)[:, :, 0].copy()
     return images
+
+
+def free_body_xy_columns(plant: MultibodyPlant, bodies: list[str]) -> list[int]:
+    """The columns of the plant's state (``plant_state``, and so of a recording's ``states``)
+    holding each named free body's world x and y, in the order given.
+
+    A quaternion floating joint orders its positions (qw, qx, qy, qz, x, y, z)."""
+    columns = []
+    for name in bodies:
+        body = plant.GetBodyByName(name)
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices(body.model_instance())]
+        floating = [j for j in joints if j.child_body().index() == body.index() and j.type_name() == "quaternion_floating"]
+        if not floating:
+            raise ValueError(f"body {name!r} is not a free body (no quaternion floating joint)")
+        columns += [floating[0].position_start() + 4, floating[0].position_start() + 5]
+    return columns
+
+
+def block_xy_columns() -> list[int]:
+    """Every task block's (x, y) columns of the default station's state (``sdp-drake train
+    --aux-blocks``), in tasks.yaml's block order."""
+    station = build_station(scenario_with(load_scenario(), render_cameras=False))
+    return free_body_xy_columns(station.plant, list(load_task_file().blocks))

@@ -1,12 +1,13 @@
-"""Tests of the station helpers used by notebook 01: execute_chunk, camera_images, action_error."""
+"""Tests of the station helpers: execute_chunk, camera_images, action_error (notebook 01) and
+the state columns of the blocks (the auxiliary training target)."""
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
 from sdp_drake.actions import action_error
 from sdp_drake.systems.scenario import load_scenario
-from sdp_drake.systems.station import build_station, camera_images, execute_chunk
-from sdp_drake.systems.tasks import load_task, sample_instance, set_initial_state
+from sdp_drake.systems.station import block_xy_columns, build_station, camera_images, execute_chunk, free_body_xy_columns
+from sdp_drake.systems.tasks import load_task, load_task_file, sample_instance, set_initial_state
 
 
 @pytest.fixture(scope="module")
@@ -52,3 +53,19 @@ def test_action_error():
     a = np.array([0.4, 0.0, 0.2, 0.0, 0.0, 0.0, 0.05])
     b = a + np.r_[0.0, 0.0, 0.1, 0.0, 0.0, 0.3, -0.03]
     np.testing.assert_allclose(action_error(a, b), [0.1, 0.3, 0.03])
+
+
+def test_block_xy_columns_hold_the_blocks_positions(station):
+    """The columns of plant_state that --aux-blocks regresses hold each block's x, y as the
+    plant's pose API gives them, for a layout that places the blocks apart."""
+    sim, ctx, _ = _start(station)
+    state = station.diagram.GetOutputPort("plant_state").Eval(ctx)
+    plant_ctx = station.plant.GetMyContextFromRoot(ctx)
+    blocks = list(load_task_file().blocks)
+    columns = block_xy_columns()  # built from its own (camera-free) station
+    assert columns == free_body_xy_columns(station.plant, blocks) and len(set(columns)) == 2 * len(blocks)
+    for i, name in enumerate(blocks):
+        xy = station.plant.EvalBodyPoseInWorld(plant_ctx, station.plant.GetBodyByName(name)).translation()[:2]
+        np.testing.assert_allclose(state[columns[2 * i : 2 * i + 2]], xy, atol=1e-12)
+    with pytest.raises(ValueError, match="not a free body"):
+        free_body_xy_columns(station.plant, ["table_top"])

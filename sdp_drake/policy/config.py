@@ -105,6 +105,14 @@ class PolicyConfig:
     # ticks (train only). There the arm is at the same home pose in every episode, so only the
     # images tell where to go, and those frames are ~1 in 7 of a pick_block demonstration. 1: uniform sampling.
     start_weight: float = 1.0
+    # Auxiliary regression (train only) of these columns of each demo's recorded simulator
+    # ``states`` (e.g. every block's x, y: ``sdp-drake train --aux-blocks``) from the VLM's image
+    # tokens, by a small head, weighted by aux_weight. Not in the paper. Trained on the diffusion
+    # loss alone our encoders did not locate the blocks at the start of an episode (a probe on
+    # the frozen encoder: 70 mm median error), while the same architecture trained to this
+    # objective did (20 mm; scripts/start_frame_probe.py). (): off.
+    aux_state_columns: tuple[int, ...] = ()
+    aux_weight: float = 1.0
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -166,6 +174,10 @@ class PolicyConfig:
             raise ValueError(f"keypoints must be >= 0, got {self.keypoints}")
         if not self.start_weight > 0:
             raise ValueError(f"start_weight must be > 0, got {self.start_weight}")
+        if any(int(c) != c or c < 0 for c in self.aux_state_columns):
+            raise ValueError(f"aux_state_columns must be column indices >= 0, got {self.aux_state_columns}")
+        if not self.aux_weight >= 0:
+            raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
         if len(self.camera_keys) != 2:
             raise ValueError("camera_keys must name exactly two cameras: static, wrist")
         return self
@@ -189,7 +201,8 @@ class PolicyConfig:
 
 
 # field -> the value that reproduces what the code did before the field was added
-_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0}
+_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
+                                      "aux_state_columns": (), "aux_weight": 1.0}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

@@ -80,6 +80,7 @@ class Episode:
     skills: np.ndarray  # (T,) int64, -1 where unknown
     instruction: str
     source: str
+    aux: np.ndarray | None = None  # (T, K) float32: the cfg.aux_state_columns of `states`
 
 
 def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
@@ -126,17 +127,34 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                 skills = (
                     np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
                 )
-                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path), f"{path}:{name}"))
+                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
+                                        f"{path}:{name}", _state_columns(demo, cfg.aux_state_columns, f"{path}:{name}")))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
 
 
+def _state_columns(demo: Any, columns: Sequence[int], where: str) -> np.ndarray | None:
+    """The ``columns`` of a demo's ``states`` (T, K) float32, or None when none are asked for."""
+    if not columns:
+        return None
+    if "states" not in demo:
+        raise KeyError(f"{where} has no 'states' dataset, which aux_state_columns reads")
+    states = np.asarray(demo["states"], dtype=np.float32)
+    if max(columns) >= states.shape[1]:
+        raise ValueError(f"{where}/states has {states.shape[1]} columns; aux_state_columns asks for {max(columns)}")
+    return states[:, list(columns)]
+
+
 def fit_normalizers(episodes: Sequence[Episode], kind: str) -> dict[str, Normalizer]:
-    return {
+    """Statistics of actions and proprioception, and of the auxiliary targets if loaded."""
+    out = {
         "actions": Normalizer.fit(np.concatenate([e.actions for e in episodes]), kind),
         "proprio": Normalizer.fit(np.concatenate([e.proprio for e in episodes]), kind),
     }
+    if episodes[0].aux is not None:
+        out["aux"] = Normalizer.fit(np.concatenate([e.aux for e in episodes]), kind)
+    return out
 
 
 class DemoDataset:
@@ -145,10 +163,14 @@ class DemoDataset:
     def __init__(self, episodes: list[Episode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
         self.cfg = cfg
         self.episodes = episodes
-        self.normalizers = normalizers or fit_normalizers(episodes, cfg.normalization)
+        self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization))
+        if episodes[0].aux is not None and "aux" not in self.normalizers:
+            # e.g. a warm restart (--init) from a run without the auxiliary targets
+            self.normalizers["aux"] = fit_normalizers(episodes, cfg.normalization)["aux"]
         self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(len(ep.actions))], dtype=np.int64)
         self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
         self._proprio = [self.normalizers["proprio"].normalize(e.proprio) for e in episodes]
+        self._aux = [self.normalizers["aux"].normalize(e.aux) for e in episodes] if episodes[0].aux is not None else None
         self.instructions = sorted({e.instruction for e in episodes})
 
     @classmethod
@@ -177,7 +199,7 @@ class DemoDataset:
     def batch(self, indices: Sequence[int]) -> dict[str, Any]:
         rows = self.index[np.asarray(indices, dtype=np.int64)]
         eps = [self.episodes[e] for e, _ in rows]
-        return {
+        out = {
             "static": torch.from_numpy(np.stack([ep.static[t] for ep, (_, t) in zip(eps, rows)])).permute(0, 3, 1, 2),
             "wrist": torch.from_numpy(np.stack([ep.wrist[t] for ep, (_, t) in zip(eps, rows)])).permute(0, 3, 1, 2),
             "proprio": torch.from_numpy(np.stack([self._proprio[e][t] for e, t in rows])),
@@ -185,6 +207,9 @@ class DemoDataset:
             "skills": torch.from_numpy(np.array([ep.skills[t] for ep, (_, t) in zip(eps, rows)], dtype=np.int64)),
             "instruction": [ep.instruction for ep in eps],
         }
+        if self._aux is not None:
+            out["aux"] = torch.from_numpy(np.stack([self._aux[e][t] for e, t in rows]))
+        return out
 
 
 def augment_images(images: torch.Tensor, shift: int, color: float, generator: torch.Generator) -> torch.Tensor:

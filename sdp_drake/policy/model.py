@@ -32,6 +32,22 @@ class Condition:
     prepared: Prepared
     router: RouterOutput | None
     prompts: torch.Tensor | None  # p (S, C)
+    image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
+
+
+class StateHead(nn.Module):
+    """The auxiliary head: VLM image tokens (B, N, C) -> (B, K) simulator-state targets.
+
+    Each token is projected to a few features and the tokens are flattened in their layout,
+    so that where a feature sits in the image, not only what it is, reaches the MLP."""
+
+    def __init__(self, tokens: int, width: int, outputs: int, features: int = 16, hidden: int = 256) -> None:
+        super().__init__()
+        self.project = nn.Linear(width, features)
+        self.mlp = nn.Sequential(nn.Linear(tokens * features, hidden), nn.SiLU(), nn.Linear(hidden, outputs))
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        return self.mlp(self.project(tokens).flatten(1))
 
 
 class SdpModel(nn.Module):
@@ -89,6 +105,9 @@ class SdpModel(nn.Module):
             self.prompts = SkillPrompts(self.text_encoder.dim, c, len(SKILLS))
             self.prompts.set_text_features(encode_prompt_ensemble(self.text_encoder, tuple(cfg.templates_used)))
             self.router = SkillRouter(c, len(SKILLS))
+        self.state_head = (
+            StateHead(2 * cfg.num_image_tokens, c, len(cfg.aux_state_columns)) if cfg.aux_state_columns else None
+        )
         self.dit = DiT(
             action_dim=cfg.action_dim,
             chunk_size=cfg.chunk_size,
@@ -145,6 +164,8 @@ class SdpModel(nn.Module):
             text, mask = text[:, :used], mask[:, :used]
             text, mask = text.to(static.device), mask.to(static.device)
         z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
+        first = 0 if text is None else text.shape[1]  # VLM token order: text, static, wrist, (proprio)
+        image_tokens = z_vl[:, first : first + 2 * self.cfg.num_image_tokens]
         cond = torch.zeros(b, self.cfg.width, device=static.device)
         if self.obs_cond is not None:
             cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
@@ -161,7 +182,7 @@ class SdpModel(nn.Module):
             vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p)
+        return Condition(prepared, routed, p, image_tokens)
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)
@@ -191,6 +212,9 @@ class SdpModel(nn.Module):
                 ce = ce / labels.numel()  # per-sample mean over the local batch (DDP-consistent)
                 out["skill_ce"] = ce.detach()
                 loss = loss + self.cfg.skill_label_weight * ce
+        if self.state_head is not None and "aux" in batch:
+            out["aux"] = nn.functional.mse_loss(self.state_head(cond.image_tokens), batch["aux"])
+            loss = loss + self.cfg.aux_weight * out["aux"]
         out["loss"] = loss
         return out
 

@@ -43,6 +43,7 @@ from .model import SdpModel
 POLICY_FILE = "policy.safetensors"
 STATE_FILE = "train_state.pt"
 LOG_FILE = "log.json"
+LOGGED_LOSSES: tuple[str, ...] = ("loss", "sm", "orth", "skill_ce", "balance", "aux")
 
 
 def _parse_value(text: str) -> Any:
@@ -272,8 +273,9 @@ def train(
                 batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, ga)
             batch[cam] = batch[cam].to(device)
         batch["proprio"] = jitter_proprio(batch["proprio"], cfg.aug_proprio, ga)
-        for key in ("proprio", "actions", "skills"):
-            batch[key] = batch[key].to(device)
+        for key in ("proprio", "actions", "skills", "aux"):
+            if key in batch:
+                batch[key] = batch[key].to(device)
         losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
         opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
@@ -297,11 +299,10 @@ def train(
             bar.update(1)
             bar.set_postfix(loss=f"{loss_value:.4f}")
         if done % cfg.log_every == 0 or done == cfg.steps:
-            stats = torch.tensor([sums.get(k, 0.0) for k in ("loss", "sm", "orth", "skill_ce", "balance")] + usage.tolist(),
-                                 dtype=torch.float64)
+            stats = torch.tensor([sums.get(k, 0.0) for k in LOGGED_LOSSES] + usage.tolist(), dtype=torch.float64)
             if world > 1:
                 torch.distributed.all_reduce(stats)
-                stats[:5] /= world
+                stats[: len(LOGGED_LOSSES)] /= world
             now = time.perf_counter()
             entry = {
                 "step": done,
@@ -310,13 +311,11 @@ def train(
                 "samples_per_s": count * cfg.batch_size / max(now - t_last, 1e-9),
                 "lr": learning_rate(cfg, step),
             }
+            for i, k in enumerate(LOGGED_LOSSES[2:], 2):
+                if k in sums:
+                    entry[k] = stats[i].item() / count
             if "orth" in sums:
-                entry["orth"] = stats[2].item() / count
-                entry["skill_usage"] = [int(x) for x in stats[5:].tolist()]
-            if "skill_ce" in sums:
-                entry["skill_ce"] = stats[3].item() / count
-            if "balance" in sums:
-                entry["balance"] = stats[4].item() / count
+                entry["skill_usage"] = [int(x) for x in stats[len(LOGGED_LOSSES):].tolist()]
             log["entries"].append(entry)
             sums, count, t_last = {}, 0, now
             usage.zero_()
@@ -346,6 +345,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
     p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
+    p.add_argument("--aux-blocks", action="store_true",
+                   help="also regress every block's recorded (x, y) from the image tokens (aux_state_columns; needs drake)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: torch's; use 1 per run when runs share the cores)")
@@ -369,6 +370,13 @@ def run(args: argparse.Namespace) -> int:
         # Two runs side by side on 2 cores, each with torch's default of 2 threads, measured
         # 23 samples/s each against 50-60 with one thread each.
         torch.set_num_threads(args.threads)
+    overrides = parse_overrides(args.set)
+    if args.aux_blocks:
+        if args.resume:
+            raise CliError("--aux-blocks cannot change a run being resumed")
+        from sdp_drake.systems.station import block_xy_columns  # Drake, only for this option
+
+        overrides["aux_state_columns"] = block_xy_columns()
     summary = train(
         args.data,
         args.out,
@@ -379,7 +387,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         resume=args.resume,
         init=args.init,
-        overrides=parse_overrides(args.set),
+        overrides=overrides,
         fp16_export=args.fp16_export,
         progress=not args.no_progress,
     )

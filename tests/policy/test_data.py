@@ -103,3 +103,34 @@ def test_missing_keys_are_reported(tmp_path: Path) -> None:
         load_episodes([tmp_path / "missing.hdf5"], cfg)
     ee = make_config("tiny", "sdp", proprio_keys=("ee_states", "gripper_states"))
     assert DemoDataset.from_files([f], ee).proprio_dim == 8
+
+
+def test_aux_state_columns_are_read_in_order_and_normalised(tmp_path: Path) -> None:
+    import h5py
+
+    f = write_demo_file(tmp_path / "d.hdf5")
+    rng = np.random.default_rng(3)
+    with h5py.File(f, "a") as h:
+        for name in ("demo_0", "demo_1"):
+            del h["data"][name]["states"]
+            h["data"][name]["states"] = rng.uniform(-2, 5, (12, 4)).astype(np.float32)
+        states = [np.asarray(h["data"][n]["states"]) for n in ("demo_0", "demo_1")]
+    ds = DemoDataset.from_files([f], make_config("tiny", "sdp", aux_state_columns=(3, 1)))
+    raw = np.concatenate(states)[:, [3, 1]]
+    lo, hi = raw.min(0), raw.max(0)
+    b = ds.batch([0, 12 + 5])
+    expected = (np.stack([states[0][0, [3, 1]], states[1][5, [3, 1]]]) - (hi + lo) / 2) / ((hi - lo) / 2)
+    np.testing.assert_allclose(b["aux"].numpy(), expected, atol=1e-5)
+    assert "aux" not in DemoDataset.from_files([f], make_config("tiny", "sdp")).batch([0])
+    # statistics given without the targets' (a warm restart from a run without them): fitted here
+    given = {k: v for k, v in ds.normalizers.items() if k != "aux"}
+    again = DemoDataset(ds.episodes, ds.cfg, given)
+    assert again.normalizers["aux"].to_dict() == ds.normalizers["aux"].to_dict()
+    with pytest.raises(ValueError, match="4 columns"):
+        load_episodes([f], make_config("tiny", "sdp", aux_state_columns=(4,)))
+    with h5py.File(f, "a") as h:
+        del h["data"]["demo_1"]["states"]
+    with pytest.raises(KeyError, match="no 'states'"):
+        load_episodes([f], make_config("tiny", "sdp", aux_state_columns=(0,)))
+    with pytest.raises(ValueError, match="aux_state_columns"):
+        make_config("tiny", "sdp", aux_state_columns=(-1,))

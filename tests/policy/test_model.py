@@ -95,3 +95,38 @@ def test_predict_chunk_validates_inputs() -> None:
         except ValueError:
             continue
         raise AssertionError(f"accepted {bad}")
+
+
+def test_state_head_learns_a_position_only_the_image_shows() -> None:
+    """The auxiliary head reads the VLM's image tokens (after the instruction's, in lcdp) and
+    trains the image encoder: it learns where a bright square sits in the static image."""
+    torch.manual_seed(0)
+    cfg = make_config("tiny", "lcdp", image_size=16, lr=3e-3, weight_decay=0.0, aux_state_columns=(0,))
+    model = SdpModel(cfg, proprio_dim=2)
+    g = torch.Generator().manual_seed(0)
+
+    def scenes(n: int) -> dict:
+        col = torch.randint(0, 13, (n,), generator=g)
+        img = torch.zeros(n, 3, 16, 16, dtype=torch.uint8)
+        for i, c in enumerate(col.tolist()):
+            img[i, :, 6:10, c : c + 4] = 255
+        return dict(static=img, wrist=torch.zeros_like(img), proprio=torch.zeros(n, 2), instruction=["go"] * n,
+                    actions=torch.zeros(n, cfg.chunk_size, 7), aux=(col.float() / 6 - 1).unsqueeze(1))
+
+    b = scenes(16)
+    out = model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))
+    out["aux"].backward()
+    assert model.vlm.image_encoder.convs[0].weight.grad.abs().sum() > 0  # the encoder learns from it
+    assert all(p.grad is None for p in model.dit.parameters())  # the denoiser does not
+    opt = make_optimizer(model, cfg)
+    for _ in range(300):
+        loss = model(scenes(32), torch.ones(32), torch.randn(32, cfg.chunk_size, 7, generator=g))["aux"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    test = scenes(200)
+    with torch.no_grad():
+        cond = model.encode(test["static"], test["wrist"], test["proprio"], test["instruction"])
+        err = model.state_head(cond.image_tokens) - test["aux"]
+    assert float((err**2).mean()) < 0.05 * float(test["aux"].var())  # explains > 95% of the variance
+    assert SdpModel(make_config("tiny", "lcdp"), proprio_dim=2).state_head is None

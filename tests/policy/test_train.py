@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -93,14 +94,18 @@ def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
         train([demo_file], b, variant="dp", resume=True, steps=5)
 
 
+def _warm_restart(data: Path, tmp_path: Path, variant: str, steps: int, change: str) -> tuple[dict, dict]:
+    """Runs a (3 steps), then b (``steps``) from a's weights with ``--set change``; their states."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(data, a, "--steps", "3", "--variant", variant) == 0
+    assert _train(data, b, "--steps", str(steps), "--variant", variant, "--init", str(a), "--set", change) == 0
+    return (torch.load(a / "train_state.pt", weights_only=False), torch.load(b / "train_state.pt", weights_only=False))
+
+
 def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "3", "--variant", "skill") == 0
     # --steps 0: the new run saves the state it starts from, which must be a's weights
-    assert _train(demo_file, b, "--steps", "0", "--variant", "skill", "--init", str(a),
-                  "--set", "skill_label_weight=0.5") == 0
-    sa = torch.load(a / "train_state.pt", weights_only=False)
-    sb = torch.load(b / "train_state.pt", weights_only=False)
+    sa, sb = _warm_restart(demo_file, tmp_path, "skill", 0, "skill_label_weight=0.5")
     assert sb["step"] == 0 and sb["config"]["skill_label_weight"] == 0.5 != sa["config"]["skill_label_weight"]
     assert sb["normalizers"] == sa["normalizers"]
     for k in sa["model"]:
@@ -129,6 +134,21 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
         train([demo_file], tmp_path / "d", variant="dp", steps=1, init=a)
     with pytest.raises(ValueError, match="one of them"):
         train([demo_file], a, variant="skill", steps=4, init=a, resume=True)
+
+
+def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    sa, sb = _warm_restart(demo_file, tmp_path, "lcdp", 5, "aux_state_columns=[0, 2]")
+    log = json.loads((b / "log.json").read_text())
+    assert set(log["init"]["new_parameters"]) == set(sb["model"]) - set(sa["model"])
+    assert all(k.startswith("state_head.") for k in log["init"]["new_parameters"])
+    # the earlier run's statistics are kept; those of the new targets are fitted on the data
+    assert {k: v for k, v in sb["normalizers"].items() if k != "aux"} == sa["normalizers"]
+    assert len(sb["normalizers"]["aux"]["offset"]) == 2
+    assert all(math.isfinite(e["aux"]) for e in log["entries"]) and "aux" not in json.loads(
+        (a / "log.json").read_text())["entries"][-1]
+    assert load_policy(b / "policy.safetensors").state_head is not None
+    assert _train(demo_file, b, "--resume", "--aux-blocks") == 2  # refused on a resumed run
 
 
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
