@@ -10,7 +10,9 @@ and reports the median error per block on held-out demonstrations, for
   ``keypoints=8``) trained from scratch with the head;
 * ``frozen``: the checkpoint's trained image encoder, frozen, only the head trained;
 * ``mean``: every block at the training mean, for scale (blocks are placed uniformly in a
-  20 x 28 cm region).
+  20 x 28 cm region);
+* ``own_head``: for a checkpoint trained with the auxiliary block targets (``train
+  --aux-blocks``), its own state head, as trained, on the held-out start frames.
 
 If ``fresh`` localises the blocks well, the encoder can, and a policy that ignores them at the
 start (``scripts/block_sensitivity.py``) was not made to by its diffusion training::
@@ -35,7 +37,7 @@ from torch import nn
 
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.demos import read_episode
-from sdp_drake.policy.data import load_episodes
+from sdp_drake.policy.data import DemoDataset, load_episodes
 from sdp_drake.policy.train import parse_overrides
 from sdp_drake.policy.vlm import ImageEncoder
 from sdp_drake.systems.tasks import load_task, sample_instance
@@ -89,6 +91,18 @@ def fit(probe: Probe, train, steps: int, seed: int, lr: float = 3e-4) -> tuple[t
     return mean, std
 
 
+@torch.no_grad()
+def own_head_mm(policy, paths: list[str]) -> float:
+    """Median (x, y) error of the policy's own auxiliary state head on the first frame of every
+    demonstration in ``paths``, against the recorded state (mm)."""
+    ds = DemoDataset.from_files(paths, policy.cfg, policy.normalizers)
+    b = ds.batch(np.flatnonzero(ds.index[:, 1] == 0).tolist())
+    cond = policy.encode(b["static"], b["wrist"], b["proprio"], b["instruction"])
+    aux = policy.normalizers["aux"]
+    to_metres = lambda x: torch.from_numpy(aux.unnormalize(x.numpy()))  # noqa: E731
+    return median_mm(to_metres(policy.state_head(cond.image_tokens)), to_metres(b["aux"]))
+
+
 def median_mm(pred: torch.Tensor, target: torch.Tensor) -> float:
     """Median over samples and blocks of the (x, y) error, mm."""
     return round(1000 * float((pred - target).view(len(pred), -1, 2).norm(dim=-1).median()), 1)
@@ -123,6 +137,8 @@ def main() -> None:
             out[f"{name}_mm"] = median_mm(probe(*test[:2]) * std + mean, test[2])
             seen = slice(0, len(train[2]), max(1, len(train[2]) // 200))  # ~200 training samples
             out[f"{name}_train_mm"] = median_mm(probe(train[0][seen], train[1][seen]) * std + mean, train[2][seen])
+    if policy.state_head is not None:
+        out["own_head_mm"] = own_head_mm(policy, args.test)
     print(json.dumps(out))
 
 

@@ -1,5 +1,6 @@
 """scripts/start_frame_probe.py: its targets are the recorded scene's blocks."""
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -35,3 +36,18 @@ def test_targets_are_the_blocks_of_the_recorded_scene(tiny_checkpoint, tmp_path)
     probe = script.Probe(load_policy(tiny_checkpoint).vlm.image_encoder, cfg.num_image_tokens, cfg.width, 8)
     mean, std = script.fit(probe, (static, wrist, target), steps=2, seed=0)
     assert probe(static, wrist).shape == (2, 8) and torch.allclose(mean, target.mean(0))
+    # own_head_mm: a state head that outputs zeros predicts the targets' normalisation offset
+    # (the middle of their range), whose error is known in closed form
+    from sdp_drake.policy.data import DemoDataset
+    from sdp_drake.policy.model import SdpModel
+    from sdp_drake.systems.station import block_xy_columns
+
+    aux_cfg = dataclasses.replace(cfg, aux_state_columns=tuple(block_xy_columns()))
+    ds = DemoDataset.from_files([str(data)], aux_cfg)
+    model = SdpModel(aux_cfg, ds.proprio_dim, ds.normalizers).eval()
+    torch.nn.init.zeros_(model.state_head.mlp[2].weight)
+    torch.nn.init.zeros_(model.state_head.mlp[2].bias)
+    offset = ds.normalizers["aux"].offset.reshape(4, 2)
+    start = ep.states[0, list(aux_cfg.aux_state_columns)].reshape(4, 2)
+    expected = np.median(np.linalg.norm(start - offset, axis=1))
+    assert abs(script.own_head_mm(model, [str(data)]) - 1000 * expected) < 0.1
