@@ -84,6 +84,8 @@ warm_restart ft pn "$NOISE_STEPS" 2 --set "aug_proprio=$PROPRIO_NOISE"
 warm_restart pn ns "$LATE_STEPS" 3 --set aug_shift=0
 # Stage 6: from stage 5 with spatial-softmax keypoint tokens and the start frames weighted up.
 warm_restart ns kp "$LATE_STEPS" 4 --set keypoints=8 --set start_weight=3
+# Stage 7: from stage 6, also regressing every block's (x, y) from the image tokens.
+warm_restart kp aux "$LATE_STEPS" 5 --aux-blocks
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -92,8 +94,8 @@ for v in $VARIANTS; do
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
 done
 
-# Stages 4 and 6, on the first two episodes per task and seed of the table's.
-for stage in pn:stage4 kp:stage6; do
+# Stages 4, 6 and 7, on the first two episodes per task and seed of the table's.
+for stage in pn:stage4 kp:stage6 aux:stage7; do
   for v in sdp lcdp; do
     [ -f "results/${stage#*:}/$v/results.json" ] || sdp-drake eval --checkpoint "runs/${v}_${stage%%:*}/policy.safetensors" \
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
