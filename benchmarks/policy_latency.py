@@ -5,7 +5,7 @@ training throughput of sdp, at a preset (default: ``default``).
 
 The last line printed is one JSON object. Latency: batch 1, both cameras (128 x 128 uint8
 inputs, resized to the preset's size), N_d = 4, median over ``--repeats`` calls of
-``SdpModel.predict_chunk`` after warm-up. GFLOPs: torch.utils.flop_counter over one
+``SdpModel.predict_chunk`` after warm-up, the three variants' calls interleaved. GFLOPs: torch.utils.flop_counter over one
 predict_chunk. Throughput: samples/s of full training steps (augmentation, forward,
 backward, AdamW, EMA) on synthetic batches of the preset's batch size.
 """
@@ -31,18 +31,25 @@ from sdp_drake.policy.train import Ema, make_optimizer, parse_overrides
 INSTRUCTION = "put the red cube in the bowl and close the drawer"
 
 
-def latency_ms(model: SdpModel, repeats: int, rng: np.random.Generator) -> tuple[float, float, float]:
+def latency_ms(models: dict[str, SdpModel], repeats: int, rng: np.random.Generator) -> dict[str, tuple[float, float, float]]:
+    """(median, min, median process-CPU) ms per predict_chunk of each model. The calls are
+    interleaved, one per model in turn, so that a change in the machine's load (two threads on
+    two shared cores) falls on every model alike instead of on whichever ran then."""
     imgs = [rng.integers(0, 255, (128, 128, 3), dtype=np.uint8) for _ in range(2)]
-    prop = np.zeros(model.proprio_dim, np.float32)
-    for _ in range(10):
-        model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
-    times, cpu = [], []
+    prop = np.zeros(8, np.float32)
+    for model in models.values():
+        for _ in range(10):
+            model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+    times: dict[str, list[float]] = {name: [] for name in models}
+    cpu: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
-        times.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return 1000.0 * statistics.median(times), 1000.0 * min(times), 1000.0 * statistics.median(cpu)
+        for name, model in models.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+            times[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+    return {name: (1000.0 * statistics.median(times[name]), 1000.0 * min(times[name]),
+                   1000.0 * statistics.median(cpu[name])) for name in models}
 
 
 def gflops(model: SdpModel) -> float:
@@ -97,10 +104,10 @@ def main() -> None:
     load = open("/proc/loadavg").read().split()[0] if __import__("os").path.exists("/proc/loadavg") else "?"
     result: dict = {"preset": args.preset, "overrides": args.set, "threads": args.threads, "load_avg_1min": float(load) if load != "?" else None,
                     "params_m": {}, "gflops": {}}
-    for variant in ("dp", "lcdp", "sdp"):
-        cfg = make_config(args.preset, variant, **parse_overrides(args.set))
-        model = SdpModel(cfg, proprio_dim=8).eval()
-        med, best, cpu = latency_ms(model, args.repeats, rng)
+    models = {v: SdpModel(make_config(args.preset, v, **parse_overrides(args.set)), proprio_dim=8).eval()
+              for v in ("dp", "lcdp", "sdp")}
+    for variant, (med, best, cpu) in latency_ms(models, args.repeats, rng).items():
+        model = models[variant]
         result[f"{variant}_ms"] = round(med, 2)
         result.setdefault("min_ms", {})[variant] = round(best, 2)
         result.setdefault("cpu_ms", {})[variant] = round(cpu, 2)  # process CPU time (all threads)
