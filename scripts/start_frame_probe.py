@@ -100,7 +100,7 @@ def own_head_mm(policy, paths: list[str]) -> float:
     cond = policy.encode(b["static"], b["wrist"], b["proprio"], b["instruction"])
     aux = policy.normalizers["aux"]
     to_metres = lambda x: torch.from_numpy(aux.unnormalize(x.numpy()))  # noqa: E731
-    return median_mm(to_metres(policy.state_head(cond.image_tokens)), to_metres(b["aux"]))
+    return median_mm(to_metres(cond.state), to_metres(b["aux"]))
 
 
 def median_mm(pred: torch.Tensor, target: torch.Tensor) -> float:

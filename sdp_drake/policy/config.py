@@ -113,6 +113,12 @@ class PolicyConfig:
     # objective did (20 mm; scripts/start_frame_probe.py). (): off.
     aux_state_columns: tuple[int, ...] = ()
     aux_weight: float = 1.0
+    # Also condition the denoiser on the head's prediction (through an MLP into the AdaLN
+    # condition, where the proprioception goes; no gradient into the head). With the head alone
+    # the encoder located the blocks to 20 mm on held-out first frames, yet the denoiser, which
+    # reads the image tokens only through cross-attention, did not use it: its first chunk moved
+    # 0.05 of a block displacement where the expert's moves 0.49.
+    aux_condition: bool = False
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -176,6 +182,8 @@ class PolicyConfig:
             raise ValueError(f"start_weight must be > 0, got {self.start_weight}")
         if any(int(c) != c or c < 0 for c in self.aux_state_columns):
             raise ValueError(f"aux_state_columns must be column indices >= 0, got {self.aux_state_columns}")
+        if self.aux_condition and not self.aux_state_columns:
+            raise ValueError("aux_condition needs aux_state_columns (the targets of the head it reads)")
         if not self.aux_weight >= 0:
             raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
         if len(self.camera_keys) != 2:
@@ -202,7 +210,7 @@ class PolicyConfig:
 
 # field -> the value that reproduces what the code did before the field was added
 _FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
-                                      "aux_state_columns": (), "aux_weight": 1.0}
+                                      "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

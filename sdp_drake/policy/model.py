@@ -33,6 +33,7 @@ class Condition:
     router: RouterOutput | None
     prompts: torch.Tensor | None  # p (S, C)
     image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
+    state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
 
 
 class StateHead(nn.Module):
@@ -108,6 +109,11 @@ class SdpModel(nn.Module):
         self.state_head = (
             StateHead(2 * cfg.num_image_tokens, c, len(cfg.aux_state_columns)) if cfg.aux_state_columns else None
         )
+        self.state_cond = None
+        if cfg.aux_condition:
+            self.state_cond = nn.Sequential(nn.Linear(len(cfg.aux_state_columns), c), nn.SiLU(), nn.Linear(c, c))
+            nn.init.zeros_(self.state_cond[2].weight)  # a warm restart starts from the same predictions
+            nn.init.zeros_(self.state_cond[2].bias)
         self.dit = DiT(
             action_dim=cfg.action_dim,
             chunk_size=cfg.chunk_size,
@@ -166,7 +172,11 @@ class SdpModel(nn.Module):
         z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
         first = 0 if text is None else text.shape[1]  # VLM token order: text, static, wrist, (proprio)
         image_tokens = z_vl[:, first : first + 2 * self.cfg.num_image_tokens]
+        state = self.state_head(image_tokens) if self.state_head is not None else None
         cond = torch.zeros(b, self.cfg.width, device=static.device)
+        if self.state_cond is not None:
+            assert state is not None
+            cond = cond + self.state_cond(state.detach())  # the head stays an estimator of the state
         if self.obs_cond is not None:
             cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
         if self.proprio_cond is not None:
@@ -182,7 +192,7 @@ class SdpModel(nn.Module):
             vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p, image_tokens)
+        return Condition(prepared, routed, p, image_tokens, state)
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)
@@ -212,8 +222,8 @@ class SdpModel(nn.Module):
                 ce = ce / labels.numel()  # per-sample mean over the local batch (DDP-consistent)
                 out["skill_ce"] = ce.detach()
                 loss = loss + self.cfg.skill_label_weight * ce
-        if self.state_head is not None and "aux" in batch:
-            out["aux"] = nn.functional.mse_loss(self.state_head(cond.image_tokens), batch["aux"])
+        if cond.state is not None and "aux" in batch:
+            out["aux"] = nn.functional.mse_loss(cond.state, batch["aux"])
             loss = loss + self.cfg.aux_weight * out["aux"]
         out["loss"] = loss
         return out

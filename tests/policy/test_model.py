@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 import torch
 
 from sdp_drake.policy.config import VARIANTS, make_config
@@ -130,3 +132,32 @@ def test_state_head_learns_a_position_only_the_image_shows() -> None:
         err = model.state_head(cond.image_tokens) - test["aux"]
     assert float((err**2).mean()) < 0.05 * float(test["aux"].var())  # explains > 95% of the variance
     assert SdpModel(make_config("tiny", "lcdp"), proprio_dim=2).state_head is None
+
+
+def test_aux_condition_feeds_the_head_prediction_to_the_denoiser_only() -> None:
+    torch.manual_seed(0)
+    cfg = make_config("tiny", "lcdp", aux_state_columns=(0, 1), aux_condition=True)
+    model = SdpModel(cfg, proprio_dim=2)
+    with torch.no_grad():  # as if trained: the DiT's zero-initialised AdaLN layers pass the condition on
+        for p in model.dit.parameters():
+            if not p.any():
+                p.normal_(std=0.02)
+    img = torch.randint(0, 255, (4, 3, 32, 32), dtype=torch.uint8)
+    batch = dict(static=img, wrist=img, proprio=torch.zeros(4, 2), instruction=["go"] * 4,
+                 actions=torch.zeros(4, cfg.chunk_size, 7), aux=torch.zeros(4, 2))
+    noise = torch.randn(4, cfg.chunk_size, 7)
+    plain = SdpModel(dataclasses.replace(cfg, aux_condition=False), proprio_dim=2)
+    plain.load_state_dict(model.state_dict(), strict=False)
+    # zero-initialised: the same losses as without the conditioning (a warm restart is seamless)
+    assert torch.allclose(model(batch, torch.ones(4), noise)["sm"], plain(batch, torch.ones(4), noise)["sm"])
+    model(batch, torch.ones(4), noise)["sm"].backward()
+    assert model.state_cond[2].weight.grad.abs().sum() > 0  # the denoiser learns to read it
+    assert all(p.grad is None for p in model.state_head.parameters())  # but does not train the head
+    torch.nn.init.normal_(model.state_cond[2].weight)
+    with torch.no_grad():
+        a = model.encode(img, img, torch.zeros(4, 2), ["go"] * 4).prepared
+        model.state_head.mlp[2].bias += 1.0  # another predicted state
+        b = model.encode(img, img, torch.zeros(4, 2), ["go"] * 4).prepared
+    assert not torch.allclose(a.cond_static, b.cond_static)
+    with pytest.raises(ValueError, match="aux_condition needs"):
+        make_config("tiny", "lcdp", aux_condition=True)
