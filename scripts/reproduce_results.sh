@@ -12,7 +12,9 @@
 # the second stage on all the demonstrations for NOISE_STEPS steps. A fourth stage repeats the
 # third with noise on the proprioception in training (aug_proprio), which keeps the policy from
 # extrapolating the arm's position instead of looking for the block. A fifth drops the random
-# image shift and a sixth adds spatial-softmax keypoint tokens and oversamples the start frames
+# image shift and a sixth adds spatial-softmax keypoint tokens and oversamples the start frames.
+# A seventh adds the auxiliary loss that regresses every block's (x, y) from the image tokens
+# (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition)
 # (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
@@ -28,7 +30,8 @@ FT_STEPS=${FT_STEPS:-6000}  # second-stage steps of sdp and lcdp
 NOISE_STEPS=${NOISE_STEPS:-7000}  # third-stage steps of sdp and lcdp
 NOISE=${NOISE:-0.02}      # metres per horizontal axis of the noise-injected demonstrations
 PROPRIO_NOISE=${PROPRIO_NOISE:-0.05}  # stage 4: std of the noise on normalised proprioception
-LATE_STEPS=${LATE_STEPS:-5000}  # steps of stages 5 and 6
+LATE_STEPS=${LATE_STEPS:-5000}  # steps of stages 5, 6 and 7
+COND_STEPS=${COND_STEPS:-3000}  # steps of stage 8
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -86,6 +89,8 @@ warm_restart pn ns "$LATE_STEPS" 3 --set aug_shift=0
 warm_restart ns kp "$LATE_STEPS" 4 --set keypoints=8 --set start_weight=3
 # Stage 7: from stage 6, also regressing every block's (x, y) from the image tokens.
 warm_restart kp aux "$LATE_STEPS" 5 --aux-blocks
+# Stage 8: from stage 7, the head's block positions also condition the denoiser (AdaLN).
+warm_restart aux ac "$COND_STEPS" 6 --set aux_condition=true
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -94,8 +99,8 @@ for v in $VARIANTS; do
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
 done
 
-# Stages 4, 6 and 7, on the first two episodes per task and seed of the table's.
-for stage in pn:stage4 kp:stage6 aux:stage7; do
+# Stages 4, 6 and 8, on the first two episodes per task and seed of the table's.
+for stage in pn:stage4 kp:stage6 ac:stage8; do
   for v in sdp lcdp; do
     [ -f "results/${stage#*:}/$v/results.json" ] || sdp-drake eval --checkpoint "runs/${v}_${stage%%:*}/policy.safetensors" \
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
