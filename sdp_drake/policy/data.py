@@ -1,6 +1,7 @@
 """Demonstrations in the LIBERO / robomimic HDF5 layout -> training samples.
 
-Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` and the
+Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` (and the
+``cfg.aux_state_columns`` of ``states``, the auxiliary targets, when asked for) and the
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
 chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
