@@ -36,16 +36,16 @@ def latency_ms(models: dict[str, SdpModel], repeats: int, rng: np.random.Generat
     interleaved, one per model in turn, so that a change in the machine's load (two threads on
     two shared cores) falls on every model alike instead of on whichever ran then."""
     imgs = [rng.integers(0, 255, (128, 128, 3), dtype=np.uint8) for _ in range(2)]
-    prop = np.zeros(8, np.float32)
-    for model in models.values():
+    props = {name: np.zeros(model.proprio_dim, np.float32) for name, model in models.items()}
+    for name, model in models.items():
         for _ in range(10):
-            model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+            model.predict_chunk(imgs[0], imgs[1], props[name], INSTRUCTION)
     times: dict[str, list[float]] = {name: [] for name in models}
     cpu: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(repeats):
         for name, model in models.items():
             t0, c0 = time.perf_counter(), time.process_time()
-            model.predict_chunk(imgs[0], imgs[1], prop, INSTRUCTION)
+            model.predict_chunk(imgs[0], imgs[1], props[name], INSTRUCTION)
             times[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
     return {name: (1000.0 * statistics.median(times[name]), 1000.0 * min(times[name]),

@@ -34,7 +34,7 @@ from sdp_drake.policy.train import make_optimizer
 def start_error_mm(model: SdpModel, data: DemoDataset, seed: int = 0) -> tuple[float, float]:
     """(median chunk-end error, spread of the chunk ends) over the first frames of ``data``."""
     model.eval()
-    b = data.batch(np.flatnonzero(data.index[:, 1] == 0).tolist())
+    b = data.batch(data.start_indices(1).tolist())
     x, _ = model.sample(b["static"].float(), b["wrist"].float(), b["proprio"], b["instruction"],
                         generator=torch.Generator().manual_seed(seed))
     scale = model.action_scale.numpy()[:3]
@@ -58,7 +58,7 @@ def main() -> None:
     model = load_policy(args.checkpoint)
     cfg = model.cfg
     train, test = (DemoDataset.from_files(f, cfg, model.normalizers) for f in (args.train, args.test))
-    pool = np.flatnonzero(train.index[:, 1] < args.ticks)
+    pool = train.start_indices(args.ticks)
     opt = make_optimizer(model, cfg)
     for group in opt.param_groups:
         group["lr"] = args.lr

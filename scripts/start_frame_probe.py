@@ -96,7 +96,7 @@ def own_head_mm(policy, paths: list[str]) -> float:
     """Median (x, y) error of the policy's own auxiliary state head on the first frame of every
     demonstration in ``paths``, against the recorded state (mm)."""
     ds = DemoDataset.from_files(paths, policy.cfg, policy.normalizers)
-    b = ds.batch(np.flatnonzero(ds.index[:, 1] == 0).tolist())
+    b = ds.batch(ds.start_indices(1).tolist())
     cond = policy.encode(b["static"], b["wrist"], b["proprio"], b["instruction"])
     aux = policy.normalizers["aux"]
     to_metres = lambda x: torch.from_numpy(aux.unnormalize(x.numpy()))  # noqa: E731

@@ -185,11 +185,16 @@ class DemoDataset:
     def __len__(self) -> int:
         return len(self.index)
 
+    def start_indices(self, ticks: int) -> np.ndarray:
+        """The indices of the samples in each episode's first ``ticks`` ticks."""
+        return np.flatnonzero(self.index[:, 1] < ticks)
+
     def start_weights(self, weight: float) -> torch.Tensor:
         """Per-sample sampling weights: ``weight`` for the samples of an episode's first
         ``chunk_size`` ticks (``PolicyConfig.start_weight``), 1 for the others."""
-        early = self.index[:, 1] < self.cfg.chunk_size
-        return torch.from_numpy(np.where(early, weight, 1.0))
+        weights = np.ones(len(self.index))
+        weights[self.start_indices(self.cfg.chunk_size)] = weight
+        return torch.from_numpy(weights)
 
     def chunk(self, e: int, t: int) -> np.ndarray:
         """Normalised actions a_t .. a_{t+k-1}, the last action repeated past the end."""

@@ -362,8 +362,8 @@ def run(args: argparse.Namespace) -> int:
             raise FileNotFoundError(f"dataset file {f} does not exist")
     if args.steps is not None and args.steps < 0:
         raise CliError("--steps must be >= 0")
-    if args.resume and args.set:
-        raise CliError("--set cannot change a run being resumed")
+    if args.resume and (args.set or args.aux_blocks):
+        raise CliError("--set and --aux-blocks cannot change a run being resumed")
     if args.threads is not None:
         if args.threads < 1:
             raise CliError(f"--threads must be >= 1, got {args.threads}")
@@ -372,8 +372,6 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     overrides = parse_overrides(args.set)
     if args.aux_blocks:
-        if args.resume:
-            raise CliError("--aux-blocks cannot change a run being resumed")
         from sdp_drake.systems.station import block_xy_columns  # Drake, only for this option
 
         overrides["aux_state_columns"] = block_xy_columns()
