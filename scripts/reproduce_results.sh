@@ -14,7 +14,8 @@
 # extrapolating the arm's position instead of looking for the block. A fifth drops the random
 # image shift and a sixth adds spatial-softmax keypoint tokens and oversamples the start frames.
 # A seventh adds the auxiliary loss that regresses every block's (x, y) from the image tokens
-# (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition)
+# (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition), a
+# ninth adds many start scenes (collect --max-seconds: the first seconds of an episode)
 # (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
@@ -32,6 +33,8 @@ NOISE=${NOISE:-0.02}      # metres per horizontal axis of the noise-injected dem
 PROPRIO_NOISE=${PROPRIO_NOISE:-0.05}  # stage 4: std of the noise on normalised proprioception
 LATE_STEPS=${LATE_STEPS:-5000}  # steps of stages 5, 6 and 7
 COND_STEPS=${COND_STEPS:-3000}  # steps of stage 8
+STARTS=${STARTS:-400}     # stage 9: start scenes per task whose first move depends on the scene
+START_STEPS=${START_STEPS:-4000}  # steps of stage 9
 EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
@@ -68,13 +71,14 @@ for spec in pick_block:60 block_in_bin:60 stack_blocks:60 push_block:60 rotate_b
   [ -f "data/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
     --seed 1 --workers 2 --action-noise "$NOISE" --no-progress
 done
-# sdp and lcdp from runs/V_$1 into runs/V_$2 on all demonstrations for $3 steps with seed $4,
+TRAIN_DATA="data/*.hdf5 data/noise/*.hdf5"  # the demonstrations of stages 3-8 (a glob, unquoted below)
+# sdp and lcdp from runs/V_$1 into runs/V_$2 on TRAIN_DATA for $3 steps with seed $4,
 # side by side; $5...: the extra flags of a fresh start (a run already in runs/V_$2 is resumed).
 warm_restart() {
   local from=$1 to=$2 steps=$3 seed=$4 v start; shift 4
   for v in sdp lcdp; do
     if [ -f "runs/${v}_$to/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_$from $*"; fi
-    sdp-drake train --data data/*.hdf5 data/noise/*.hdf5 --variant "$v" --out "runs/${v}_$to" \
+    sdp-drake train --data $TRAIN_DATA --variant "$v" --out "runs/${v}_$to" \
       --steps "$steps" --seed "$seed" --fp16-export --no-progress $start > "logs/train_${v}_$to.log" 2>&1 &
   done
   wait
@@ -91,6 +95,16 @@ warm_restart ns kp "$LATE_STEPS" 4 --set keypoints=8 --set start_weight=3
 warm_restart kp aux "$LATE_STEPS" 5 --aux-blocks
 # Stage 8: from stage 7, the head's block positions also condition the denoiser (AdaLN).
 warm_restart aux ac "$COND_STEPS" 6 --set aux_condition=true
+# Stage 9: from stage 8 with the first 2 s of STARTS more episodes of every task whose first move
+# depends on where the blocks are (seed 3), so that the start is no longer a few dozen scenes to
+# memorise; start frames no longer weighted up (they are a quarter of the samples now).
+mkdir -p data/starts
+for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
+  [ -f "data/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$STARTS" --seed 3 --max-seconds 2 \
+    --workers 2 --no-progress --out "data/starts/$t.hdf5"
+done
+TRAIN_DATA="$TRAIN_DATA data/starts/*.hdf5"
+warm_restart ac st "$START_STEPS" 7 --set start_weight=1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -99,8 +113,8 @@ for v in $VARIANTS; do
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $analysis --out "results/$v"
 done
 
-# Stages 4, 6 and 8, on the first two episodes per task and seed of the table's.
-for stage in pn:stage4 kp:stage6 ac:stage8; do
+# Stages 4, 6, 8 and 9, on the first two episodes per task and seed of the table's.
+for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
   for v in sdp lcdp; do
     [ -f "results/${stage#*:}/$v/results.json" ] || sdp-drake eval --checkpoint "runs/${v}_${stage%%:*}/policy.safetensors" \
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"

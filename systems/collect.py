@@ -175,14 +175,16 @@ def collect_demos(
     meshcat_html: str | Path | None = None,
     scenario: str | Path | None = None,
     action_noise: float = 0.0,
+    max_seconds: float | None = None,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
     ``run_episode(task, seed, **kwargs)`` defaults to
     ``sdp_drake.systems.rollout.run_expert_episode``; ``meshcat_html`` is passed to the first
     attempt only, as ``meshcat_html=``; ``scenario`` (a scenario YAML) to every attempt, as
-    ``scenario=``; ``action_noise`` (m, > 0 only) as ``action_noise=``. ``out`` must not
-    exist; its folder must.
+    ``scenario=``; ``action_noise`` (m, > 0 only) as ``action_noise=``; ``max_seconds`` (only
+    when given) as ``max_seconds=``: record only each episode's start, kept unless the expert
+    gave up. ``out`` must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -192,6 +194,8 @@ def collect_demos(
         raise ValueError(f"seed must be >= 0, got {seed}")
     if not action_noise >= 0.0:
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
+    if max_seconds is not None and not max_seconds > 0.0:
+        raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
     if workers > 1:
@@ -204,13 +208,16 @@ def collect_demos(
     common: dict[str, Any] = {"scenario": str(scenario)} if scenario else {}
     if action_noise:
         common["action_noise"] = float(action_noise)
+    if max_seconds is not None:
+        common["max_seconds"] = float(max_seconds)
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
     ]
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     env_args = {"type": "sdp_drake", "env_name": task,
-                "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise)}}
+                "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
+                                   "max_seconds": max_seconds}}
 
     start = time.perf_counter()
     attempts = successes = errors = 0
@@ -284,6 +291,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if not args.action_noise >= 0.0:
         raise CliError(f"--action-noise must be >= 0, got {args.action_noise}")
+    if args.max_seconds is not None and not args.max_seconds > 0.0:
+        raise CliError(f"--max-seconds must be > 0, got {args.max_seconds}")
     out: Path = args.out
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite it")
@@ -317,6 +326,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         meshcat_html=args.meshcat_html,
         scenario=args.scenario,
         action_noise=args.action_noise,
+        max_seconds=args.max_seconds,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -341,6 +351,15 @@ def register(subparsers: Any) -> None:
         metavar="METRES",
         help="perturb the expert's executed free-space chunks by a random walk of this std per "
         "horizontal axis; the recorded actions stay on the plan (DART-style; default 0)",
+    )
+    p.add_argument(
+        "--max-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="record only the first S simulated seconds of each episode (start scenes, marked "
+        "unfinished: dones all 0); kept unless the expert gave up (default: whole episodes, "
+        "kept when successful)",
     )
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(

@@ -209,8 +209,12 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt)
 
 
-def episode_from_result(result: EpisodeResult):
-    """The recorded rows of a rollout as a :class:`sdp_drake.demos.Episode`."""
+def episode_from_result(result: EpisodeResult, finished: bool = True):
+    """The recorded rows of a rollout as a :class:`sdp_drake.demos.Episode`.
+
+    ``finished=False`` marks a rollout cut short (``dones`` all 0, the LIBERO meaning of an
+    episode that goes on): its last actions are not followed by a stop, so a dataset must not
+    pad its chunks by repeating the last one."""
     from sdp_drake.demos import Episode
 
     rows = result.rows
@@ -222,7 +226,7 @@ def episode_from_result(result: EpisodeResult):
     dones = np.zeros(T)
     if result.success:
         rewards[-1] = 1.0
-    dones[-1] = 1.0
+    dones[-1] = 1.0 if finished else 0.0
     return Episode(
         task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
         actions=stack("action"), skills=result.skills,
@@ -236,9 +240,12 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       action_noise: float = 0.0, **_ignored):
+                       action_noise: float = 0.0, max_seconds: float | None = None, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` > 0 the executed chunks are perturbed and the recorded actions are not.
+    With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
+    scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
+    expert gave up by then.
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
     collection worker builds its own)."""
@@ -248,5 +255,9 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
     loop = _WORKER_LOOPS[key]
     instance = sample_instance(load_task(task), seed)
+    if max_seconds is not None:
+        result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
+                             time_limit=max_seconds, stop_on_success=False)
+        return None if loop.policy.failed else episode_from_result(result, finished=False)
     result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise)
     return episode_from_result(result) if result.success else None

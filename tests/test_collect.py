@@ -312,6 +312,7 @@ def test_cli_collects_into_a_new_folder(tmp_path: Path) -> None:
         (["--workers", "0"], "--workers must be >= 1"),
         (["--seed", "-1"], "--seed must be >= 0"),
         (["--action-noise", "-0.1"], "--action-noise must be >= 0"),
+        (["--max-seconds", "0"], "--max-seconds must be > 0"),
         (["--run-episode", "no_such_module_xyz:f"], "no_such_module_xyz"),
         (["--run-episode", "test_collect"], "MODULE:FUNCTION"),
         (["--run-episode", "test_collect:nope"], "no function nope"),

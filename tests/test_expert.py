@@ -143,3 +143,16 @@ def test_blocks_start_fully_on_the_table():
             for X in sample_instance(load_task(task), seed).block_poses.values():
                 x, y, _ = X.translation()
                 assert x_min + margin < x < x_max - margin and y_min + margin < y < y_max - margin, (task, seed, x, y)
+
+
+def test_a_start_scene_is_the_first_seconds_of_the_demonstration():
+    """``collect --max-seconds``: the same episode, cut short and marked unfinished."""
+    from sdp_drake.systems.rollout import run_expert_episode
+
+    full = run_expert_episode("pick_block", 123)
+    start = run_expert_episode("pick_block", 123, max_seconds=1.2)
+    assert full is not None and start is not None
+    assert len(start.actions) == 12 < len(full.actions)
+    assert full.dones[-1] == 1 and not start.dones.any()
+    for name in ("actions", "skills", "states", "joint_states", "agentview_rgb", "eye_in_hand_rgb"):
+        np.testing.assert_array_equal(getattr(start, name), getattr(full, name)[:12], err_msg=name)

@@ -5,7 +5,10 @@ Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` (and 
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
 chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
-instruction. Images are resized once at load time and kept in memory as uint8.
+instruction. Images are resized once at load time and kept in memory as uint8. An episode
+whose ``dones`` end in 0 was cut short (``sdp-drake collect --max-seconds``: a start scene), so
+nothing says the arm stops after its last action: only its steps with a whole chunk of
+recorded actions are samples, never padded ones.
 
 Normalisation: ``minmax`` (default) maps each action / proprio dimension linearly from its
 [min, max] over the data to [-1, 1] (matching sigma_data = 0.5: a uniform on [-1, 1] has std
@@ -82,6 +85,7 @@ class Episode:
     instruction: str
     source: str
     aux: np.ndarray | None = None  # (T, K) float32: the cfg.aux_state_columns of `states`
+    finished: bool = True  # False: cut short (dones end in 0); chunks must not be padded
 
 
 def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
@@ -128,8 +132,10 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                 skills = (
                     np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
                 )
+                finished = "dones" not in demo or bool(np.asarray(demo["dones"])[-1])
                 episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
-                                        f"{path}:{name}", _state_columns(demo, cfg.aux_state_columns, f"{path}:{name}")))
+                                        f"{path}:{name}", _state_columns(demo, cfg.aux_state_columns, f"{path}:{name}"),
+                                        finished))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
@@ -168,11 +174,19 @@ class DemoDataset:
         if episodes[0].aux is not None and "aux" not in self.normalizers:
             # e.g. a warm restart (--init) from a run without the auxiliary targets
             self.normalizers["aux"] = fit_normalizers(episodes, cfg.normalization)["aux"]
-        self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(len(ep.actions))], dtype=np.int64)
+        self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
+                              dtype=np.int64).reshape(-1, 2)
+        if not len(self.index):
+            raise ValueError(f"no samples: every episode was cut short before one whole chunk of {cfg.chunk_size} actions")
         self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
         self._proprio = [self.normalizers["proprio"].normalize(e.proprio) for e in episodes]
         self._aux = [self.normalizers["aux"].normalize(e.aux) for e in episodes] if episodes[0].aux is not None else None
         self.instructions = sorted({e.instruction for e in episodes})
+
+    def _sample_steps(self, episode: Episode) -> int:
+        """How many of the episode's first steps are samples (all, unless it was cut short)."""
+        steps = len(episode.actions)
+        return steps if episode.finished else max(0, steps - self.cfg.chunk_size + 1)
 
     @classmethod
     def from_files(cls, paths: Sequence[str | Path], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):

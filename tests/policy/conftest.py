@@ -24,8 +24,10 @@ def write_demo_file(
     instruction: str = "put the red cube in the bowl",
     seed: int = 0,
     action_fn=None,
+    finished: bool = True,
 ) -> Path:
-    """A LIBERO-style file; ``with_skills`` adds our per-step ground-truth skill ids."""
+    """A LIBERO-style file; ``with_skills`` adds our per-step ground-truth skill ids;
+    ``finished=False`` writes episodes cut short (``dones`` all 0, as ``--max-seconds`` does)."""
     import h5py
 
     rng = np.random.default_rng(seed)
@@ -47,7 +49,7 @@ def write_demo_file(
             d.create_dataset("states", data=np.zeros((length, 3), np.float32))
             d.create_dataset("robot_states", data=np.zeros((length, 3), np.float32))
             d.create_dataset("rewards", data=np.zeros(length, np.float32))
-            d.create_dataset("dones", data=np.zeros(length, np.uint8))
+            d.create_dataset("dones", data=np.eye(1, length, length - 1, np.uint8)[0] * int(finished))
             obs = d.create_group("obs")
             obs.create_dataset("agentview_rgb", data=rng.integers(0, 255, (length, size, size, 3), dtype=np.uint8))
             obs.create_dataset("eye_in_hand_rgb", data=rng.integers(0, 255, (length, size, size, 3), dtype=np.uint8))

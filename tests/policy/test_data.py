@@ -43,6 +43,22 @@ def test_chunk_padding_repeats_last_action(demo_file: Path) -> None:
     assert int((w == 3.0).sum()) == 5 * len(ds.episodes)
 
 
+def test_episodes_cut_short_give_only_whole_recorded_chunks(tmp_path: Path, demo_file: Path) -> None:
+    """A start scene (dones all 0) has no stop after its last action: no padded chunks."""
+    cfg = make_config("tiny", "sdp", chunk_size=5)
+    starts = write_demo_file(tmp_path / "starts.hdf5", n_demos=3, length=7, finished=False, seed=2)
+    ds = DemoDataset.from_files([demo_file, starts], cfg)
+    assert [ep.finished for ep in ds.episodes] == [True, True, False, False, False]
+    assert len(ds) == 2 * 12 + 3 * (7 - 5 + 1)
+    for e in (2, 3, 4):
+        ticks = ds.index[ds.index[:, 0] == e, 1]
+        assert ticks.tolist() == [0, 1, 2]
+        assert np.array_equal(ds.chunk(e, 2), ds._actions[e][2:7])  # the last sample ends on the last action
+    assert len(ds.start_indices(1)) == 5
+    with pytest.raises(ValueError, match="cut short before one whole chunk"):
+        DemoDataset.from_files([write_demo_file(tmp_path / "short.hdf5", length=4, finished=False)], cfg)
+
+
 @pytest.mark.parametrize("kind", ["minmax", "meanstd"])
 def test_normalisation_round_trip(kind: str, demo_file: Path) -> None:
     rng = np.random.default_rng(0)
