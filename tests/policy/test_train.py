@@ -168,10 +168,13 @@ def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path
         proc.wait()
     saved = torch.load(out / "train_state.pt", weights_only=False)["step"]
     assert saved > 0 and saved % 3 == 0
-    assert read_metadata(out / "policy.safetensors")["step"] == str(saved)  # never a partial file
+    # never a partial file; one interval behind only if the kill fell between the two renames
+    # (staged_replace: train_state.pt is replaced first, so the resume loses nothing)
+    assert read_metadata(out / "policy.safetensors")["step"] in (str(saved), str(saved - 3))
     assert _train(demo_file, out, "--variant", "dp", "--resume", "--steps", str(saved + 2)) == 0
     log = json.loads((out / "log.json").read_text())
     assert torch.load(out / "train_state.pt", weights_only=False)["step"] == saved + 2
+    assert read_metadata(out / "policy.safetensors")["step"] == str(saved + 2)
     assert log["entries"] == sorted(log["entries"], key=lambda e: e["step"])
 
 
