@@ -217,7 +217,7 @@ def collect_demos(
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     env_args = {"type": "sdp_drake", "env_name": task,
                 "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
-                                   "max_seconds": max_seconds}}
+                               "max_seconds": max_seconds}}
 
     start = time.perf_counter()
     attempts = successes = errors = 0

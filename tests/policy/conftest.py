@@ -49,7 +49,9 @@ def write_demo_file(
             d.create_dataset("states", data=np.zeros((length, 3), np.float32))
             d.create_dataset("robot_states", data=np.zeros((length, 3), np.float32))
             d.create_dataset("rewards", data=np.zeros(length, np.float32))
-            d.create_dataset("dones", data=np.eye(1, length, length - 1, np.uint8)[0] * int(finished))
+            dones = np.zeros(length, np.uint8)
+            dones[-1] = finished  # LIBERO ends a finished episode with done = 1
+            d.create_dataset("dones", data=dones)
             obs = d.create_group("obs")
             obs.create_dataset("agentview_rgb", data=rng.integers(0, 255, (length, size, size, 3), dtype=np.uint8))
             obs.create_dataset("eye_in_hand_rgb", data=rng.integers(0, 255, (length, size, size, 3), dtype=np.uint8))
