@@ -15,8 +15,8 @@
 # image shift and a sixth adds spatial-softmax keypoint tokens and oversamples the start frames.
 # A seventh adds the auxiliary loss that regresses every block's (x, y) from the image tokens
 # (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition), a
-# ninth adds many start scenes (collect --max-seconds: the first seconds of an episode)
-# (README, Results). dp keeps its first-stage weights.
+# ninth adds many start scenes (collect --max-seconds: the first seconds of an episode), a
+# tenth (sdp only) draws the start ticks more often (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -105,6 +105,11 @@ for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks
 done
 TRAIN_DATA="$TRAIN_DATA data/starts/*.hdf5"
 warm_restart ac st "$START_STEPS" 7 --set start_weight=1
+# Stage 10, sdp alone (two torch threads): from stage 9 with each episode's first 10 ticks drawn
+# 3 times as often again, so that most batches come from the starts.
+if [ -f runs/sdp_st3/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_st --set start_weight=3"; fi
+OMP_NUM_THREADS=2 sdp-drake train --data $TRAIN_DATA --variant sdp --out runs/sdp_st3 --steps 3000 --seed 8 \
+  --fp16-export --no-progress $start > logs/train_sdp_st3.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -120,6 +125,8 @@ for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
   done
 done
+[ -f results/stage10/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_st3/policy.safetensors \
+  --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out results/stage10/sdp
 
 # The shipped sdp checkpoint is the second stage's: the third did not improve sdp (README, Results).
 cp runs/sdp_ft/policy.safetensors models/checkpoints/sdp_default.safetensors
