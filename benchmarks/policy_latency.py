@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import statistics
 import time
 
@@ -24,9 +23,8 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import augment_images
-from sdp_drake.policy.diffusion import sample_training_sigmas
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.train import Ema, make_optimizer, parse_overrides
+from sdp_drake.policy.train import Ema, make_optimizer, parse_overrides, training_sigmas
 
 INSTRUCTION = "put the red cube in the bowl and close the drawer"
 
@@ -77,8 +75,7 @@ def train_throughput(preset: str, steps: int, overrides: dict) -> float:
         step_batch = dict(batch)
         for cam in ("static", "wrist"):
             step_batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, g)
-        sigma = sample_training_sigmas(b, loc=math.log(cfg.sigma_data), scale=cfg.train_sigma_scale,
-                                       sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max, generator=g)
+        sigma = training_sigmas(cfg, b, g)
         loss = model(step_batch, sigma, torch.randn(b, cfg.chunk_size, 7, generator=g))["loss"]
         opt.zero_grad(set_to_none=True)
         loss.backward()

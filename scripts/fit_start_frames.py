@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 import torch
 
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import DemoDataset
-from sdp_drake.policy.diffusion import sample_training_sigmas
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.train import make_optimizer
+from sdp_drake.policy.train import make_optimizer, training_sigmas
 
 
 @torch.no_grad()
@@ -69,8 +67,7 @@ def main() -> None:
         model.train()
         b = train.batch(pool[torch.randint(len(pool), (cfg.batch_size,), generator=g).numpy()].tolist())
         b["static"], b["wrist"] = b["static"].float(), b["wrist"].float()
-        sigma = sample_training_sigmas(cfg.batch_size, loc=math.log(cfg.sigma_data), scale=cfg.train_sigma_scale,
-                                       sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max, generator=g)
+        sigma = training_sigmas(cfg, cfg.batch_size, g)
         loss = model(b, sigma, torch.randn(cfg.batch_size, cfg.chunk_size, cfg.action_dim, generator=g))["loss"]
         opt.zero_grad()
         loss.backward()

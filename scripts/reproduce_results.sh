@@ -74,9 +74,10 @@ done
 TRAIN_DATA="data/*.hdf5 data/noise/*.hdf5"  # the demonstrations of stages 3-8 (a glob, unquoted below)
 # sdp and lcdp from runs/V_$1 into runs/V_$2 on TRAIN_DATA for $3 steps with seed $4,
 # side by side; $5...: the extra flags of a fresh start (a run already in runs/V_$2 is resumed).
+# RESTART_VARIANTS (default "sdp lcdp") picks the variants.
 warm_restart() {
   local from=$1 to=$2 steps=$3 seed=$4 v start; shift 4
-  for v in sdp lcdp; do
+  for v in ${RESTART_VARIANTS:-sdp lcdp}; do
     if [ -f "runs/${v}_$to/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_$from $*"; fi
     sdp-drake train --data $TRAIN_DATA --variant "$v" --out "runs/${v}_$to" \
       --steps "$steps" --seed "$seed" --fp16-export --no-progress $start > "logs/train_${v}_$to.log" 2>&1 &
@@ -107,9 +108,7 @@ TRAIN_DATA="$TRAIN_DATA data/starts/*.hdf5"
 warm_restart ac st "$START_STEPS" 7 --set start_weight=1
 # Stage 10, sdp alone (two torch threads): from stage 9 with each episode's first 10 ticks drawn
 # 3 times as often again, so that most batches come from the starts.
-if [ -f runs/sdp_st3/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_st --set start_weight=3"; fi
-OMP_NUM_THREADS=2 sdp-drake train --data $TRAIN_DATA --variant sdp --out runs/sdp_st3 --steps 3000 --seed 8 \
-  --fp16-export --no-progress $start > logs/train_sdp_st3.log 2>&1
+RESTART_VARIANTS=sdp OMP_NUM_THREADS=2 warm_restart st st3 3000 8 --set start_weight=3
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"

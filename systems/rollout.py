@@ -255,9 +255,9 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
     loop = _WORKER_LOOPS[key]
     instance = sample_instance(load_task(task), seed)
-    if max_seconds is not None:
-        result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                             time_limit=max_seconds, stop_on_success=False)
+    cut_short = max_seconds is not None
+    result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
+                         time_limit=max_seconds, stop_on_success=not cut_short)
+    if cut_short:
         return None if loop.policy.failed else episode_from_result(result, finished=False)
-    result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise)
     return episode_from_result(result) if result.success else None

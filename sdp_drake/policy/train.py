@@ -107,6 +107,14 @@ def learning_rate(cfg: PolicyConfig, step: int) -> float:
     return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
+def training_sigmas(cfg: PolicyConfig, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+    """``n`` noise levels from the config's training distribution (log-normal around
+    ``train_sigma_loc``, ln(sigma_data) by default, clipped to [sigma_min, sigma_max])."""
+    loc = cfg.train_sigma_loc if cfg.train_sigma_loc is not None else math.log(cfg.sigma_data)
+    return sample_training_sigmas(n, loc=loc, scale=cfg.train_sigma_scale, sigma_min=cfg.sigma_min,
+                                  sigma_max=cfg.sigma_max, generator=generator)
+
+
 def sample_indices(n: int, batch_size: int, generator: torch.Generator,
                    weights: torch.Tensor | None = None) -> torch.Tensor:
     """The sample indices of one global batch: uniformly (``weights`` None) or in proportion
@@ -223,7 +231,6 @@ def train(
     local_b = cfg.batch_size // world
     n = len(dataset)
     weights = dataset.start_weights(cfg.start_weight) if cfg.start_weight != 1.0 else None
-    loc = cfg.train_sigma_loc if cfg.train_sigma_loc is not None else math.log(cfg.sigma_data)
     usage = torch.zeros(len(model.skills), dtype=torch.long)
     sums: dict[str, float] = {}
     count = 0
@@ -260,10 +267,7 @@ def train(
     for step in range(start, cfg.steps):
         g = _step_generator(seed, step, 0)
         idx = sample_indices(n, cfg.batch_size, g, weights)
-        sigma = sample_training_sigmas(
-            cfg.batch_size, loc=loc, scale=cfg.train_sigma_scale, sigma_min=cfg.sigma_min, sigma_max=cfg.sigma_max,
-            generator=g,
-        )
+        sigma = training_sigmas(cfg, cfg.batch_size, g)
         noise = torch.randn(cfg.batch_size, cfg.chunk_size, cfg.action_dim, generator=g)
         sl = slice(rank * local_b, (rank + 1) * local_b)
         batch = dataset.batch(idx[sl].tolist())
