@@ -60,7 +60,7 @@ from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
 from sdp_drake.systems.scenario import CameraConfig, Scenario, executed_steps, load_scenario, scenario_with
-from sdp_drake.systems.tasks import load_task_file
+from sdp_drake.systems.tasks import colour_of, load_task_file
 
 RENDERER = "vtk"
 # Policy-shaped systems update this long after each camera sample (see module docstring).
@@ -301,3 +301,9 @@ def block_xy_columns() -> list[int]:
     --aux-blocks``), in tasks.yaml's block order."""
     station = build_station(scenario_with(load_scenario(), render_cameras=False))
     return free_body_xy_columns(station.plant, list(load_task_file().blocks))
+
+
+def block_colours() -> list[str]:
+    """The colour word of each block of :func:`block_xy_columns`, in the same order (``sdp-drake
+    train --instructed-target``)."""
+    return [colour_of(b) for b in load_task_file().blocks]

@@ -23,6 +23,7 @@ VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
 ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
+TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -119,6 +120,15 @@ class PolicyConfig:
     # reads the image tokens only through cross-attention, did not use it: its first chunk moved
     # 0.05 of a block displacement where the expert's moves 0.49.
     aux_condition: bool = False
+    # The instructed target (``sdp-drake train --instructed-target``): the colour words of the
+    # blocks whose (x, y) are aux_state_columns, pair by pair in that order. When set, a second
+    # head regresses the (x, y) of the first TARGET_SLOTS blocks the instruction names (slots it
+    # does not name are left out of the loss) and its prediction conditions the denoiser as
+    # aux_condition's does. Not in the paper. Conditioned on every block's position (stage 8)
+    # the denoiser still had to pick the instructed one, and at the start it did not: its first
+    # chunk moved 0.02 of a block displacement where the expert's, 0.44 times the instructed
+    # block's (x, y) plus a constant, moves 0.49. (): off.
+    target_blocks: tuple[str, ...] = ()
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -184,6 +194,11 @@ class PolicyConfig:
             raise ValueError(f"aux_state_columns must be column indices >= 0, got {self.aux_state_columns}")
         if self.aux_condition and not self.aux_state_columns:
             raise ValueError("aux_condition needs aux_state_columns (the targets of the head it reads)")
+        if self.target_blocks and len(self.aux_state_columns) != 2 * len(self.target_blocks):
+            raise ValueError(f"target_blocks names {len(self.target_blocks)} blocks, so aux_state_columns must be their "
+                             f"{2 * len(self.target_blocks)} (x, y) columns, got {len(self.aux_state_columns)}")
+        if len(set(self.target_blocks)) != len(self.target_blocks):
+            raise ValueError(f"target_blocks has repeated colours: {self.target_blocks}")
         if not self.aux_weight >= 0:
             raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
         if len(self.camera_keys) != 2:
@@ -210,7 +225,8 @@ class PolicyConfig:
 
 # field -> the value that reproduces what the code did before the field was added
 _FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
-                                      "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False}
+                                      "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False,
+                                      "target_blocks": ()}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

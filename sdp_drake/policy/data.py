@@ -18,6 +18,7 @@ Normalisation: ``minmax`` (default) maps each action / proprio dimension linearl
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -26,7 +27,7 @@ import cv2
 import numpy as np
 import torch
 
-from .config import PolicyConfig
+from .config import TARGET_SLOTS, PolicyConfig
 
 
 def resize_image(image: np.ndarray, size: int) -> np.ndarray:
@@ -153,14 +154,41 @@ def _state_columns(demo: Any, columns: Sequence[int], where: str) -> np.ndarray 
     return states[:, list(columns)]
 
 
-def fit_normalizers(episodes: Sequence[Episode], kind: str) -> dict[str, Normalizer]:
-    """Statistics of actions and proprioception, and of the auxiliary targets if loaded."""
+def named_blocks(instruction: str, colours: Sequence[str]) -> list[int]:
+    """Indices into ``colours`` of the blocks an instruction names, in the order it first names
+    them ("stack the red block on the blue block" -> red, blue), at most TARGET_SLOTS."""
+    words = re.findall(r"[a-z]+", instruction.lower())
+    order = sorted((words.index(c), i) for i, c in enumerate(colours) if c in words)
+    return [i for _, i in order][:TARGET_SLOTS]
+
+
+def instructed_targets(aux: np.ndarray, instruction: str, colours: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 2 TARGET_SLOTS) raw (x, y) of the named blocks, zeros in the slots not named, and
+    the (2 TARGET_SLOTS,) mask of the slots named. ``aux`` holds the (x, y) of every block of
+    ``colours``, pair by pair."""
+    target = np.zeros((len(aux), 2 * TARGET_SLOTS), dtype=np.float32)
+    mask = np.zeros(2 * TARGET_SLOTS, dtype=np.float32)
+    for slot, block in enumerate(named_blocks(instruction, colours)):
+        target[:, 2 * slot : 2 * slot + 2] = aux[:, 2 * block : 2 * block + 2]
+        mask[2 * slot : 2 * slot + 2] = 1.0
+    return target, mask
+
+
+def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 0) -> dict[str, Normalizer]:
+    """Statistics of actions and proprioception, and of the auxiliary targets if loaded. With
+    ``target_slots``, also the instructed target's: one (x, y) normaliser fitted over every
+    block's positions (the aux columns, pair by pair), repeated for each slot."""
     out = {
         "actions": Normalizer.fit(np.concatenate([e.actions for e in episodes]), kind),
         "proprio": Normalizer.fit(np.concatenate([e.proprio for e in episodes]), kind),
     }
     if episodes[0].aux is not None:
-        out["aux"] = Normalizer.fit(np.concatenate([e.aux for e in episodes]), kind)
+        aux = np.concatenate([e.aux for e in episodes])
+        out["aux"] = Normalizer.fit(aux, kind)
+        if target_slots:
+            xy = Normalizer.fit(aux.reshape(-1, 2), kind)
+            out["target"] = Normalizer(*(np.tile(getattr(xy, k), target_slots) for k in ("offset", "scale")), kind,
+                                       *(np.tile(getattr(xy, k), target_slots) for k in ("low", "high")))
     return out
 
 
@@ -170,10 +198,12 @@ class DemoDataset:
     def __init__(self, episodes: list[Episode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
         self.cfg = cfg
         self.episodes = episodes
-        self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization))
-        if episodes[0].aux is not None and "aux" not in self.normalizers:
-            # e.g. a warm restart (--init) from a run without the auxiliary targets
-            self.normalizers["aux"] = fit_normalizers(episodes, cfg.normalization)["aux"]
+        slots = TARGET_SLOTS if cfg.target_blocks else 0
+        self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization, slots))
+        for key in ("aux", "target"):
+            if key not in self.normalizers and (episodes[0].aux is not None if key == "aux" else slots):
+                # e.g. a warm restart (--init) from a run without these targets
+                self.normalizers[key] = fit_normalizers(episodes, cfg.normalization, slots)[key]
         self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
                               dtype=np.int64).reshape(-1, 2)
         if not len(self.index):
@@ -181,6 +211,13 @@ class DemoDataset:
         self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
         self._proprio = [self.normalizers["proprio"].normalize(e.proprio) for e in episodes]
         self._aux = [self.normalizers["aux"].normalize(e.aux) for e in episodes] if episodes[0].aux is not None else None
+        self._target: list[tuple[np.ndarray, np.ndarray]] | None = None
+        if slots:
+            self._target = []
+            for e in episodes:
+                assert e.aux is not None  # validate(): target_blocks needs aux_state_columns
+                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks)
+                self._target.append((self.normalizers["target"].normalize(target) * mask, mask))
         self.instructions = sorted({e.instruction for e in episodes})
 
     def _sample_steps(self, episode: Episode) -> int:
@@ -229,6 +266,9 @@ class DemoDataset:
         }
         if self._aux is not None:
             out["aux"] = torch.from_numpy(np.stack([self._aux[e][t] for e, t in rows]))
+        if self._target is not None:
+            out["target"] = torch.from_numpy(np.stack([self._target[e][0][t] for e, t in rows]))
+            out["target_mask"] = torch.from_numpy(np.stack([self._target[e][1] for e, _ in rows]))
         return out
 
 

@@ -17,7 +17,7 @@ from torch import nn
 
 from sdp_drake.skills import SKILLS
 
-from .config import PolicyConfig
+from .config import TARGET_SLOTS, PolicyConfig
 from .data import Normalizer, resize_image
 from .diffusion import edm_loss, edm_scalings, exponential_sigmas, sample_ddim
 from .dit import DiT, Prepared
@@ -34,6 +34,7 @@ class Condition:
     prompts: torch.Tensor | None  # p (S, C)
     image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
     state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
+    target: torch.Tensor | None = None  # (B, 2 TARGET_SLOTS): the instructed target head's (normalised)
 
 
 class StateHead(nn.Module):
@@ -49,6 +50,15 @@ class StateHead(nn.Module):
 
     def forward(self, tokens: torch.Tensor) -> torch.Tensor:
         return self.mlp(self.project(tokens).flatten(1))
+
+
+def condition_mlp(inputs: int, width: int) -> nn.Sequential:
+    """A head's prediction -> a term of the AdaLN condition. The output layer starts at zero,
+    so a warm restart that adds it starts from the same predictions."""
+    mlp = nn.Sequential(nn.Linear(inputs, width), nn.SiLU(), nn.Linear(width, width))
+    nn.init.zeros_(mlp[2].weight)
+    nn.init.zeros_(mlp[2].bias)
+    return mlp
 
 
 class SdpModel(nn.Module):
@@ -109,11 +119,11 @@ class SdpModel(nn.Module):
         self.state_head = (
             StateHead(2 * cfg.num_image_tokens, c, len(cfg.aux_state_columns)) if cfg.aux_state_columns else None
         )
-        self.state_cond = None
-        if cfg.aux_condition:
-            self.state_cond = nn.Sequential(nn.Linear(len(cfg.aux_state_columns), c), nn.SiLU(), nn.Linear(c, c))
-            nn.init.zeros_(self.state_cond[2].weight)  # a warm restart starts from the same predictions
-            nn.init.zeros_(self.state_cond[2].bias)
+        self.state_cond = condition_mlp(len(cfg.aux_state_columns), c) if cfg.aux_condition else None
+        self.target_head = self.target_cond = None
+        if cfg.target_blocks:
+            self.target_head = StateHead(2 * cfg.num_image_tokens, c, 2 * TARGET_SLOTS)
+            self.target_cond = condition_mlp(2 * TARGET_SLOTS, c)
         self.dit = DiT(
             action_dim=cfg.action_dim,
             chunk_size=cfg.chunk_size,
@@ -177,6 +187,10 @@ class SdpModel(nn.Module):
         if self.state_cond is not None:
             assert state is not None
             cond = cond + self.state_cond(state.detach())  # the head stays an estimator of the state
+        target = self.target_head(image_tokens) if self.target_head is not None else None
+        if self.target_cond is not None:
+            assert target is not None
+            cond = cond + self.target_cond(target.detach())
         if self.obs_cond is not None:
             cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
         if self.proprio_cond is not None:
@@ -192,7 +206,7 @@ class SdpModel(nn.Module):
             vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p, image_tokens, state)
+        return Condition(prepared, routed, p, image_tokens, state, target)
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)
@@ -225,6 +239,11 @@ class SdpModel(nn.Module):
         if cond.state is not None and "aux" in batch:
             out["aux"] = nn.functional.mse_loss(cond.state, batch["aux"])
             loss = loss + self.cfg.aux_weight * out["aux"]
+        if cond.target is not None and "target" in batch:
+            # mean over the slots the instructions name (a drawer task names none)
+            mask = batch["target_mask"]
+            out["target"] = ((cond.target - batch["target"]) ** 2 * mask).sum() / mask.sum().clamp(min=1.0)
+            loss = loss + self.cfg.aux_weight * out["target"]
         out["loss"] = loss
         return out
 

@@ -43,7 +43,7 @@ from .model import SdpModel
 POLICY_FILE = "policy.safetensors"
 STATE_FILE = "train_state.pt"
 LOG_FILE = "log.json"
-LOGGED_LOSSES: tuple[str, ...] = ("loss", "sm", "orth", "skill_ce", "balance", "aux")
+LOGGED_LOSSES: tuple[str, ...] = ("loss", "sm", "orth", "skill_ce", "balance", "aux", "target")
 
 
 def _parse_value(text: str) -> Any:
@@ -277,7 +277,7 @@ def train(
                 batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, ga)
             batch[cam] = batch[cam].to(device)
         batch["proprio"] = jitter_proprio(batch["proprio"], cfg.aug_proprio, ga)
-        for key in ("proprio", "actions", "skills", "aux"):
+        for key in ("proprio", "actions", "skills", "aux", "target", "target_mask"):
             if key in batch:
                 batch[key] = batch[key].to(device)
         losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
@@ -351,6 +351,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
     p.add_argument("--aux-blocks", action="store_true",
                    help="also regress every block's recorded (x, y) from the image tokens (aux_state_columns; needs drake)")
+    p.add_argument("--instructed-target", action="store_true",
+                   help="with --aux-blocks: also regress the (x, y) of the blocks the instruction names and condition "
+                   "the denoiser on them (target_blocks)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: torch's; use 1 per run when runs share the cores)")
@@ -366,8 +369,10 @@ def run(args: argparse.Namespace) -> int:
             raise FileNotFoundError(f"dataset file {f} does not exist")
     if args.steps is not None and args.steps < 0:
         raise CliError("--steps must be >= 0")
-    if args.resume and (args.set or args.aux_blocks):
-        raise CliError("--set and --aux-blocks cannot change a run being resumed")
+    if args.resume and (args.set or args.aux_blocks or args.instructed_target):
+        raise CliError("--set, --aux-blocks and --instructed-target cannot change a run being resumed")
+    if args.instructed_target and not args.aux_blocks:
+        raise CliError("--instructed-target reads the blocks' positions that --aux-blocks loads: pass both")
     if args.threads is not None:
         if args.threads < 1:
             raise CliError(f"--threads must be >= 1, got {args.threads}")
@@ -376,9 +381,11 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     overrides = parse_overrides(args.set)
     if args.aux_blocks:
-        from sdp_drake.systems.station import block_xy_columns  # Drake, only for this option
+        from sdp_drake.systems.station import block_colours, block_xy_columns  # Drake, only for these options
 
         overrides["aux_state_columns"] = block_xy_columns()
+        if args.instructed_target:
+            overrides["target_blocks"] = block_colours()
     summary = train(
         args.data,
         args.out,

@@ -11,7 +11,7 @@ import torch
 from conftest import write_demo_file
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import (
-    DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes, resize_image,
+    DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes, named_blocks, resize_image,
 )
 
 
@@ -150,3 +150,33 @@ def test_aux_state_columns_are_read_in_order_and_normalised(tmp_path: Path) -> N
         load_episodes([f], make_config("tiny", "sdp", aux_state_columns=(0,)))
     with pytest.raises(ValueError, match="aux_state_columns"):
         make_config("tiny", "sdp", aux_state_columns=(-1,))
+
+
+def test_instructed_targets_are_the_named_blocks_in_the_order_named(tmp_path: Path) -> None:
+    import h5py
+
+    f = write_demo_file(tmp_path / "d.hdf5", n_demos=3)
+    rng = np.random.default_rng(4)
+    said = ["stack the blue block on the red block", "push the red block to the left", "open the drawer"]
+    with h5py.File(f, "a") as h:
+        for i, text in enumerate(said):
+            demo = h["data"][f"demo_{i}"]
+            del demo["states"]
+            demo["states"] = rng.uniform(-1, 3, (12, 5)).astype(np.float32)  # red x, y, blue x, y, other
+            demo.attrs["language_instruction"] = text
+        states = [np.asarray(h["data"][f"demo_{i}"]["states"]) for i in range(3)]
+    cfg = make_config("tiny", "sdp", aux_state_columns=(0, 1, 2, 3), target_blocks=("red", "blue"))
+    ds = DemoDataset.from_files([f], cfg)
+    # one (x, y) normaliser over both blocks' positions, the same for each slot
+    xy = np.concatenate([s[:, :4] for s in states]).reshape(-1, 2)
+    lo, hi = xy.min(0), xy.max(0)
+    norm = lambda v: (v - (hi + lo) / 2) / ((hi - lo) / 2)  # noqa: E731
+    b = ds.batch([4, 12 + 7, 24 + 2])
+    np.testing.assert_allclose(b["target"][0].numpy(), np.r_[norm(states[0][4, 2:4]), norm(states[0][4, 0:2])], atol=1e-5)
+    np.testing.assert_allclose(b["target"][1].numpy(), np.r_[norm(states[1][7, 0:2]), 0, 0], atol=1e-5)
+    np.testing.assert_array_equal(b["target"][2].numpy(), np.zeros(4))
+    np.testing.assert_array_equal(b["target_mask"].numpy(), [[1, 1, 1, 1], [1, 1, 0, 0], [0, 0, 0, 0]])
+    assert named_blocks("Put the YELLOW block, then the red one, in the bin", ("red", "yellow")) == [1, 0]
+    assert named_blocks("pick up the purple block", ("red", "yellow")) == []
+    with pytest.raises(ValueError, match="aux_state_columns must be their 4"):
+        make_config("tiny", "sdp", aux_state_columns=(0, 1), target_blocks=("red", "blue"))

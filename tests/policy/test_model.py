@@ -99,6 +99,16 @@ def test_predict_chunk_validates_inputs() -> None:
         raise AssertionError(f"accepted {bad}")
 
 
+def _fit_head(model: SdpModel, scenes, loss: str, steps: int, g: torch.Generator) -> None:
+    """``steps`` optimiser steps on the ``loss`` term alone, batches of 32 from ``scenes(n)``."""
+    opt = make_optimizer(model, model.cfg)
+    for _ in range(steps):
+        value = model(scenes(32), torch.ones(32), torch.randn(32, model.cfg.chunk_size, 7, generator=g))[loss]
+        opt.zero_grad()
+        value.backward()
+        opt.step()
+
+
 def test_state_head_learns_a_position_only_the_image_shows() -> None:
     """The auxiliary head reads the VLM's image tokens (after the instruction's, in lcdp) and
     trains the image encoder: it learns where a bright square sits in the static image."""
@@ -120,12 +130,7 @@ def test_state_head_learns_a_position_only_the_image_shows() -> None:
     out["aux"].backward()
     assert model.vlm.image_encoder.convs[0].weight.grad.abs().sum() > 0  # the encoder learns from it
     assert all(p.grad is None for p in model.dit.parameters())  # the denoiser does not
-    opt = make_optimizer(model, cfg)
-    for _ in range(300):
-        loss = model(scenes(32), torch.ones(32), torch.randn(32, cfg.chunk_size, 7, generator=g))["aux"]
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    _fit_head(model, scenes, "aux", 300, g)
     test = scenes(200)
     with torch.no_grad():
         cond = model.encode(test["static"], test["wrist"], test["proprio"], test["instruction"])
@@ -161,3 +166,50 @@ def test_aux_condition_feeds_the_head_prediction_to_the_denoiser_only() -> None:
     assert not torch.allclose(a.cond_static, b.cond_static)
     with pytest.raises(ValueError, match="aux_condition needs"):
         make_config("tiny", "lcdp", aux_condition=True)
+
+
+def test_target_head_reads_the_position_of_the_block_the_instruction_names() -> None:
+    """Two squares, red and blue, at random columns; the instruction names one. The target
+    head must say where the named one is: the images alone cannot tell it, nor can the
+    instruction alone. Its prediction conditions the denoiser, as aux_condition's does."""
+    torch.manual_seed(0)
+    cfg = make_config("tiny", "lcdp", image_size=16, lr=3e-3, weight_decay=0.0, aux_state_columns=(0, 1, 2, 3),
+                      target_blocks=("red", "blue"))
+    model = SdpModel(cfg, proprio_dim=2)
+    g = torch.Generator().manual_seed(0)
+
+    def scenes(n: int) -> dict:
+        cols = torch.randint(0, 13, (n, 2), generator=g)
+        named = torch.randint(0, 2, (n,), generator=g)
+        img = torch.zeros(n, 3, 16, 16, dtype=torch.uint8)
+        for i, (red, blue) in enumerate(cols.tolist()):
+            img[i, 0, 2:6, red : red + 4] = 255
+            img[i, 2, 10:14, blue : blue + 4] = 255
+        target = torch.zeros(n, 4)
+        target[:, 0] = cols[torch.arange(n), named].float() / 6 - 1
+        mask = torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(n, 4)  # x of one slot; the rest left out
+        said = [f"push the {('red', 'blue')[k]} block" for k in named.tolist()]
+        return dict(static=img, wrist=torch.zeros_like(img), proprio=torch.zeros(n, 2), instruction=said,
+                    actions=torch.zeros(n, cfg.chunk_size, 7), target=target, target_mask=mask)
+
+    b = scenes(16)
+    out = model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))
+    b["target"][:, 1:] = 5.0  # slots the instruction does not name do not count
+    assert torch.equal(out["target"], model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))["target"])
+    out["target"].backward()
+    assert model.vlm.image_encoder.convs[0].weight.grad.abs().sum() > 0
+    assert all(p.grad is None for p in model.dit.parameters())  # the denoiser reads it, does not train it
+    _fit_head(model, scenes, "target", 400, g)
+    test = scenes(200)
+    with torch.no_grad():
+        cond = model.encode(test["static"], test["wrist"], test["proprio"], test["instruction"])
+    err = cond.target[:, 0] - test["target"][:, 0]
+    # a head blind to the instruction could do no better than the two columns' mean: 50% of the variance left
+    assert float((err**2).mean()) < 0.1 * float(test["target"][:, 0].var())
+    torch.nn.init.normal_(model.target_cond[2].weight)
+    with torch.no_grad():
+        a = model.encode(test["static"][:4], test["wrist"][:4], test["proprio"][:4], test["instruction"][:4]).prepared
+        model.target_head.mlp[2].bias += 1.0
+        b2 = model.encode(test["static"][:4], test["wrist"][:4], test["proprio"][:4], test["instruction"][:4]).prepared
+    assert not torch.allclose(a.cond_static, b2.cond_static)
+    assert SdpModel(make_config("tiny", "lcdp"), proprio_dim=2).target_head is None

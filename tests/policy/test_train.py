@@ -151,6 +151,20 @@ def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> 
     assert _train(demo_file, b, "--resume", "--aux-blocks") == 2  # refused on a resumed run
 
 
+def test_init_adds_the_instructed_target_head(demo_file: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(demo_file, a, "--steps", "3", "--variant", "lcdp", "--set", "aux_state_columns=[0, 1]") == 0
+    assert _train(demo_file, b, "--steps", "4", "--variant", "lcdp", "--init", str(a),
+                  "--set", 'target_blocks=["red"]') == 0
+    new = json.loads((b / "log.json").read_text())["init"]["new_parameters"]
+    assert new and all(k.startswith(("target_head.", "target_cond.")) for k in new)
+    sb = torch.load(b / "train_state.pt", weights_only=False)
+    assert len(sb["normalizers"]["target"]["offset"]) == 4  # (x, y) for each of the two slots
+    assert all(math.isfinite(e["target"]) for e in json.loads((b / "log.json").read_text())["entries"])
+    assert load_policy(b / "policy.safetensors").target_head is not None
+    assert _train(demo_file, tmp_path / "c", "--steps", "1", "--instructed-target") == 2  # needs --aux-blocks
+
+
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
