@@ -14,6 +14,10 @@ shifted sideways by ``--shift`` pixels, the other unchanged: a policy that place
 from where it appears in the image must follow such a shift (5 px of the static camera's 128
 are about 3 cm on the table), one trained to be invariant to it (random-shift augmentation)
 hardly moves.
+
+For a policy trained with the instructed target (``train --instructed-target``) it also reports
+``<tick>_target_mm``: how far its target head places the blocks the instruction names from where
+they are (median over the named blocks), at the same frames.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 import torch
 
 from sdp_drake.policy.checkpoint import load_policy
-from sdp_drake.policy.data import load_episodes
+from sdp_drake.policy.data import Episode, instructed_targets, load_episodes
 from sdp_drake.skills import SKILLS
 
 CLOSE = SKILLS.index("close the gripper")
@@ -39,6 +43,17 @@ def shift_image(image: np.ndarray, dx: int) -> np.ndarray:
     elif dx < 0:
         out[:, dx:] = image[:, -1:]
     return out
+
+
+@torch.inference_mode()
+def target_errors(model, ep: Episode, t: int) -> list[float]:
+    """Distances (m) between the target head's (x, y) of each block the instruction names and
+    the block's recorded position, at tick ``t``."""
+    cond = model.encode(*model.observation_tensors(ep.static[t], ep.wrist[t], ep.proprio[t]), [ep.instruction])
+    predicted = model.normalizers["target"].unnormalize(cond.target[0].cpu().numpy())
+    truth, named = instructed_targets(ep.aux[t : t + 1], ep.instruction, model.cfg.target_blocks)
+    gaps = np.linalg.norm((predicted - truth[0]).reshape(-1, 2), axis=1)
+    return gaps[named.reshape(-1, 2)[:, 0] > 0].tolist()
 
 
 def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> dict[str, float]:
@@ -55,6 +70,8 @@ def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> 
             end = chunk_end(ep.static[t], ep.wrist[t])
             expert = ep.actions[min(t + k - 1, len(ep.actions) - 1)]
             errors.setdefault(key, []).append(float(np.linalg.norm(end - expert[:3])))
+            if model.target_head is not None:
+                errors.setdefault(f"{key}_target", []).extend(target_errors(model, ep, t))
             for dx in (-shift, shift) if shift else ():
                 moved = {"static": chunk_end(shift_image(ep.static[t], dx), ep.wrist[t]),
                          "wrist": chunk_end(ep.static[t], shift_image(ep.wrist[t], dx))}

@@ -1,8 +1,5 @@
 """scripts/block_sensitivity.py on one fresh demonstration: the reference and the re-rendering."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -10,15 +7,10 @@ from sdp_drake.demos import load_episode
 from sdp_drake.systems.collect import collect_demos
 from sdp_drake.systems.tasks import match_instruction
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "block_sensitivity.py"
-
 
 @pytest.fixture(scope="module")
-def script():
-    spec = importlib.util.spec_from_file_location("block_sensitivity", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def script(load_script):
+    return load_script("block_sensitivity")
 
 
 def test_expert_follows_the_block_and_the_renderer_reproduces_the_demo(script, tiny_checkpoint, tmp_path):

@@ -1,8 +1,6 @@
 """scripts/start_frame_probe.py: its targets are the recorded scene's blocks."""
 
 import dataclasses
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -13,13 +11,9 @@ from sdp_drake.skills import SKILLS
 from sdp_drake.systems.collect import collect_demos
 from sdp_drake.systems.tasks import match_instruction
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "start_frame_probe.py"
 
-
-def test_targets_are_the_blocks_of_the_recorded_scene(tiny_checkpoint, tmp_path):
-    spec = importlib.util.spec_from_file_location("start_frame_probe", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+def test_targets_are_the_blocks_of_the_recorded_scene(tiny_checkpoint, tmp_path, load_script):
+    script = load_script("start_frame_probe")
     data = tmp_path / "pick_block.hdf5"
     assert collect_demos("pick_block", 1, data, seed=12, progress=False).successes == 1
     cfg = load_policy(tiny_checkpoint).cfg

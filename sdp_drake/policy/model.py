@@ -276,6 +276,17 @@ class SdpModel(nn.Module):
         img = resize_image(img, self.image_size)
         return torch.from_numpy(img).permute(2, 0, 1).unsqueeze(0).to(self.action_offset.device)
 
+    def observation_tensors(
+        self, static_rgb: np.ndarray, wrist_rgb: np.ndarray, proprio: np.ndarray
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One observation as the batch-of-one inputs of :meth:`encode` (images resized, the
+        proprioception normalised), checked against what the policy expects."""
+        prop = np.asarray(proprio, dtype=np.float32).reshape(-1)
+        if prop.shape[0] != self.proprio_dim:
+            raise ValueError(f"proprio has {prop.shape[0]} dims, the policy expects {self.proprio_dim}")
+        prop_t = (torch.from_numpy(prop).to(self.action_offset.device) - self.proprio_offset) / self.proprio_scale
+        return self._image_tensor(static_rgb), self._image_tensor(wrist_rgb), prop_t.unsqueeze(0)
+
     @torch.inference_mode()
     def predict_chunk(
         self,
@@ -296,18 +307,13 @@ class SdpModel(nn.Module):
         if self.training:
             raise RuntimeError("call .eval() before predict_chunk")
         dev = self.action_offset.device
-        prop = np.asarray(proprio, dtype=np.float32).reshape(-1)
-        if prop.shape[0] != self.proprio_dim:
-            raise ValueError(f"proprio has {prop.shape[0]} dims, the policy expects {self.proprio_dim}")
-        prop_t = ((torch.from_numpy(prop).to(dev) - self.proprio_offset) / self.proprio_scale).unsqueeze(0)
+        static, wrist, prop_t = self.observation_tensors(static_rgb, wrist_rgb, proprio)
         forced = None
         if skill_override is not None and skill_override >= 0:
             if self.router is None:
                 raise ValueError(f"variant {self.variant!r} has no skills to override")
             forced = torch.tensor([int(skill_override)], device=dev)
-        x, routed = self.sample(
-            self._image_tensor(static_rgb), self._image_tensor(wrist_rgb), prop_t, [instruction], forced, generator
-        )
+        x, routed = self.sample(static, wrist, prop_t, [instruction], forced, generator)
         actions = x[0].clamp(-1.0, 1.0) * self.action_scale + self.action_offset
         if routed is None:
             return actions.cpu().numpy(), -1, np.zeros(len(SKILLS), dtype=np.float32)

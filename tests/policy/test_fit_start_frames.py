@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
 from sdp_drake.policy.train import train
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "fit_start_frames.py"
 
 
-def test_training_on_first_frames_fits_them(demo_file: Path, tmp_path: Path, capsys, monkeypatch) -> None:
+def test_training_on_first_frames_fits_them(demo_file: Path, tmp_path: Path, capsys, monkeypatch, load_script) -> None:
     train([demo_file], tmp_path / "run", variant="lcdp", preset="tiny", steps=2, progress=False)
-    spec = importlib.util.spec_from_file_location("fit_start_frames", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("fit_start_frames")
     checkpoint = tmp_path / "run" / "policy.safetensors"
     before = checkpoint.read_bytes()
     monkeypatch.setattr(sys, "argv", ["fit_start_frames.py", "--checkpoint", str(checkpoint), "--train", str(demo_file),

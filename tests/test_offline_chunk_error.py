@@ -1,0 +1,37 @@
+"""scripts/offline_chunk_error.py: the target head's error is measured against the named block."""
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from sdp_drake.demos import load_episode
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.data import DemoDataset
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.systems.collect import collect_demos
+from sdp_drake.systems.station import block_colours, block_xy_columns, build_station, free_body_xy_columns
+from sdp_drake.systems.scenario import load_scenario, scenario_with
+from sdp_drake.systems.tasks import match_instruction
+
+
+def test_target_error_is_the_distance_to_the_block_the_instruction_names(tiny_checkpoint, tmp_path, load_script):
+    script = load_script("offline_chunk_error")
+    data = tmp_path / "stack_blocks.hdf5"
+    assert collect_demos("stack_blocks", 1, data, seed=5, progress=False).successes == 1
+    cfg = dataclasses.replace(load_policy(tiny_checkpoint).cfg, aux_state_columns=tuple(block_xy_columns()),
+                              target_blocks=tuple(block_colours()))
+    ds = DemoDataset.from_files([str(data)], cfg)
+    model = SdpModel(cfg, ds.proprio_dim, ds.normalizers).eval()
+    # a head that outputs zeros places both blocks at the normaliser's offset
+    torch.nn.init.zeros_(model.target_head.mlp[2].weight)
+    torch.nn.init.zeros_(model.target_head.mlp[2].bias)
+    offset = ds.normalizers["target"].offset[:2]
+    # the blocks the task instance bound, read from the plant by body name (not via target_blocks)
+    ep = load_episode(data, 0)
+    _, roles, _ = match_instruction(ep.instruction)
+    plant = build_station(scenario_with(load_scenario(), render_cameras=False)).plant
+    t = 20
+    expected = [np.linalg.norm(ep.states[t, free_body_xy_columns(plant, [roles[r]])] - offset) for r in ("block", "base")]
+    got = script.target_errors(model, ds.episodes[0], t)
+    np.testing.assert_allclose(got, expected, atol=1e-5)
