@@ -16,7 +16,8 @@
 # A seventh adds the auxiliary loss that regresses every block's (x, y) from the image tokens
 # (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition), a
 # ninth adds many start scenes (collect --max-seconds: the first seconds of an episode), a
-# tenth (sdp only) draws the start ticks more often (README, Results). dp keeps its first-stage weights.
+# tenth draws the start ticks more often, an eleventh (sdp) trains longer that way and a twelfth
+# (sdp, from the tenth) adds the instructed target (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -109,6 +110,15 @@ warm_restart ac st "$START_STEPS" 7 --set start_weight=1
 # Stage 10, sdp alone (two torch threads): from stage 9 with each episode's first 10 ticks drawn
 # 3 times as often again, so that most batches come from the starts.
 RESTART_VARIANTS=sdp OMP_NUM_THREADS=2 warm_restart st st3 3000 8 --set start_weight=3
+# Stage 11: stage 10's recipe for 6000 more steps. lcdp runs its stages 10 and 11 beside sdp's
+# 11 and 12; stage 12, sdp, is from stage 10 (not 11) with the instructed target: a head
+# regresses the (x, y) of the blocks the instruction names and its prediction conditions the
+# denoiser.
+(RESTART_VARIANTS=lcdp warm_restart st st3 3000 8 --set start_weight=3
+ RESTART_VARIANTS=lcdp warm_restart st3 st4 6000 9 --set start_weight=3) &
+RESTART_VARIANTS=sdp warm_restart st3 st4 6000 9 --set start_weight=3
+RESTART_VARIANTS=sdp warm_restart st3 tg 5000 9 --aux-blocks --instructed-target --set start_weight=3
+wait
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -124,11 +134,19 @@ for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
   done
 done
-[ -f results/stage10/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_st3/policy.safetensors \
-  --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out results/stage10/sdp
+for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp; do
+  [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
+    --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
+done
 
-# The shipped sdp checkpoint is the second stage's: the third did not improve sdp (README, Results).
-cp runs/sdp_ft/policy.safetensors models/checkpoints/sdp_default.safetensors
-cp runs/sdp_ft/log.json models/checkpoints/sdp_default.log.json
+# The shipped sdp checkpoint is stage 12's, the first that solves block tasks (README, Results).
+cp runs/sdp_tg/policy.safetensors models/checkpoints/sdp_default.safetensors
+cp runs/sdp_tg/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
+named=$(mktemp -d)  # compare names its columns after the folders
+for p in stage12/sdp:sdp_stage12 stage11/sdp:sdp_stage11 stage10/sdp:sdp_stage10 stage10/lcdp:lcdp_stage10; do
+  cp -r "results/${p%%:*}" "$named/${p#*:}"
+done
+sdp-drake compare "$named/sdp_stage12" "$named/sdp_stage11" "$named/sdp_stage10" "$named/lcdp_stage10" \
+  --out results/comparison_stages10-12.md
