@@ -61,6 +61,11 @@ class Normalizer:
         scale = np.where(scale < 1e-6, 1.0, scale)
         return cls(offset.astype(np.float32), scale.astype(np.float32), kind, low.astype(np.float32), high.astype(np.float32))
 
+    def repeated(self, n: int) -> "Normalizer":
+        """The same statistics for ``n`` consecutive copies of the dimensions."""
+        return Normalizer(np.tile(self.offset, n), np.tile(self.scale, n), self.kind, np.tile(self.low, n),
+                          np.tile(self.high, n))
+
     def normalize(self, x: np.ndarray) -> np.ndarray:
         return ((x - self.offset) / self.scale).astype(np.float32)
 
@@ -186,9 +191,7 @@ def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 
         aux = np.concatenate([e.aux for e in episodes])
         out["aux"] = Normalizer.fit(aux, kind)
         if target_slots:
-            xy = Normalizer.fit(aux.reshape(-1, 2), kind)
-            out["target"] = Normalizer(*(np.tile(getattr(xy, k), target_slots) for k in ("offset", "scale")), kind,
-                                       *(np.tile(getattr(xy, k), target_slots) for k in ("low", "high")))
+            out["target"] = Normalizer.fit(aux.reshape(-1, 2), kind).repeated(target_slots)
     return out
 
 
@@ -200,10 +203,11 @@ class DemoDataset:
         self.episodes = episodes
         slots = TARGET_SLOTS if cfg.target_blocks else 0
         self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization, slots))
-        for key in ("aux", "target"):
-            if key not in self.normalizers and (episodes[0].aux is not None if key == "aux" else slots):
-                # e.g. a warm restart (--init) from a run without these targets
-                self.normalizers[key] = fit_normalizers(episodes, cfg.normalization, slots)[key]
+        needed = {"aux": episodes[0].aux is not None, "target": bool(slots)}
+        missing = [k for k, need in needed.items() if need and k not in self.normalizers]
+        if missing:  # e.g. a warm restart (--init) from a run without these targets
+            fitted = fit_normalizers(episodes, cfg.normalization, slots)
+            self.normalizers.update({k: fitted[k] for k in missing})
         self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
                               dtype=np.int64).reshape(-1, 2)
         if not len(self.index):

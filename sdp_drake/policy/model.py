@@ -187,9 +187,9 @@ class SdpModel(nn.Module):
         if self.state_cond is not None:
             assert state is not None
             cond = cond + self.state_cond(state.detach())  # the head stays an estimator of the state
-        target = self.target_head(image_tokens) if self.target_head is not None else None
-        if self.target_cond is not None:
-            assert target is not None
+        target = None
+        if self.target_head is not None and self.target_cond is not None:
+            target = self.target_head(image_tokens)
             cond = cond + self.target_cond(target.detach())
         if self.obs_cond is not None:
             cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
