@@ -110,12 +110,13 @@ warm_restart ac st "$START_STEPS" 7 --set start_weight=1
 # Stage 10, sdp alone (two torch threads): from stage 9 with each episode's first 10 ticks drawn
 # 3 times as often again, so that most batches come from the starts.
 RESTART_VARIANTS=sdp OMP_NUM_THREADS=2 warm_restart st st3 3000 8 --set start_weight=3
-# Stage 11: stage 10's recipe for 6000 more steps. lcdp runs its stages 10 and 11 beside sdp's
-# 11 and 12; stage 12, sdp, is from stage 10 (not 11) with the instructed target: a head
+# Stage 11: stage 10's recipe for 6000 more steps. lcdp runs its stages 10, 11 and 12 beside
+# sdp's 11 and 12; stage 12 is from stage 10 (not 11) with the instructed target: a head
 # regresses the (x, y) of the blocks the instruction names and its prediction conditions the
 # denoiser.
 (RESTART_VARIANTS=lcdp warm_restart st st3 3000 8 --set start_weight=3
- RESTART_VARIANTS=lcdp warm_restart st3 st4 6000 9 --set start_weight=3) &
+ RESTART_VARIANTS=lcdp warm_restart st3 st4 6000 9 --set start_weight=3
+ RESTART_VARIANTS=lcdp warm_restart st3 tg 5000 9 --aux-blocks --instructed-target --set start_weight=3) &
 RESTART_VARIANTS=sdp warm_restart st3 st4 6000 9 --set start_weight=3
 RESTART_VARIANTS=sdp warm_restart st3 tg 5000 9 --aux-blocks --instructed-target --set start_weight=3
 wait
@@ -134,7 +135,7 @@ for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
   done
 done
-for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp; do
+for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp lcdp_tg:stage12/lcdp; do
   [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
     --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
 done
