@@ -146,8 +146,8 @@ cp runs/sdp_tg/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 named=$(mktemp -d)  # compare names its columns after the folders
-for p in stage12/sdp:sdp_stage12 stage11/sdp:sdp_stage11 stage10/sdp:sdp_stage10 stage10/lcdp:lcdp_stage10; do
+for p in stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12 stage11/sdp:sdp_stage11 stage10/sdp:sdp_stage10 stage10/lcdp:lcdp_stage10; do
   cp -r "results/${p%%:*}" "$named/${p#*:}"
 done
-sdp-drake compare "$named/sdp_stage12" "$named/sdp_stage11" "$named/sdp_stage10" "$named/lcdp_stage10" \
+sdp-drake compare "$named/sdp_stage12" "$named/lcdp_stage12" "$named/sdp_stage11" "$named/sdp_stage10" "$named/lcdp_stage10" \
   --out results/comparison_stages10-12.md
