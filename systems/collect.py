@@ -33,6 +33,7 @@ import numpy as np
 from tqdm import tqdm
 
 from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir
+from sdp_drake.skills import SKILL_INDEX, SKILLS
 
 RunEpisode = Callable[..., Any]
 """``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle when ``workers > 1``."""
@@ -176,6 +177,8 @@ def collect_demos(
     scenario: str | Path | None = None,
     action_noise: float = 0.0,
     max_seconds: float | None = None,
+    from_skill: str | None = None,
+    skill_onset: int = 1,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -184,7 +187,9 @@ def collect_demos(
     attempt only, as ``meshcat_html=``; ``scenario`` (a scenario YAML) to every attempt, as
     ``scenario=``; ``action_noise`` (m, > 0 only) as ``action_noise=``; ``max_seconds`` (only
     when given) as ``max_seconds=``: record only each episode's start, kept unless the expert
-    gave up. ``out`` must not exist; its folder must.
+    gave up; ``from_skill`` (only when given, with ``max_seconds``) as ``from_skill=`` and
+    ``skill_onset=``: record those seconds from the ``skill_onset``-th start of that skill
+    instead (mid-task scenes). ``out`` must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -196,6 +201,13 @@ def collect_demos(
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
     if max_seconds is not None and not max_seconds > 0.0:
         raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
+    if from_skill is not None:
+        if from_skill not in SKILL_INDEX:
+            raise ValueError(f"from_skill must be one of {list(SKILL_INDEX)}, got {from_skill!r}")
+        if max_seconds is None:
+            raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
+        if skill_onset < 1:
+            raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
     if workers > 1:
@@ -210,6 +222,8 @@ def collect_demos(
         common["action_noise"] = float(action_noise)
     if max_seconds is not None:
         common["max_seconds"] = float(max_seconds)
+    if from_skill is not None:
+        common.update(from_skill=from_skill, skill_onset=int(skill_onset))
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
@@ -217,7 +231,8 @@ def collect_demos(
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     env_args = {"type": "sdp_drake", "env_name": task,
                 "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
-                               "max_seconds": max_seconds}}
+                               "max_seconds": max_seconds, "from_skill": from_skill,
+                               "skill_onset": skill_onset if from_skill is not None else None}}
 
     start = time.perf_counter()
     attempts = successes = errors = 0
@@ -293,6 +308,12 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--action-noise must be >= 0, got {args.action_noise}")
     if args.max_seconds is not None and not args.max_seconds > 0.0:
         raise CliError(f"--max-seconds must be > 0, got {args.max_seconds}")
+    if args.from_skill is not None and args.from_skill not in SKILL_INDEX:
+        raise CliError(f"--from-skill: unknown skill {args.from_skill!r}; one of {', '.join(SKILLS)}")
+    if args.from_skill is not None and args.max_seconds is None:
+        raise CliError("--from-skill needs --max-seconds: how long to record from the skill's onset")
+    if args.skill_onset < 1:
+        raise CliError(f"--skill-onset must be >= 1, got {args.skill_onset}")
     out: Path = args.out
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite it")
@@ -327,6 +348,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         scenario=args.scenario,
         action_noise=args.action_noise,
         max_seconds=args.max_seconds,
+        from_skill=args.from_skill,
+        skill_onset=args.skill_onset,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -361,6 +384,16 @@ def register(subparsers: Any) -> None:
         "unfinished: dones all 0); kept unless the expert gave up (default: whole episodes, "
         "kept when successful)",
     )
+    p.add_argument(
+        "--from-skill",
+        default=None,
+        metavar="SKILL",
+        help="with --max-seconds: record the S seconds from the moment the expert starts SKILL "
+        "(mid-task scenes, e.g. 'move up' in stack_blocks: the lift before the move to the base; "
+        "nothing before it is rendered)",
+    )
+    p.add_argument("--skill-onset", type=int, default=1, metavar="N",
+                   help="with --from-skill: the N-th time the expert starts that skill (default 1)")
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(
         "--run-episode",

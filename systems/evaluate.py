@@ -338,7 +338,7 @@ def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit:
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
     world = WorldView(station.plant, plant_context)
-    loop.recorder.rows, loop.recorder.enabled = [], False
+    loop.recorder.reset(enabled=False)
     _prepare(loop, layout, seed)
     dt = station.scenario.policy_period
     record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}

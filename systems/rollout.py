@@ -17,7 +17,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from sdp_drake.skills import NUM_SKILLS
+from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
@@ -47,6 +47,8 @@ class StepRecorder(LeafSystem):
         super().__init__()
         self.enabled = True
         self.rows: list[dict[str, np.ndarray]] = []
+        self.from_skill: tuple[int, int] | None = None  # see :meth:`reset`
+        self._onsets, self._previous_skill = 0, -1
         sd = station.diagram
         self._ports = {}
         for name in ("static_rgb", "wrist_rgb"):
@@ -59,9 +61,23 @@ class StepRecorder(LeafSystem):
         self._ports["skill_scores"] = self.DeclareVectorInputPort("skill_scores", NUM_SKILLS)
         self.DeclarePeriodicPublishEvent(policy.period, 2 * POLICY_OFFSET, self._record)
 
+    def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None) -> None:
+        """Empty the rows for a new episode. ``from_skill = (skill, n)``: record nothing before
+        the tick at which the policy's skill becomes ``skill`` for the n-th time (n >= 1), and
+        every tick from it on. Ticks before it read no camera, so they render nothing."""
+        self.rows, self.enabled, self.from_skill = [], enabled, from_skill
+        self._onsets, self._previous_skill = 0, -1
+
     def _record(self, context: Context) -> None:
         if not self.enabled:
             return
+        if self.from_skill is not None and self._onsets < self.from_skill[1]:
+            skill = int(round(float(self._ports["skill"].Eval(context)[0])))
+            if skill == self.from_skill[0] and skill != self._previous_skill:
+                self._onsets += 1
+            self._previous_skill = skill
+            if self._onsets < self.from_skill[1]:
+                return
         row = {}
         for name, port in self._ports.items():
             value = port.Eval(context)
@@ -154,14 +170,17 @@ class EpisodeResult:
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
                 stop_on_success: bool = True, override: tuple[float, int] | None = None,
-                action_noise: float = 0.0) -> EpisodeResult:
+                action_noise: float = 0.0, from_skill: tuple[int, int] | None = None,
+                max_rows: int | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
     the time limit, and return what happened.
 
     ``override = (t, skill)`` forces ``skill`` (an index into ``SKILLS``) through the loop's
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
     is conditioned on it (a learned policy with a router; the expert ignores it).
-    ``action_noise`` (m) perturbs the expert's executed chunks (:meth:`ScriptedExpert.set_task`)."""
+    ``action_noise`` (m) perturbs the expert's executed chunks (:meth:`ScriptedExpert.set_task`).
+    ``from_skill`` is passed to :meth:`StepRecorder.reset`; the rollout then stops once
+    ``max_rows`` ticks are recorded, and ``init_state`` is the state of the first one."""
     station, sim = loop.station, loop.simulator
     context = sim.get_mutable_context()
     loop.diagram.SetDefaultContext(context)
@@ -173,8 +192,7 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     elif action_noise:
         raise ValueError("action_noise applies to the scripted expert only")
     loop.instruction.text = instance.instruction
-    loop.recorder.rows = []
-    loop.recorder.enabled = record
+    loop.recorder.reset(record, from_skill)
     init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
     recording = meshcat_html is not None and station.visualizer is not None
     if recording:
@@ -193,6 +211,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
             pending_override = None  # set once; it holds until the next reset
         t = min(limit, t + dt)
         sim.AdvanceTo(t)
+        if max_rows is not None and len(loop.recorder.rows) >= max_rows:
+            break
         if check_success(world, instance):
             success_since = t if success_since is None else success_since
             if stop_on_success and t - success_since >= SETTLE_TIME - 1e-9:
@@ -206,6 +226,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
         station.visualizer.StopRecording()
         station.visualizer.PublishRecording()
         Path(meshcat_html).write_text(station.meshcat.StaticHtml())
+    if from_skill is not None and loop.recorder.rows:
+        init_state = loop.recorder.rows[0]["plant_state"]
     return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt)
 
 
@@ -240,12 +262,16 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       action_noise: float = 0.0, max_seconds: float | None = None, **_ignored):
+                       action_noise: float = 0.0, max_seconds: float | None = None,
+                       from_skill: str | None = None, skill_onset: int = 1, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` > 0 the executed chunks are perturbed and the recorded actions are not.
     With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
     scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
-    expert gave up by then.
+    expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
+    the ``skill_onset``-th time the expert starts that skill (a mid-task scene: e.g. ``"move
+    up"``, 1 in stack_blocks is the lift after the grasp, before the move to the base), kept
+    when the expert got there and recorded them all.
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
     collection worker builds its own)."""
@@ -255,6 +281,17 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
     loop = _WORKER_LOOPS[key]
     instance = sample_instance(load_task(task), seed)
+    if from_skill is not None:
+        if max_seconds is None:
+            raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
+        if skill_onset < 1:
+            raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
+        rows = max(1, round(max_seconds / loop.station.scenario.policy_period))
+        result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
+                             stop_on_success=False, from_skill=(SKILL_INDEX[from_skill], skill_onset),
+                             max_rows=rows)
+        kept = len(result.rows) == rows and not loop.policy.failed
+        return episode_from_result(result, finished=False) if kept else None
     cut_short = max_seconds is not None
     result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
                          time_limit=max_seconds, stop_on_success=not cut_short)

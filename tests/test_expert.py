@@ -145,14 +145,24 @@ def test_blocks_start_fully_on_the_table():
                 assert x_min + margin < x < x_max - margin and y_min + margin < y < y_max - margin, (task, seed, x, y)
 
 
-def test_a_start_scene_is_the_first_seconds_of_the_demonstration():
-    """``collect --max-seconds``: the same episode, cut short and marked unfinished."""
+def test_start_and_mid_task_scenes_are_slices_of_the_demonstration():
+    """``collect --max-seconds`` (the first seconds) and ``--from-skill`` (the seconds from a
+    skill's n-th start): the same episode, cut, and marked unfinished."""
     from sdp_drake.systems.rollout import run_expert_episode
 
     full = run_expert_episode("pick_block", 123)
     start = run_expert_episode("pick_block", 123, max_seconds=1.2)
-    assert full is not None and start is not None
-    assert len(start.actions) == 12 < len(full.actions)
-    assert full.dones[-1] == 1 and not start.dones.any()
+    lift = run_expert_episode("pick_block", 123, max_seconds=0.8, from_skill="move up")
+    assert full is not None and start is not None and lift is not None
+    up = SKILLS.index("move up")
+    onsets = [i for i, s in enumerate(full.skills) if s == up and (i == 0 or full.skills[i - 1] != up)]
+    first = onsets[0]
+    assert full.skills[first - 1] == SKILLS.index("close the gripper")
+    assert len(start.actions) == 12 < len(full.actions) and len(lift.actions) == 8
+    assert full.dones[-1] == 1 and not start.dones.any() and not lift.dones.any()
     for name in ("actions", "skills", "states", "joint_states", "agentview_rgb", "eye_in_hand_rgb"):
         np.testing.assert_array_equal(getattr(start, name), getattr(full, name)[:12], err_msg=name)
+        np.testing.assert_array_equal(getattr(lift, name), getattr(full, name)[first:first + 8], err_msg=name)
+    np.testing.assert_array_equal(lift.init_state, full.states[first])
+    # an onset that never comes (pick_block lifts once) gives no scene by the task's time limit
+    assert run_expert_episode("pick_block", 123, max_seconds=0.5, from_skill="move up", skill_onset=2) is None
