@@ -165,6 +165,20 @@ def _load_state(model: SdpModel, sd: dict[str, torch.Tensor], path: Path) -> Non
 
 
 # ---------------------------------------------------------------------- training state
+def train_state_from_policy(path: str | Path, variant: str | None = None) -> dict[str, Any]:
+    """A policy checkpoint read as the part of a training state that ``--init`` uses. It holds
+    only the EMA weights (float32 here, whatever it was stored in), so they start both the raw
+    and the EMA weights of the new run."""
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    meta = read_metadata(path)
+    _check_variant(path, meta["variant"], variant)
+    weights = {k: v.float() if v.is_floating_point() else v for k, v in load_file(str(path)).items()}
+    return {"config": json.loads(meta["config"]), "normalizers": json.loads(meta["normalizers"]),
+            "model": weights, "ema": {k: v.clone() for k, v in weights.items()}, "step": int(meta.get("step", 0))}
+
+
 def save_train_state(path: str | Path, state: dict[str, Any]) -> None:
     state = dict(state, format=FORMAT + "-train", format_version=FORMAT_VERSION)
     atomic_write(Path(path), lambda tmp: torch.save(state, tmp))

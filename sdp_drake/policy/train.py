@@ -8,7 +8,8 @@ Output directory layout::
 
 ``--init RUN`` starts a new run from the raw and EMA weights (and normalisation statistics)
 of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
-warm restart, e.g. to train longer or with a changed loss weight (``--set``). A field that
+warm restart, e.g. to train longer or with a changed loss weight (``--set``). ``--init
+FILE.safetensors`` starts both from a policy checkpoint's EMA weights (the shipped one, say). A field that
 adds parameters (``keypoints``) may be set: the new ones start from their initialisation and
 are listed in the log; one that changes or removes parameters is an error.
 
@@ -34,6 +35,7 @@ from torch import nn
 
 from .checkpoint import (
     CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
+    train_state_from_policy,
 )
 from .config import PRESETS, VARIANTS, PolicyConfig, make_config
 from .data import DemoDataset, Normalizer, augment_images, jitter_proprio
@@ -183,7 +185,10 @@ def train(
         state = None
         if init is not None:
             init = Path(init)
-            base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
+            if init.suffix == ".safetensors":
+                base = train_state_from_policy(init, variant)
+            else:
+                base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
             cfg = PolicyConfig.from_dict({**base["config"], **values})
             normalizers = {k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()}
         else:
@@ -345,7 +350,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--preset", choices=PRESETS, default="default")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
     p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
-                   "train_state.pt) with a fresh optimiser and schedule; --set may change loss weights")
+                   "train_state.pt, or a policy .safetensors) with a fresh optimiser and schedule; --set may change loss weights")
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
     p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")

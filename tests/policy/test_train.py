@@ -136,6 +136,27 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
         train([demo_file], a, variant="skill", steps=4, init=a, resume=True)
 
 
+def test_init_from_a_policy_checkpoint(demo_file: Path, tmp_path: Path) -> None:
+    """``--init FILE.safetensors`` (e.g. the shipped fp16 checkpoint): its EMA weights start
+    both the raw and the EMA weights, upcast to float32, with its config and statistics."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(demo_file, a, "--steps", "3", "--variant", "skill", "--fp16-export") == 0
+    policy = a / "policy.safetensors"
+    assert _train(demo_file, b, "--steps", "0", "--variant", "skill", "--init", str(policy)) == 0
+    sa = torch.load(a / "train_state.pt", weights_only=False)
+    sb = torch.load(b / "train_state.pt", weights_only=False)
+    for k, v in sa["ema"].items():
+        want = v.half().to(v.dtype) if v.is_floating_point() else v
+        assert torch.equal(sb["model"][k], want) and torch.equal(sb["ema"][k], want), k
+    assert sb["normalizers"] == sa["normalizers"]
+    assert {**sb["config"], "steps": 3} == sa["config"]
+    assert json.loads((b / "log.json").read_text())["init"] == {"from": str(policy), "step": 3, "new_parameters": []}
+    from sdp_drake.policy.train import train
+
+    with pytest.raises(CheckpointError, match="wrong variant"):
+        train([demo_file], tmp_path / "d", variant="dp", steps=1, init=policy)
+
+
 def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     sa, sb = _warm_restart(demo_file, tmp_path, "lcdp", 5, "aux_state_columns=[0, 2]")
