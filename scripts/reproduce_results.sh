@@ -16,8 +16,9 @@
 # A seventh adds the auxiliary loss that regresses every block's (x, y) from the image tokens
 # (--aux-blocks), an eighth feeds that head's prediction to the denoiser (aux_condition), a
 # ninth adds many start scenes (collect --max-seconds: the first seconds of an episode), a
-# tenth draws the start ticks more often, an eleventh (sdp) trains longer that way and a twelfth
-# (sdp, from the tenth) adds the instructed target (README, Results). dp keeps its first-stage weights.
+# tenth draws the start ticks more often, an eleventh (sdp) trains longer that way, a twelfth
+# (sdp, from the tenth) adds the instructed target and a thirteenth (sdp) mid-task scenes of the
+# move to the second block (README, Results). dp keeps its first-stage weights.
 #
 #   bash scripts/reproduce_results.sh            # what the README's table used
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
@@ -120,6 +121,31 @@ RESTART_VARIANTS=sdp OMP_NUM_THREADS=2 warm_restart st st3 3000 8 --set start_we
 RESTART_VARIANTS=sdp warm_restart st3 st4 6000 9 --set start_weight=3
 RESTART_VARIANTS=sdp warm_restart st3 tg 5000 9 --aux-blocks --instructed-target --set start_weight=3
 wait
+# Stage 13, sdp alone (two torch threads): from stage 12 with mid-task scenes (collect
+# --from-skill: 3.5 s from the lift that precedes the move to the second block, 200 scenes each
+# of stack_blocks and two_blocks_in_bin, seed 4) beside the first half of stage 3's noisy
+# demonstrations and of stage 9's start scenes (the same seeds: the same scenes).
+mkdir -p data/mid data/s13/noise data/s13/starts
+[ -f data/mid/stack_blocks.hdf5 ] || sdp-drake collect --task stack_blocks --episodes 200 --seed 4 \
+  --from-skill "move up" --skill-onset 1 --max-seconds 3.5 --workers 2 --no-progress --out data/mid/stack_blocks.hdf5
+[ -f data/mid/two_blocks_in_bin.hdf5 ] || sdp-drake collect --task two_blocks_in_bin --episodes 200 --seed 4 \
+  --from-skill "move up" --skill-onset 2 --max-seconds 3.5 --workers 2 --no-progress --out data/mid/two_blocks_in_bin.hdf5
+for spec in pick_block:30 block_in_bin:30 stack_blocks:30 push_block:30 rotate_block:30 \
+            block_in_drawer:15 two_blocks_in_bin:15 open_drawer:15 close_drawer:15; do
+  t=${spec%%:*}
+  [ -f "data/s13/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --seed 1 \
+    --action-noise "$NOISE" --workers 2 --no-progress --out "data/s13/noise/$t.hdf5"
+done
+for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
+  [ -f "data/s13/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 3 --max-seconds 2 \
+    --workers 2 --no-progress --out "data/s13/starts/$t.hdf5"
+done
+TRAIN_DATA="data/*.hdf5 data/s13/noise/*.hdf5 data/s13/starts/*.hdf5 data/mid/*.hdf5"
+# From stage 12's exported policy (EMA weights, fp16: the checkpoint shipped before stage 13),
+# as the README's stage 13 was trained on a machine that had only the shipped file.
+if [ -f runs/sdp_mid/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_tg/policy.safetensors"; fi
+sdp-drake train --data $TRAIN_DATA --variant sdp --out runs/sdp_mid --steps 4000 --seed 10 --threads 2 \
+  --fp16-export --no-progress $start > logs/train_sdp_mid.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -135,14 +161,20 @@ for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
   done
 done
-for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp lcdp_tg:stage12/lcdp; do
+for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp lcdp_tg:stage12/lcdp sdp_mid:stage13/sdp; do
   [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
     --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
 done
+# Stages 12 and 13 again on 54 other episodes (seeds 103-105).
+for stage in sdp_tg:stage12 sdp_mid:stage13; do
+  [ -f "results/${stage#*:}_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 2 \
+    --checkpoint "runs/${stage%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
+    --out "results/${stage#*:}_seeds103-105/sdp"
+done
 
-# The shipped sdp checkpoint is stage 12's, the first that solves block tasks (README, Results).
-cp runs/sdp_tg/policy.safetensors models/checkpoints/sdp_default.safetensors
-cp runs/sdp_tg/log.json models/checkpoints/sdp_default.log.json
+# The shipped sdp checkpoint is stage 13's, the first that solves every task (README, Results).
+cp runs/sdp_mid/policy.safetensors models/checkpoints/sdp_default.safetensors
+cp runs/sdp_mid/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 named=$(mktemp -d)  # compare names its columns after the folders
@@ -151,3 +183,9 @@ for p in stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12 stage11/sdp:sdp_stage
 done
 sdp-drake compare "$named/sdp_stage12" "$named/lcdp_stage12" "$named/sdp_stage11" "$named/sdp_stage10" "$named/lcdp_stage10" \
   --out results/comparison_stages10-12.md
+named=$(mktemp -d)
+for p in stage13/sdp:sdp_stage13 stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12; do cp -r "results/${p%%:*}" "$named/${p#*:}"; done
+sdp-drake compare "$named/sdp_stage13" "$named/sdp_stage12" "$named/lcdp_stage12" --out results/comparison_stages12-13.md
+named=$(mktemp -d)
+for p in stage13_seeds103-105/sdp:sdp_stage13 stage12_seeds103-105/sdp:sdp_stage12; do cp -r "results/${p%%:*}" "$named/${p#*:}"; done
+sdp-drake compare "$named/sdp_stage13" "$named/sdp_stage12" --out results/comparison_stages12-13_seeds103-105.md
