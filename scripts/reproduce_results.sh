@@ -177,15 +177,15 @@ cp runs/sdp_mid/policy.safetensors models/checkpoints/sdp_default.safetensors
 cp runs/sdp_mid/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
-named=$(mktemp -d)  # compare names its columns after the folders
-for p in stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12 stage11/sdp:sdp_stage11 stage10/sdp:sdp_stage10 stage10/lcdp:lcdp_stage10; do
-  cp -r "results/${p%%:*}" "$named/${p#*:}"
-done
-sdp-drake compare "$named/sdp_stage12" "$named/lcdp_stage12" "$named/sdp_stage11" "$named/sdp_stage10" "$named/lcdp_stage10" \
-  --out results/comparison_stages10-12.md
-named=$(mktemp -d)
-for p in stage13/sdp:sdp_stage13 stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12; do cp -r "results/${p%%:*}" "$named/${p#*:}"; done
-sdp-drake compare "$named/sdp_stage13" "$named/sdp_stage12" "$named/lcdp_stage12" --out results/comparison_stages12-13.md
-named=$(mktemp -d)
-for p in stage13_seeds103-105/sdp:sdp_stage13 stage12_seeds103-105/sdp:sdp_stage12; do cp -r "results/${p%%:*}" "$named/${p#*:}"; done
-sdp-drake compare "$named/sdp_stage13" "$named/sdp_stage12" --out results/comparison_stages12-13_seeds103-105.md
+# compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
+# named NAME (compare names its columns after the folders).
+compare_as() {
+  local out=$1 dir p cols=(); shift; dir=$(mktemp -d)
+  for p in "$@"; do cp -r "results/${p%%:*}" "$dir/${p#*:}"; cols+=("$dir/${p#*:}"); done
+  sdp-drake compare "${cols[@]}" --out "$out"
+}
+compare_as results/comparison_stages10-12.md stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12 \
+  stage11/sdp:sdp_stage11 stage10/sdp:sdp_stage10 stage10/lcdp:lcdp_stage10
+compare_as results/comparison_stages12-13.md stage13/sdp:sdp_stage13 stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12
+compare_as results/comparison_stages12-13_seeds103-105.md stage13_seeds103-105/sdp:sdp_stage13 \
+  stage12_seeds103-105/sdp:sdp_stage12

@@ -45,10 +45,9 @@ class StepRecorder(LeafSystem):
 
     def __init__(self, station: Station, policy: ChunkedPolicySystem):
         super().__init__()
-        self.enabled = True
         self.rows: list[dict[str, np.ndarray]] = []
-        self.from_skill: tuple[int, int] | None = None  # see :meth:`reset`
-        self._onsets, self._previous_skill = 0, -1
+        self.from_skill: tuple[int, int] | None = None
+        self.reset()
         sd = station.diagram
         self._ports = {}
         for name in ("static_rgb", "wrist_rgb"):
