@@ -188,7 +188,8 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
     return _LOOPS[key]
 
 
-def _prepare(loop, instance, policy_seed: int) -> None:
+def prepare_policy(loop, policy_seed: int) -> None:
+    """Reseed a learned policy's sampler for one episode (the expert needs nothing)."""
     from sdp_drake.systems.sdp_policy import SdpPolicy
 
     if isinstance(loop.policy, SdpPolicy):
@@ -220,7 +221,7 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     loop = closed_loop(spec, cameras=video is not None, html=html is not None)
     inst_seed = episode_seed(seed, index)
     instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
-    _prepare(loop, instance, inst_seed)
+    prepare_policy(loop, inst_seed)
     start = time.perf_counter()
     result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
     wall = time.perf_counter() - start
@@ -339,7 +340,7 @@ def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit:
     set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
     world = WorldView(station.plant, plant_context)
     loop.recorder.reset(enabled=False)
-    _prepare(loop, layout, seed)
+    prepare_policy(loop, seed)
     dt = station.scenario.policy_period
     record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}
     t = 0.0

@@ -1,0 +1,75 @@
+"""Follow one evaluation episode tick by tick: where the policy took the gripper against where
+the task's blocks were.
+
+Runs the episode ``sdp-drake eval`` runs for (task, seed, index) and prints, every ``--every``
+ticks, the policy's skill, the TCP position, the gripper opening, the position of each block
+the task names and the drawer opening, all read from the recorded plant state (privileged
+information the policy never sees). This is how the failures quoted in the README were found::
+
+    python scripts/trace_episode.py --checkpoint models/checkpoints/sdp_default.safetensors \
+        --task pick_block --seed 100 --index 0
+
+The last line is one JSON object: the outcome, and per tick the TCP and block positions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.collect import episode_seed
+from sdp_drake.systems.evaluate import PolicySpec, closed_loop, make_instance, prepare_policy, scene_of
+from sdp_drake.systems.rollout import run_episode
+from sdp_drake.systems.tasks import WorldView, load_task
+
+
+def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2) -> dict:
+    """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer."""
+    spec = PolicySpec(checkpoint, threads=threads)
+    loop = closed_loop(spec)
+    instance_seed = episode_seed(seed, index)
+    instance = make_instance(load_task(task), instance_seed, scene_of(loop.station.scenario))
+    prepare_policy(loop, instance_seed)
+    result = run_episode(loop, instance)
+    plant = loop.station.plant
+    context = plant.CreateDefaultContext()
+    world = WorldView(plant, context)
+    blocks = {role: name for role, name in instance.roles.items() if name.endswith("_block")}
+    ticks = []
+    for i, row in enumerate(result.rows):
+        plant.SetPositionsAndVelocities(context, row["plant_state"])
+        ticks.append({"t": round(i * result.period, 2), "skill": SKILLS[int(round(float(row["skill"][0])))],
+                      "tcp": world.tcp_pose().translation().round(4).tolist(),
+                      "gripper": round(float(row["gripper_state"][0]), 4),
+                      "blocks": {role: world.body_pose(name).translation().round(4).tolist()
+                                 for role, name in blocks.items()},
+                      "drawer": round(world.drawer_opening(), 4)})
+    return {"task": task, "seed": seed, "index": index, "instruction": instance.instruction, "roles": instance.roles,
+            "success": bool(result.success), "duration_s": round(result.duration, 2), "ticks": ticks}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checkpoint", required=True, help="policy checkpoint, or 'expert'")
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--seed", type=int, required=True, help="evaluation seed (as in sdp-drake eval --seeds)")
+    ap.add_argument("--index", type=int, default=0, help="episode index within the seed")
+    ap.add_argument("--every", type=int, default=5, help="print one tick in this many")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    args = ap.parse_args()
+
+    found = trace(args.checkpoint, args.task, args.seed, args.index, args.threads)
+    print(f"{args.task} seed {args.seed} episode {args.index}: {found['instruction']!r} {found['roles']}: "
+          f"{'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")
+    for tick in found["ticks"][:: args.every]:
+        where = " ".join(f"{role}={np.array(p)}" for role, p in tick["blocks"].items())
+        print(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} gripper={tick['gripper']:.3f} "
+              f"{where} drawer={tick['drawer']:.3f}")
+    print(json.dumps(found))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,30 @@
+"""scripts/trace_episode.py on an expert episode: the trace agrees with the physics of a grasp."""
+
+import numpy as np
+import pytest
+
+from sdp_drake.systems.tasks import BLOCK_SIZE
+
+
+@pytest.fixture(scope="module")
+def script(load_script):
+    return load_script("trace_episode")
+
+
+def test_expert_pick_trace_shows_the_grasp_and_the_lift(script):
+    found = script.trace("expert", "pick_block", seed=100, index=0, threads=1)
+    assert found["success"] and found["roles"].keys() == {"block"}
+    ticks = found["ticks"]
+    assert np.allclose(np.diff([t["t"] for t in ticks]), 0.1)
+    start = np.array(ticks[0]["blocks"]["block"])
+    assert start[2] == pytest.approx(BLOCK_SIZE / 2, abs=2e-3)  # resting on the table
+    # When the expert starts closing the gripper, the TCP is over the block's centre, near its height.
+    close = next(t for t in ticks if t["skill"] == "close the gripper")
+    tcp, block = np.array(close["tcp"]), np.array(close["blocks"]["block"])
+    assert np.linalg.norm(tcp[:2] - block[:2]) < 0.005 and abs(tcp[2] - block[2]) < 0.01
+    # At the end the fingers hold the block (opening about its width) and it rode up with the TCP.
+    end = ticks[-1]
+    assert end["gripper"] == pytest.approx(BLOCK_SIZE, abs=0.006)
+    lifted = np.array(end["blocks"]["block"])
+    assert lifted[2] > start[2] + 0.05
+    assert np.linalg.norm(np.array(end["tcp"]) - lifted) < 0.03
