@@ -146,6 +146,21 @@ TRAIN_DATA="data/*.hdf5 data/s13/noise/*.hdf5 data/s13/starts/*.hdf5 data/mid/*.
 if [ -f runs/sdp_mid/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_tg/policy.safetensors"; fi
 sdp-drake train --data $TRAIN_DATA --variant sdp --out runs/sdp_mid --steps 4000 --seed 10 --threads 2 \
   --fp16-export --no-progress $start > logs/train_sdp_mid.log 2>&1
+# Stage 14, sdp alone: from stage 13 with 600 more mid-task scenes (seed 4) where the stage-13
+# policy went wrong: the grasp of pick_block from the yaw over the block (3 s, with the action
+# noise of stage 3, so that the hover starts off the block and the labels lead back over it),
+# rotate_block from the gripper closing (5 s), and block_in_drawer from the lift off the opened
+# drawer's handle to the block (4.5 s).
+mkdir -p data/mid14
+[ -f data/mid14/pick_block.hdf5 ] || sdp-drake collect --task pick_block --episodes 200 --seed 4 \
+  --from-skill yaw --skill-onset 1 --max-seconds 3 --action-noise "$NOISE" --workers 2 --no-progress --out data/mid14/pick_block.hdf5
+[ -f data/mid14/rotate_block.hdf5 ] || sdp-drake collect --task rotate_block --episodes 200 --seed 4 \
+  --from-skill "close the gripper" --skill-onset 1 --max-seconds 5 --workers 2 --no-progress --out data/mid14/rotate_block.hdf5
+[ -f data/mid14/block_in_drawer.hdf5 ] || sdp-drake collect --task block_in_drawer --episodes 200 --seed 4 \
+  --from-skill "move up" --skill-onset 1 --max-seconds 4.5 --workers 2 --no-progress --out data/mid14/block_in_drawer.hdf5
+if [ -f runs/sdp_mid14/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid"; fi
+sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_mid14 --steps 5000 --seed 11 \
+  --threads 2 --fp16-export --no-progress $start > logs/train_sdp_mid14.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -161,20 +176,24 @@ for stage in pn:stage4 kp:stage6 ac:stage8 st:stage9; do
       --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}/$v"
   done
 done
-for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp lcdp_tg:stage12/lcdp sdp_mid:stage13/sdp; do
+for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_st4:stage11/lcdp sdp_tg:stage12/sdp lcdp_tg:stage12/lcdp sdp_mid:stage13/sdp sdp_mid14:stage14/sdp; do
   [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
     --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
 done
-# Stages 12 and 13 again on 54 other episodes (seeds 103-105).
-for stage in sdp_tg:stage12 sdp_mid:stage13; do
+# Stages 12, 13 and 14 again on 54 other episodes (seeds 103-105).
+for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
   [ -f "results/${stage#*:}_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 2 \
     --checkpoint "runs/${stage%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
     --out "results/${stage#*:}_seeds103-105/sdp"
 done
 
-# The shipped sdp checkpoint is stage 13's, the first that solves every task (README, Results).
-cp runs/sdp_mid/policy.safetensors models/checkpoints/sdp_default.safetensors
-cp runs/sdp_mid/log.json models/checkpoints/sdp_default.log.json
+# Stage 14 on the protocol's 3 seeds with 7 episodes per task and seed (21 per task).
+[ -f results/stage14_protocol/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_mid14/policy.safetensors \
+  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/stage14_protocol/sdp
+
+# The shipped sdp checkpoint is stage 14's, the best on the 108 episodes (README, Results).
+cp runs/sdp_mid14/policy.safetensors models/checkpoints/sdp_default.safetensors
+cp runs/sdp_mid14/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 # compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
@@ -189,3 +208,6 @@ compare_as results/comparison_stages10-12.md stage12/sdp:sdp_stage12 stage12/lcd
 compare_as results/comparison_stages12-13.md stage13/sdp:sdp_stage13 stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12
 compare_as results/comparison_stages12-13_seeds103-105.md stage13_seeds103-105/sdp:sdp_stage13 \
   stage12_seeds103-105/sdp:sdp_stage12
+compare_as results/comparison_stages13-14.md stage14/sdp:sdp_stage14 stage13/sdp:sdp_stage13
+compare_as results/comparison_stages13-14_seeds103-105.md stage14_seeds103-105/sdp:sdp_stage14 \
+  stage13_seeds103-105/sdp:sdp_stage13
