@@ -190,6 +190,8 @@ done
 # Stage 14 on the protocol's 3 seeds with 7 episodes per task and seed (21 per task).
 [ -f results/stage14_protocol/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_mid14/policy.safetensors \
   --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/stage14_protocol/sdp
+[ -f results/dp_protocol/dp/results.json ] || sdp-drake eval --checkpoint runs/dp/policy.safetensors \
+  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/dp_protocol/dp
 
 # The shipped sdp checkpoint is stage 14's, the best on the 108 episodes (README, Results).
 cp runs/sdp_mid14/policy.safetensors models/checkpoints/sdp_default.safetensors
