@@ -20,28 +20,24 @@ import json
 import numpy as np
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.collect import episode_seed
-from sdp_drake.systems.evaluate import PolicySpec, closed_loop, make_instance, prepare_policy, scene_of
+from sdp_drake.systems.evaluate import PolicySpec, closed_loop, episode_instance
 from sdp_drake.systems.rollout import run_episode
-from sdp_drake.systems.tasks import WorldView, load_task
+from sdp_drake.systems.tasks import WorldView
 
 
 def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2) -> dict:
     """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer."""
-    spec = PolicySpec(checkpoint, threads=threads)
-    loop = closed_loop(spec)
-    instance_seed = episode_seed(seed, index)
-    instance = make_instance(load_task(task), instance_seed, scene_of(loop.station.scenario))
-    prepare_policy(loop, instance_seed)
+    loop = closed_loop(PolicySpec(checkpoint, threads=threads))
+    instance = episode_instance(loop, task, seed, index)
     result = run_episode(loop, instance)
     plant = loop.station.plant
     context = plant.CreateDefaultContext()
     world = WorldView(plant, context)
     blocks = {role: name for role, name in instance.roles.items() if name.endswith("_block")}
     ticks = []
-    for i, row in enumerate(result.rows):
+    for t, skill, row in zip(result.times, result.skills, result.rows):
         plant.SetPositionsAndVelocities(context, row["plant_state"])
-        ticks.append({"t": round(i * result.period, 2), "skill": SKILLS[int(round(float(row["skill"][0])))],
+        ticks.append({"t": round(float(t), 2), "skill": SKILLS[skill],
                       "tcp": world.tcp_pose().translation().round(4).tolist(),
                       "gripper": round(float(row["gripper_state"][0]), 4),
                       "blocks": {role: world.body_pose(name).translation().round(4).tolist()

@@ -211,23 +211,31 @@ def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
 
 # ===================================================================== single episodes
 
-def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want_gt: bool = False,
-                     timeline: str | None = None, video: str | None = None, html: str | None = None) -> dict:
-    """One evaluation episode; returns its JSON record (artefacts are written to the paths given)."""
+def episode_instance(loop, task: str, seed: int, index: int):
+    """Episode ``index`` of evaluation ``seed``: its task instance in the loop's scene, with the
+    policy's sampler reseeded for it (what makes an evaluation episode reproducible)."""
     from sdp_drake.systems.collect import episode_seed
-    from sdp_drake.systems.rollout import run_episode
     from sdp_drake.systems.tasks import load_task
 
-    loop = closed_loop(spec, cameras=video is not None, html=html is not None)
     inst_seed = episode_seed(seed, index)
     instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
     prepare_policy(loop, inst_seed)
+    return instance
+
+
+def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want_gt: bool = False,
+                     timeline: str | None = None, video: str | None = None, html: str | None = None) -> dict:
+    """One evaluation episode; returns its JSON record (artefacts are written to the paths given)."""
+    from sdp_drake.systems.rollout import run_episode
+
+    loop = closed_loop(spec, cameras=video is not None, html=html is not None)
+    instance = episode_instance(loop, task, seed, index)
     start = time.perf_counter()
     result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
     wall = time.perf_counter() - start
     skills = result.skills
     record: dict[str, Any] = {
-        "task": task, "seed": seed, "index": index, "instance_seed": inst_seed, "instruction": instance.instruction,
+        "task": task, "seed": seed, "index": index, "instance_seed": instance.seed, "instruction": instance.instruction,
         "roles": instance.roles, "success": bool(result.success), "duration_s": round(result.duration, 3),
         "wall_s": round(wall, 3), "ticks": len(skills), "skills": skills.tolist(), "artefacts": {},
     }
@@ -463,7 +471,7 @@ def run_forced_job(spec: PolicySpec, task: str, seed: int, t_force: float) -> di
     inst_seed = episode_seed(seed, 0)
     instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
     rows = forced_skill_experiment(loop, instance, t_force, seed=inst_seed)
-    return {"task": task, "seed": seed, "instance_seed": inst_seed, "instruction": instance.instruction,
+    return {"task": task, "seed": seed, "instance_seed": instance.seed, "instruction": instance.instruction,
             "t_force": t_force, "branches": rows}
 
 
