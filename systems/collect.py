@@ -52,6 +52,14 @@ def episode_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1, dtype=np.uint32)[0])
 
 
+def check_block_region(region: list[float]) -> list[float]:
+    """``region`` as four floats [x_min, x_max, y_min, y_max] (m, world); ValueError otherwise."""
+    values = [float(v) for v in region]
+    if len(values) != 4 or not (values[0] < values[1] and values[2] < values[3]):
+        raise ValueError(f"block region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
+    return values
+
+
 def resolve_run_episode(spec: str) -> RunEpisode:
     """Import ``"package.module:function"``."""
     module, sep, name = spec.partition(":")
@@ -179,6 +187,7 @@ def collect_demos(
     max_seconds: float | None = None,
     from_skill: str | None = None,
     skill_onset: int = 1,
+    block_region: list[float] | None = None,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -189,7 +198,9 @@ def collect_demos(
     when given) as ``max_seconds=``: record only each episode's start, kept unless the expert
     gave up; ``from_skill`` (only when given, with ``max_seconds``) as ``from_skill=`` and
     ``skill_onset=``: record those seconds from the ``skill_onset``-th start of that skill
-    instead (mid-task scenes). ``out`` must not exist; its folder must.
+    instead (mid-task scenes); ``block_region`` (only when given) as ``block_region=``: draw the
+    blocks from this [x_min, x_max, y_min, y_max] instead of the task file's region. ``out``
+    must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -208,6 +219,7 @@ def collect_demos(
             raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
         if skill_onset < 1:
             raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
+    region = None if block_region is None else check_block_region(block_region)
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
     if workers > 1:
@@ -224,6 +236,8 @@ def collect_demos(
         common["max_seconds"] = float(max_seconds)
     if from_skill is not None:
         common.update(from_skill=from_skill, skill_onset=int(skill_onset))
+    if region is not None:
+        common["block_region"] = region
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
@@ -232,7 +246,8 @@ def collect_demos(
     env_args = {"type": "sdp_drake", "env_name": task,
                 "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
                                "max_seconds": max_seconds, "from_skill": from_skill,
-                               "skill_onset": skill_onset if from_skill is not None else None}}
+                               "skill_onset": skill_onset if from_skill is not None else None,
+                               "block_region": region}}
 
     start = time.perf_counter()
     attempts = successes = errors = 0
@@ -314,6 +329,11 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError("--from-skill needs --max-seconds: how long to record from the skill's onset")
     if args.skill_onset < 1:
         raise CliError(f"--skill-onset must be >= 1, got {args.skill_onset}")
+    if args.block_region is not None:
+        try:
+            check_block_region(args.block_region)
+        except ValueError as exc:
+            raise CliError(f"--block-region: {exc}") from None
     out: Path = args.out
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite it")
@@ -350,6 +370,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         max_seconds=args.max_seconds,
         from_skill=args.from_skill,
         skill_onset=args.skill_onset,
+        block_region=args.block_region,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -394,6 +415,15 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--skill-onset", type=int, default=1, metavar="N",
                    help="with --from-skill: the N-th time the expert starts that skill (default 1)")
+    p.add_argument(
+        "--block-region",
+        type=float,
+        nargs=4,
+        default=None,
+        metavar=("X_MIN", "X_MAX", "Y_MIN", "Y_MAX"),
+        help="draw the blocks from this region (m, world) instead of the task file's, e.g. wider "
+        "than the evaluation's so that its edge is not the data's (default: the task file's)",
+    )
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(
         "--run-episode",

@@ -262,7 +262,8 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
                        action_noise: float = 0.0, max_seconds: float | None = None,
-                       from_skill: str | None = None, skill_onset: int = 1, **_ignored):
+                       from_skill: str | None = None, skill_onset: int = 1,
+                       block_region: list[float] | None = None, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` > 0 the executed chunks are perturbed and the recorded actions are not.
     With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
@@ -270,7 +271,8 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
     expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
     the ``skill_onset``-th time the expert starts that skill (a mid-task scene: e.g. ``"move
     up"``, 1 in stack_blocks is the lift after the grasp, before the move to the base), kept
-    when the expert got there and recorded them all.
+    when the expert got there and recorded them all. ``block_region`` replaces the task file's
+    region the blocks are drawn from (see :func:`sample_instance`).
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
     collection worker builds its own)."""
@@ -279,7 +281,7 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         meshcat = Meshcat() if meshcat_html else None
         _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
     loop = _WORKER_LOOPS[key]
-    instance = sample_instance(load_task(task), seed)
+    instance = sample_instance(load_task(task), seed, block_region=block_region)
     if from_skill is not None:
         if max_seconds is None:
             raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")

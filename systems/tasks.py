@@ -124,11 +124,13 @@ def match_instruction(text: str, blocks: list[str] | None = None) -> tuple[TaskS
 
 def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
                     roles: dict[str, str] | None = None, choices: dict[str, str] | None = None,
-                    instruction: str | None = None) -> TaskInstance:
+                    instruction: str | None = None, block_region: list[float] | None = None) -> TaskInstance:
     """Draw roles, choices, the instruction and a collision-free block layout from ``seed``.
 
     ``roles``, ``choices`` and ``instruction``, when given, are kept as they are (an instruction
-    typed by a user, parsed by :func:`match_instruction`); the rest is drawn."""
+    typed by a user, parsed by :func:`match_instruction`); the rest is drawn. ``block_region``
+    ([x_min, x_max, y_min, y_max]) replaces the task file's region, for collecting
+    demonstrations over a wider area than the evaluation draws from."""
     tf = load_task_file()
     blocks = list(tf.blocks if blocks is None else blocks)
     rng = np.random.default_rng(seed)
@@ -142,7 +144,8 @@ def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
     choices = drawn_choices if choices is None else dict(choices)
     if instruction is None:
         instruction = template.format(**{r: colour_of(o) for r, o in roles.items()}, **choices)
-    poses = _sample_layout(rng, blocks, tf.block_region, roles, choices, spec)
+    region = tf.block_region if block_region is None else list(block_region)
+    poses = _sample_layout(rng, blocks, region, roles, choices, spec)
     lo, hi = spec.drawer
     opening = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
     return TaskInstance(spec, roles, choices, instruction, poses, opening, seed)
@@ -168,8 +171,8 @@ def _sample_layout(rng: np.random.Generator, blocks: list[str], region: list[flo
             if any(abs(q[0] - p[0]) < 0.07 and abs(q[1] - p[1]) < 0.2 for n, q in xy.items() if n != pushed):
                 continue
         break
-    else:  # pragma: no cover - the region is large enough for 4 blocks
-        raise RuntimeError("could not place the blocks without overlap")
+    else:
+        raise RuntimeError(f"could not place {len(blocks)} blocks {BLOCK_SPACING} m apart in the region {region}")
     yaws = rng.uniform(-math.pi / 4, math.pi / 4, size=len(blocks))
     return {n: RigidTransform(RotationMatrix.MakeZRotation(yaw), [p[0], p[1], BLOCK_SIZE / 2 + 1e-4])
             for (n, p), yaw in zip(xy.items(), yaws)}

@@ -88,6 +88,15 @@ def fake_episode_needs_noise(task: str, seed: int, action_noise: float = 0.0, **
     return fake_episode(task, seed, **kwargs) if action_noise == 0.02 else None
 
 
+WIDE_REGION = [0.34, 0.565, -0.16, 0.18]
+
+
+def fake_episode_needs_region(task: str, seed: int, block_region: list[float] | None = None,
+                              **kwargs: Any) -> Episode | None:
+    """Succeeds only when collect passed ``block_region=WIDE_REGION`` through to the episode."""
+    return fake_episode(task, seed, **kwargs) if block_region == WIDE_REGION else None
+
+
 def file_arrays(path: Path) -> dict[str, bytes]:
     """Every dataset and attr of the file, as bytes: equal dicts mean the same stored data."""
     out: dict[str, bytes] = {}
@@ -293,6 +302,24 @@ def test_cli_passes_action_noise_to_the_episodes_and_records_it(tmp_path: Path) 
     assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
     with h5py.File(out) as f:
         assert json.loads(f["data"].attrs["env_args"])["env_kwargs"]["action_noise"] == 0.02
+
+
+def test_cli_passes_the_block_region_to_the_episodes_and_records_it(tmp_path: Path) -> None:
+    out = tmp_path / "wide.hdf5"
+    r = _run_cli(["--task", "fake", "--episodes", "3", "--out", str(out), "--block-region",
+                  *map(str, WIDE_REGION), "--run-episode", "test_collect:fake_episode_needs_region",
+                  "--no-progress"])
+    assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
+    with h5py.File(out) as f:
+        assert json.loads(f["data"].attrs["env_args"])["env_kwargs"]["block_region"] == WIDE_REGION
+
+
+def test_cli_refuses_an_empty_block_region(tmp_path: Path) -> None:
+    out = tmp_path / "sub" / "d.hdf5"
+    r = _run_cli(["--task", "fake", "--episodes", "2", "--out", str(out), "--block-region", "0.5", "0.4",
+                  "-0.1", "0.1", "--run-episode", "test_collect:fake_episode_cli"])
+    assert r.returncode == 2 and "--block-region" in r.stderr and "min < max" in r.stderr, r.stderr
+    assert not out.parent.exists()
 
 
 def test_cli_collects_into_a_new_folder(tmp_path: Path) -> None:

@@ -37,6 +37,22 @@ def test_same_seed_same_instance():
     assert any(not np.allclose(a.block_poses[n].translation(), c.block_poses[n].translation()) for n in a.block_poses)
 
 
+def test_a_given_block_region_replaces_the_task_files():
+    """Collecting over a wider region than evaluation (``collect --block-region``)."""
+    x0, x1, y0, y1 = load_task_file().block_region
+    wide = [x0 - 0.02, x1, y0 - 0.03, y1 + 0.03]
+    outside = 0
+    for seed in range(30):
+        for X in sample_instance(load_task("stack_blocks"), seed, block_region=wide).block_poses.values():
+            x, y, _ = X.translation()
+            assert wide[0] <= x <= wide[1] and wide[2] <= y <= wide[3], (seed, x, y)
+            outside += not (x0 <= x <= x1 and y0 <= y <= y1)
+    # The widened strips are a quarter of the wide region; 120 blocks put some of them there.
+    assert outside >= 5
+    with pytest.raises(RuntimeError, match="could not place 4 blocks"):
+        sample_instance(load_task("pick_block"), 0, block_region=[0.4, 0.45, 0.0, 0.05])
+
+
 @pytest.mark.parametrize("task", task_names())
 def test_no_task_starts_solved(loop, task):
     plant = loop.station.plant
