@@ -161,6 +161,16 @@ mkdir -p data/mid14
 if [ -f runs/sdp_mid14/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid"; fi
 sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_mid14 --steps 5000 --seed 11 \
   --threads 2 --fp16-export --no-progress $start > logs/train_sdp_mid14.log 2>&1
+# Issue 3's "default preset in one to two hours": stage 14's recipe (its config fields, set
+# here instead of inherited through --init) on stage 14's data, from scratch, in one run.
+if [ -f runs/sdp_scratch/train_state.pt ]; then
+  start="--resume"
+else
+  start="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
+    --set start_weight=3 --set aux_condition=true"
+fi
+sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_scratch --steps 15000 --seed 12 \
+  --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -192,6 +202,8 @@ done
   --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/stage14_protocol/sdp
 [ -f results/dp_protocol/dp/results.json ] || sdp-drake eval --checkpoint runs/dp/policy.safetensors \
   --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/dp_protocol/dp
+[ -f results/scratch_protocol/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_scratch/policy.safetensors \
+  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/scratch_protocol/sdp
 
 # The shipped sdp checkpoint is stage 14's, the best on the 108 episodes (README, Results).
 cp runs/sdp_mid14/policy.safetensors models/checkpoints/sdp_default.safetensors
@@ -213,3 +225,5 @@ compare_as results/comparison_stages12-13_seeds103-105.md stage13_seeds103-105/s
 compare_as results/comparison_stages13-14.md stage14/sdp:sdp_stage14 stage13/sdp:sdp_stage13
 compare_as results/comparison_stages13-14_seeds103-105.md stage14_seeds103-105/sdp:sdp_stage14 \
   stage13_seeds103-105/sdp:sdp_stage13
+compare_as results/comparison_scratch_protocol.md stage14_protocol/sdp:sdp_stage14 \
+  scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
