@@ -271,6 +271,7 @@ def test_sigint_stops_and_leaves_a_consolidated_file(tmp_path: Path) -> None:
          "--out", str(out), "--seed", "3", "--workers", "2", "--run-episode", "test_collect:fake_episode_slow",
          "--no-progress"],
         cwd=REPO, env=_cli_env(), stderr=subprocess.PIPE, text=True,
+        preexec_fn=functools.partial(signal.signal, signal.SIGINT, signal.SIG_DFL),  # see test_demos
     )
     try:
         _wait_for(lambda: num_demos(out) >= 2, 60)

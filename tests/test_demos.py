@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -242,6 +243,9 @@ def _start_child(path: Path, n: int, hang: bool) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         text=True,
         cwd=REPO,
+        # A shell without job control starts background jobs with SIGINT ignored, and Python
+        # keeps it ignored: undo that, so the test does not depend on how pytest was started.
+        preexec_fn=functools.partial(signal.signal, signal.SIGINT, signal.SIG_DFL),
     )
 
 
