@@ -197,13 +197,12 @@ for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
     --out "results/${stage#*:}_seeds103-105/sdp"
 done
 
-# Stage 14 on the protocol's 3 seeds with 7 episodes per task and seed (21 per task).
-[ -f results/stage14_protocol/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_mid14/policy.safetensors \
-  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/stage14_protocol/sdp
-[ -f results/dp_protocol/dp/results.json ] || sdp-drake eval --checkpoint runs/dp/policy.safetensors \
-  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/dp_protocol/dp
-[ -f results/scratch_protocol/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_scratch/policy.safetensors \
-  --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out results/scratch_protocol/sdp
+# Stage 14, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per task and
+# seed (21 per task).
+for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp; do
+  [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
+    --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
+done
 
 # The shipped sdp checkpoint is stage 14's, the best on the 108 episodes (README, Results).
 cp runs/sdp_mid14/policy.safetensors models/checkpoints/sdp_default.safetensors
