@@ -161,6 +161,31 @@ mkdir -p data/mid14
 if [ -f runs/sdp_mid14/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid"; fi
 sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_mid14 --steps 5000 --seed 11 \
   --threads 2 --fp16-export --no-progress $start > logs/train_sdp_mid14.log 2>&1
+# Stage 15, sdp alone: from stage 14 with blocks drawn from a wider region than evaluation's
+# (collect --block-region, seed 5): 200 start scenes per block task, stage 14's pick_block and
+# rotate_block scenes and stage 13's stack_blocks scenes again, and (seed 6) grasp scenes from
+# the descent onto the first block with the descent and grasp executed off the plan
+# (--grasp-offset: off-centre grasps, the labels that lift them).
+WIDE="--block-region 0.34 0.565 -0.16 0.18"
+mkdir -p data/wide/starts data/wide/mid data/wide/grasp
+for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
+  [ -f "data/wide/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 5 --max-seconds 2 $WIDE \
+    --workers 2 --no-progress --out "data/wide/starts/$t.hdf5"
+done
+[ -f data/wide/mid/pick_block.hdf5 ] || sdp-drake collect --task pick_block --episodes 200 --seed 5 --from-skill yaw \
+  --skill-onset 1 --max-seconds 3 --action-noise "$NOISE" $WIDE --workers 2 --no-progress --out data/wide/mid/pick_block.hdf5
+[ -f data/wide/mid/rotate_block.hdf5 ] || sdp-drake collect --task rotate_block --episodes 200 --seed 5 \
+  --from-skill "close the gripper" --skill-onset 1 --max-seconds 5 $WIDE --workers 2 --no-progress --out data/wide/mid/rotate_block.hdf5
+[ -f data/wide/mid/stack_blocks.hdf5 ] || sdp-drake collect --task stack_blocks --episodes 200 --seed 5 \
+  --from-skill "move up" --skill-onset 1 --max-seconds 3.5 $WIDE --workers 2 --no-progress --out data/wide/mid/stack_blocks.hdf5
+for spec in pick_block:200:4 block_in_bin:150:4 stack_blocks:150:4 rotate_block:200:6; do
+  IFS=: read -r t n s <<< "$spec"
+  [ -f "data/wide/grasp/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$n" --seed 6 --from-skill "move down" \
+    --skill-onset 1 --max-seconds "$s" $WIDE --grasp-offset 0.012 --workers 2 --no-progress --out "data/wide/grasp/$t.hdf5"
+done
+if [ -f runs/sdp_wide/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid14"; fi
+sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_wide --steps 5000 \
+  --seed 13 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_wide.log 2>&1
 # Issue 3's "default preset in one to two hours": stage 14's recipe (its config fields, set
 # here instead of inherited through --init) on stage 14's data, from scratch, in one run.
 if [ -f runs/sdp_scratch/train_state.pt ]; then

@@ -2,7 +2,7 @@
 the task's blocks were.
 
 Runs the episode ``sdp-drake eval`` runs for (task, seed, index) and prints, every ``--every``
-ticks, the policy's skill, the TCP position, the gripper opening, the position of each block
+ticks, the policy's skill, the TCP position and yaw, the gripper opening and its command, the position and yaw of each block
 the task names and the drawer opening, all read from the recorded plant state (privileged
 information the policy never sees). This is how the failures quoted in the README were found::
 
@@ -18,11 +18,17 @@ import argparse
 import json
 
 import numpy as np
+from pydrake.math import RollPitchYaw
 
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.evaluate import PolicySpec, closed_loop, episode_instance
 from sdp_drake.systems.rollout import run_episode
 from sdp_drake.systems.tasks import WorldView
+
+
+def yaw_deg(pose) -> float:
+    """Rotation about the world z axis of a pose, in degrees."""
+    return round(float(np.degrees(RollPitchYaw(pose.rotation()).yaw_angle())), 1)
 
 
 def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2) -> dict:
@@ -39,9 +45,12 @@ def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 
         plant.SetPositionsAndVelocities(context, row["plant_state"])
         ticks.append({"t": round(float(t), 2), "skill": SKILLS[skill],
                       "tcp": world.tcp_pose().translation().round(4).tolist(),
+                      "tcp_yaw": yaw_deg(world.tcp_pose()),
                       "gripper": round(float(row["gripper_state"][0]), 4),
+                      "gripper_command": round(float(row["action"][6]), 4),
                       "blocks": {role: world.body_pose(name).translation().round(4).tolist()
                                  for role, name in blocks.items()},
+                      "block_yaws": {role: yaw_deg(world.body_pose(name)) for role, name in blocks.items()},
                       "drawer": round(world.drawer_opening(), 4)})
     return {"task": task, "seed": seed, "index": index, "instruction": instance.instruction, "roles": instance.roles,
             "success": bool(result.success), "duration_s": round(result.duration, 2), "ticks": ticks}
@@ -61,8 +70,8 @@ def main() -> None:
     print(f"{args.task} seed {args.seed} episode {args.index}: {found['instruction']!r} {found['roles']}: "
           f"{'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")
     for tick in found["ticks"][:: args.every]:
-        where = " ".join(f"{role}={np.array(p)}" for role, p in tick["blocks"].items())
-        print(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} gripper={tick['gripper']:.3f} "
+        where = " ".join(f"{role}={np.array(p)} {tick['block_yaws'][role]:+.0f}deg" for role, p in tick["blocks"].items())
+        print(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} {tick['tcp_yaw']:+.0f}deg gripper={tick['gripper']:.3f} (command {tick['gripper_command']:.3f}) "
               f"{where} drawer={tick['drawer']:.3f}")
     print(json.dumps(found))
 

@@ -184,6 +184,7 @@ def collect_demos(
     meshcat_html: str | Path | None = None,
     scenario: str | Path | None = None,
     action_noise: float = 0.0,
+    grasp_offset: float = 0.0,
     max_seconds: float | None = None,
     from_skill: str | None = None,
     skill_onset: int = 1,
@@ -194,7 +195,8 @@ def collect_demos(
     ``run_episode(task, seed, **kwargs)`` defaults to
     ``sdp_drake.systems.rollout.run_expert_episode``; ``meshcat_html`` is passed to the first
     attempt only, as ``meshcat_html=``; ``scenario`` (a scenario YAML) to every attempt, as
-    ``scenario=``; ``action_noise`` (m, > 0 only) as ``action_noise=``; ``max_seconds`` (only
+    ``scenario=``; ``action_noise`` and ``grasp_offset`` (m, > 0 only) as ``action_noise=`` and
+    ``grasp_offset=``; ``max_seconds`` (only
     when given) as ``max_seconds=``: record only each episode's start, kept unless the expert
     gave up; ``from_skill`` (only when given, with ``max_seconds``) as ``from_skill=`` and
     ``skill_onset=``: record those seconds from the ``skill_onset``-th start of that skill
@@ -210,6 +212,8 @@ def collect_demos(
         raise ValueError(f"seed must be >= 0, got {seed}")
     if not action_noise >= 0.0:
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
+    if not grasp_offset >= 0.0:
+        raise ValueError(f"grasp_offset must be >= 0, got {grasp_offset}")
     if max_seconds is not None and not max_seconds > 0.0:
         raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
     if from_skill is not None:
@@ -232,6 +236,8 @@ def collect_demos(
     common: dict[str, Any] = {"scenario": str(scenario)} if scenario else {}
     if action_noise:
         common["action_noise"] = float(action_noise)
+    if grasp_offset:
+        common["grasp_offset"] = float(grasp_offset)
     if max_seconds is not None:
         common["max_seconds"] = float(max_seconds)
     if from_skill is not None:
@@ -245,6 +251,7 @@ def collect_demos(
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     env_args = {"type": "sdp_drake", "env_name": task,
                 "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
+                               "grasp_offset": float(grasp_offset),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
                                "block_region": region}}
@@ -321,6 +328,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if not args.action_noise >= 0.0:
         raise CliError(f"--action-noise must be >= 0, got {args.action_noise}")
+    if not args.grasp_offset >= 0.0:
+        raise CliError(f"--grasp-offset must be >= 0, got {args.grasp_offset}")
     if args.max_seconds is not None and not args.max_seconds > 0.0:
         raise CliError(f"--max-seconds must be > 0, got {args.max_seconds}")
     if args.from_skill is not None and args.from_skill not in SKILL_INDEX:
@@ -367,6 +376,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         meshcat_html=args.meshcat_html,
         scenario=args.scenario,
         action_noise=args.action_noise,
+        grasp_offset=args.grasp_offset,
         max_seconds=args.max_seconds,
         from_skill=args.from_skill,
         skill_onset=args.skill_onset,
@@ -395,6 +405,15 @@ def register(subparsers: Any) -> None:
         metavar="METRES",
         help="perturb the expert's executed free-space chunks by a random walk of this std per "
         "horizontal axis; the recorded actions stay on the plan (DART-style; default 0)",
+    )
+    p.add_argument(
+        "--grasp-offset",
+        type=float,
+        default=0.0,
+        metavar="METRES",
+        help="execute each descent, grasp and release off the plan by a horizontal offset drawn "
+        "uniformly from the disc of this radius; the recorded actions stay on the plan (off-centre "
+        "grasps with the labels that lift them; default 0)",
     )
     p.add_argument(
         "--max-seconds",

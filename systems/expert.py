@@ -42,6 +42,11 @@ PERTURBED_SKILLS = frozenset({"translate", "move up", "yaw"})
 NOISE_MEMORY = 0.5        # the offset of a chunk keeps this fraction of the previous one
 NOISE_Z_SCALE = 0.5       # vertical noise relative to horizontal
 NOISE_MAX_SIGMAS = 2.5    # offsets are clipped to this many sigma (norm)
+# Grasp offsets (collect --grasp-offset): chunks with any of these skills, the descent onto an
+# object, the grasp and the release, are executed off the plan by one horizontal offset per
+# descent, held until the arm leaves them; the labels stay on the plan. A learned policy's
+# hover is off by a centimetre, and without this its grasps are a state the data never shows.
+GRASP_SKILLS = frozenset({"open the gripper", "move down", "close the gripper"})
 
 
 @dataclass(frozen=True)
@@ -305,18 +310,23 @@ class ScriptedExpert(ChunkedPolicySystem):
         self.failed = False     # gave up: the rollout may stop the episode early
         self._rejected = 0      # consecutive chunks the controller could not execute
         self.action_noise = 0.0
+        self.grasp_offset = 0.0
         self._rng = np.random.default_rng(0)
         self._offset = np.zeros(3)
+        self._holding = False   # the last chunk held a grasp offset
 
-    def set_task(self, instance: TaskInstance, action_noise: float = 0.0) -> None:
-        """The episode to solve; ``action_noise`` (m, per horizontal axis) perturbs the chunks
-        sent to the controller (seeded by the instance), never the recorded actions."""
+    def set_task(self, instance: TaskInstance, action_noise: float = 0.0, grasp_offset: float = 0.0) -> None:
+        """The episode to solve; ``action_noise`` (m, per horizontal axis) and ``grasp_offset``
+        (m, the largest horizontal offset of a descent, see :data:`GRASP_SKILLS`) perturb the
+        chunks sent to the controller (seeded by the instance), never the recorded actions."""
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
-        if not (action_noise >= 0.0 and math.isfinite(action_noise)):
-            raise ValueError(f"action_noise must be a finite number >= 0, got {action_noise}")
+        for name, value in (("action_noise", action_noise), ("grasp_offset", grasp_offset)):
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         self._instance = instance
         self.action_noise = float(action_noise)
+        self.grasp_offset = float(grasp_offset)
 
     def on_initialize(self, context: Context) -> None:
         if self._instance is None:
@@ -326,15 +336,26 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._last = self._measured_waypoint(self._world(context))
         self._rng = np.random.default_rng([self._instance.seed, 1])
         self._offset = np.zeros(3)
+        self._holding = False
 
     def executed_chunk(self, chunk: np.ndarray, skills: np.ndarray) -> np.ndarray:
         """The plan's chunk plus a position offset that ramps from the previous chunk's offset
-        to a new one: a random walk while the chunk is free-space motion or carrying
+        to a new one: with a grasp offset, one drawn uniformly from the disc of that radius when
+        a chunk with a :data:`GRASP_SKILLS` skill follows one without, kept while they last;
+        else a random walk while the chunk is free-space motion or carrying
         (:data:`PERTURBED_SKILLS`), back to zero otherwise."""
-        if self.action_noise == 0.0:
+        if self.action_noise == 0.0 and self.grasp_offset == 0.0:
             return chunk
         start = self._offset
-        if all(SKILLS[int(i)] in PERTURBED_SKILLS for i in skills):
+        names = {SKILLS[int(i)] for i in skills}
+        holding = self.grasp_offset > 0.0 and bool(names & GRASP_SKILLS)
+        if holding and self._holding:
+            new = start
+        elif holding:
+            radius = self.grasp_offset * math.sqrt(self._rng.uniform())
+            angle = self._rng.uniform(0.0, 2.0 * math.pi)
+            new = np.array([radius * math.cos(angle), radius * math.sin(angle), 0.0])
+        elif self.action_noise > 0.0 and names <= PERTURBED_SKILLS:
             sigma = self.action_noise * np.array([1.0, 1.0, NOISE_Z_SCALE])
             new = NOISE_MEMORY * start + self._rng.normal(0.0, sigma)
             limit = NOISE_MAX_SIGMAS * self.action_noise
@@ -346,7 +367,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         ramp = np.minimum(np.arange(1, len(chunk) + 1) / self.execute_steps, 1.0)[:, None]
         out = np.array(chunk, float, copy=True)
         out[:, :3] += start + ramp * (new - start)
-        self._offset = new
+        self._offset, self._holding = new, holding
         return out
 
     def _measured_waypoint(self, world: WorldView) -> Waypoint:

@@ -169,15 +169,16 @@ class EpisodeResult:
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
                 stop_on_success: bool = True, override: tuple[float, int] | None = None,
-                action_noise: float = 0.0, from_skill: tuple[int, int] | None = None,
-                max_rows: int | None = None) -> EpisodeResult:
+                action_noise: float = 0.0, grasp_offset: float = 0.0,
+                from_skill: tuple[int, int] | None = None, max_rows: int | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
     the time limit, and return what happened.
 
     ``override = (t, skill)`` forces ``skill`` (an index into ``SKILLS``) through the loop's
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
     is conditioned on it (a learned policy with a router; the expert ignores it).
-    ``action_noise`` (m) perturbs the expert's executed chunks (:meth:`ScriptedExpert.set_task`).
+    ``action_noise`` and ``grasp_offset`` (m) perturb the expert's executed chunks
+    (:meth:`ScriptedExpert.set_task`).
     ``from_skill`` is passed to :meth:`StepRecorder.reset`; the rollout then stops once
     ``max_rows`` ticks are recorded, and ``init_state`` is the state of the first one."""
     station, sim = loop.station, loop.simulator
@@ -187,9 +188,9 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     set_initial_state(station.plant, plant_context, instance, np.asarray(station.scenario.home_q))
     if isinstance(loop.policy, ScriptedExpert):
-        loop.policy.set_task(instance, action_noise)
-    elif action_noise:
-        raise ValueError("action_noise applies to the scripted expert only")
+        loop.policy.set_task(instance, action_noise, grasp_offset)
+    elif action_noise or grasp_offset:
+        raise ValueError("action_noise and grasp_offset apply to the scripted expert only")
     loop.instruction.text = instance.instruction
     loop.recorder.reset(record, from_skill)
     init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
@@ -261,11 +262,12 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       action_noise: float = 0.0, max_seconds: float | None = None,
-                       from_skill: str | None = None, skill_onset: int = 1,
+                       action_noise: float = 0.0, grasp_offset: float = 0.0,
+                       max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
                        block_region: list[float] | None = None, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
-    With ``action_noise`` > 0 the executed chunks are perturbed and the recorded actions are not.
+    With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
+    recorded actions are not (:meth:`ScriptedExpert.set_task`).
     With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
     scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
     expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
@@ -289,13 +291,13 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
             raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
         rows = max(1, round(max_seconds / loop.station.scenario.policy_period))
         result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                             stop_on_success=False, from_skill=(SKILL_INDEX[from_skill], skill_onset),
-                             max_rows=rows)
+                             grasp_offset=grasp_offset, stop_on_success=False,
+                             from_skill=(SKILL_INDEX[from_skill], skill_onset), max_rows=rows)
         kept = len(result.rows) == rows and not loop.policy.failed
         return episode_from_result(result, finished=False) if kept else None
     cut_short = max_seconds is not None
     result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                         time_limit=max_seconds, stop_on_success=not cut_short)
+                         grasp_offset=grasp_offset, time_limit=max_seconds, stop_on_success=not cut_short)
     if cut_short:
         return None if loop.policy.failed else episode_from_result(result, finished=False)
     return episode_from_result(result) if result.success else None

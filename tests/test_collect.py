@@ -83,9 +83,11 @@ def fake_episode_cli(task: str, seed: int, **kwargs: Any) -> Episode | None:
     return fake_episode(task, seed, fail_rate=0.3, **kwargs)
 
 
-def fake_episode_needs_noise(task: str, seed: int, action_noise: float = 0.0, **kwargs: Any) -> Episode | None:
-    """Succeeds only when collect passed ``action_noise=0.02`` through to the episode function."""
-    return fake_episode(task, seed, **kwargs) if action_noise == 0.02 else None
+def fake_episode_needs_noise(task: str, seed: int, action_noise: float = 0.0, grasp_offset: float = 0.0,
+                             **kwargs: Any) -> Episode | None:
+    """Succeeds only when collect passed ``action_noise=0.02`` and ``grasp_offset=0.012``
+    through to the episode function."""
+    return fake_episode(task, seed, **kwargs) if (action_noise, grasp_offset) == (0.02, 0.012) else None
 
 
 WIDE_REGION = [0.34, 0.565, -0.16, 0.18]
@@ -296,13 +298,15 @@ def _run_cli(args: list[str], cwd: Path = REPO) -> subprocess.CompletedProcess:
                           cwd=cwd, env=_cli_env(), capture_output=True, text=True, timeout=120)
 
 
-def test_cli_passes_action_noise_to_the_episodes_and_records_it(tmp_path: Path) -> None:
+def test_cli_passes_the_noise_to_the_episodes_and_records_it(tmp_path: Path) -> None:
     out = tmp_path / "noisy.hdf5"
     r = _run_cli(["--task", "fake", "--episodes", "3", "--out", str(out), "--action-noise", "0.02",
-                  "--run-episode", "test_collect:fake_episode_needs_noise", "--no-progress"])
+                  "--grasp-offset", "0.012", "--run-episode", "test_collect:fake_episode_needs_noise",
+                  "--no-progress"])
     assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
     with h5py.File(out) as f:
-        assert json.loads(f["data"].attrs["env_args"])["env_kwargs"]["action_noise"] == 0.02
+        kwargs = json.loads(f["data"].attrs["env_args"])["env_kwargs"]
+    assert (kwargs["action_noise"], kwargs["grasp_offset"]) == (0.02, 0.012)
 
 
 def test_cli_passes_the_block_region_to_the_episodes_and_records_it(tmp_path: Path) -> None:
@@ -340,6 +344,7 @@ def test_cli_collects_into_a_new_folder(tmp_path: Path) -> None:
         (["--workers", "0"], "--workers must be >= 1"),
         (["--seed", "-1"], "--seed must be >= 0"),
         (["--action-noise", "-0.1"], "--action-noise must be >= 0"),
+        (["--grasp-offset", "-0.1"], "--grasp-offset must be >= 0"),
         (["--max-seconds", "0"], "--max-seconds must be > 0"),
         (["--from-skill", "move up"], "--from-skill needs --max-seconds"),
         (["--from-skill", "move up", "--max-seconds", "1", "--skill-onset", "0"], "--skill-onset must be >= 1"),

@@ -115,6 +115,37 @@ def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
         run_episode(loop, inst, time_limit=0.5, action_noise=-1.0)
 
 
+def test_grasp_offset_grasps_off_the_plan_and_keeps_its_labels(loop):
+    """collect --grasp-offset: the descent and the grasp are executed off the plan by one
+    horizontal offset (at most the radius), the labels are the plan's, and the expert still
+    lifts the block it holds off-centre."""
+    radius = 0.012
+    inst = sample_instance(load_task("pick_block"), seed=0)
+    clean = run_episode(loop, inst)
+    shifted = run_episode(loop, inst, grasp_offset=radius)
+    assert clean.success and shifted.success
+    close = SKILLS.index("close the gripper")
+    grasp = [i for i, r in enumerate(shifted.rows) if int(r["skill"][0]) == close]
+    # the plan depends on the block and the commanded waypoints, not on the arm: the same labels
+    np.testing.assert_allclose(shifted.series("action")[: grasp[-1]], clean.series("action")[: grasp[-1]], atol=1e-9)
+    plant = loop.station.plant
+    ctx = plant.CreateDefaultContext()
+
+    def horizontal_gaps(rows) -> np.ndarray:
+        gaps = []
+        for row in rows:
+            plant.SetPositionsAndVelocities(ctx, row["plant_state"])
+            gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation()[:2] - row["action"][:2]))
+        return np.array(gaps)
+
+    off, on_plan = horizontal_gaps([shifted.rows[i] for i in grasp]), horizontal_gaps([clean.rows[i] for i in grasp])
+    assert on_plan.max() < 0.002, on_plan
+    # one offset for the whole grasp (this seed draws 11 mm), never more than the radius
+    assert 0.005 < off.min() and off.max() < radius + 0.002 and np.ptp(off) < 0.002, off
+    with pytest.raises(ValueError, match="grasp_offset"):
+        run_episode(loop, inst, time_limit=0.5, grasp_offset=-1.0)
+
+
 def test_executing_half_of_each_chunk_replans_twice_as_often(loop):
     """execute_steps 5 of 10: the expert (which offers the unexecuted tail again) still solves
     the task at the same pace, one target per policy tick, with twice the chunks."""
