@@ -215,23 +215,26 @@ for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_
   [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
     --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
 done
-# Stages 12, 13 and 14 again on 54 other episodes (seeds 103-105).
-for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
+# Stages 12, 13, 14 and 15 again on 54 other episodes (seeds 103-105).
+for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14 sdp_wide:stage15; do
   [ -f "results/${stage#*:}_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 2 \
     --checkpoint "runs/${stage%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
     --out "results/${stage#*:}_seeds103-105/sdp"
 done
 
-# Stage 14, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per task and
-# seed (21 per task).
-for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp; do
+# Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
+# task and seed (21 per task); stage 15 also on 3 other seeds.
+for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
+           sdp_wide:stage15_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
+[ -f results/stage15_protocol_seeds103-105/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_wide/policy.safetensors \
+  --tasks all --episodes 7 --seeds 103 104 105 --workers 2 --no-progress --out results/stage15_protocol_seeds103-105/sdp
 
-# The shipped sdp checkpoint is stage 14's, the best on the 108 episodes (README, Results).
-cp runs/sdp_mid14/policy.safetensors models/checkpoints/sdp_default.safetensors
-cp runs/sdp_mid14/log.json models/checkpoints/sdp_default.log.json
+# The shipped sdp checkpoint is stage 15's, the best on the 189 episodes (README, Results).
+cp runs/sdp_wide/policy.safetensors models/checkpoints/sdp_default.safetensors
+cp runs/sdp_wide/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 # compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
@@ -251,3 +254,7 @@ compare_as results/comparison_stages13-14_seeds103-105.md stage14_seeds103-105/s
   stage13_seeds103-105/sdp:sdp_stage13
 compare_as results/comparison_scratch_protocol.md stage14_protocol/sdp:sdp_stage14 \
   scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
+compare_as results/comparison_stage15_protocol.md stage15_protocol/sdp:sdp_stage15 stage14_protocol/sdp:sdp_stage14 \
+  scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
+compare_as results/comparison_stages14-15_seeds103-105.md stage15_seeds103-105/sdp:sdp_stage15 \
+  stage14_seeds103-105/sdp:sdp_stage14
