@@ -223,14 +223,17 @@ for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14 sdp_wide:stage15; 
 done
 
 # Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
-# task and seed (21 per task); stage 15 also on 3 other seeds.
+# task and seed (21 per task); stages 15 and 14 also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            sdp_wide:stage15_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
-[ -f results/stage15_protocol_seeds103-105/sdp/results.json ] || sdp-drake eval --checkpoint runs/sdp_wide/policy.safetensors \
-  --tasks all --episodes 7 --seeds 103 104 105 --workers 2 --no-progress --out results/stage15_protocol_seeds103-105/sdp
+for run in sdp_wide:stage15 sdp_mid14:stage14; do
+  [ -f "results/${run#*:}_protocol_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 7 \
+    --checkpoint "runs/${run%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
+    --out "results/${run#*:}_protocol_seeds103-105/sdp"
+done
 
 # The shipped sdp checkpoint is stage 15's, the best on the 189 episodes (README, Results).
 cp runs/sdp_wide/policy.safetensors models/checkpoints/sdp_default.safetensors
@@ -256,5 +259,5 @@ compare_as results/comparison_scratch_protocol.md stage14_protocol/sdp:sdp_stage
   scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
 compare_as results/comparison_stage15_protocol.md stage15_protocol/sdp:sdp_stage15 stage14_protocol/sdp:sdp_stage14 \
   scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
-compare_as results/comparison_stages14-15_seeds103-105.md stage15_seeds103-105/sdp:sdp_stage15 \
-  stage14_seeds103-105/sdp:sdp_stage14
+compare_as results/comparison_stages14-15_protocol_seeds103-105.md stage15_protocol_seeds103-105/sdp:sdp_stage15 \
+  stage14_protocol_seeds103-105/sdp:sdp_stage14
