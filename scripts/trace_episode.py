@@ -2,9 +2,10 @@
 the task's blocks were.
 
 Runs the episode ``sdp-drake eval`` runs for (task, seed, index) and prints, every ``--every``
-ticks, the policy's skill, the TCP position and yaw, the gripper opening and its command, the position and yaw of each block
-the task names and the drawer opening, all read from the recorded plant state (privileged
-information the policy never sees). This is how the failures quoted in the README were found::
+ticks, the policy's skill, the TCP position and yaw, the gripper opening and its command, the
+position and yaw of each block the task names and the drawer opening, all read from the
+recorded plant state (privileged information the policy never sees). This is how the failures
+quoted in the README were found::
 
     python scripts/trace_episode.py --checkpoint models/checkpoints/sdp_default.safetensors \
         --task pick_block --seed 100 --index 0
@@ -70,9 +71,11 @@ def main() -> None:
     print(f"{args.task} seed {args.seed} episode {args.index}: {found['instruction']!r} {found['roles']}: "
           f"{'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")
     for tick in found["ticks"][:: args.every]:
-        where = " ".join(f"{role}={np.array(p)} {tick['block_yaws'][role]:+.0f}deg" for role, p in tick["blocks"].items())
-        print(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} {tick['tcp_yaw']:+.0f}deg gripper={tick['gripper']:.3f} (command {tick['gripper_command']:.3f}) "
-              f"{where} drawer={tick['drawer']:.3f}")
+        where = " ".join(f"{role}={np.array(p)} {tick['block_yaws'][role]:+.0f}deg"
+                         for role, p in tick["blocks"].items())
+        print(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} {tick['tcp_yaw']:+.0f}deg "
+              f"gripper={tick['gripper']:.3f} (command {tick['gripper_command']:.3f}) {where} "
+              f"drawer={tick['drawer']:.3f}")
     print(json.dumps(found))
 
 
