@@ -234,6 +234,12 @@ for run in sdp_wide:stage15 sdp_mid14:stage14; do
     --checkpoint "runs/${run%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
     --out "results/${run#*:}_protocol_seeds103-105/sdp"
 done
+# Stage 15 with two distractors and with an unseen object, on 4 block tasks.
+for g in unseen distractors; do
+  [ -f "results/generalization_stage15/$g/results.json" ] || sdp-drake eval --checkpoint runs/sdp_wide/policy.safetensors \
+    --tasks pick_block block_in_bin push_block rotate_block --episodes 3 --seeds $SEEDS --generalization "$g" \
+    --workers 2 --no-progress --out "results/generalization_stage15/$g"
+done
 
 # The shipped sdp checkpoint is stage 15's, the best on the 189 episodes (README, Results).
 cp runs/sdp_wide/policy.safetensors models/checkpoints/sdp_default.safetensors
