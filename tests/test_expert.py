@@ -82,15 +82,21 @@ def test_expert_solves_and_labels_its_skills(loop, task):
     assert len(result.rows) == pytest.approx(result.duration / loop.station.scenario.policy_period, abs=1)
 
 
-def _tcp_gaps(loop, rows) -> np.ndarray:
-    """Distance from the TCP at the next tick to the action of this tick, per tick (m)."""
+def _tcp_positions(loop, rows) -> np.ndarray:
+    """The TCP position (m, world) of each recorded row, from its plant state."""
     plant = loop.station.plant
     ctx = plant.CreateDefaultContext()
-    gaps = []
-    for row, nxt in zip(rows[:-1], rows[1:]):
-        plant.SetPositionsAndVelocities(ctx, nxt["plant_state"])
-        gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation() - row["action"][:3]))
-    return np.array(gaps)
+    positions = []
+    for row in rows:
+        plant.SetPositionsAndVelocities(ctx, row["plant_state"])
+        positions.append(WorldView(plant, ctx).tcp_pose().translation())
+    return np.array(positions)
+
+
+def _tcp_gaps(loop, rows) -> np.ndarray:
+    """Distance from the TCP at the next tick to the action of this tick, per tick (m)."""
+    actions = np.array([row["action"][:3] for row in rows[:-1]])
+    return np.linalg.norm(_tcp_positions(loop, rows[1:]) - actions, axis=1)
 
 
 def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
@@ -128,15 +134,10 @@ def test_grasp_offset_grasps_off_the_plan_and_keeps_its_labels(loop):
     grasp = [i for i, r in enumerate(shifted.rows) if int(r["skill"][0]) == close]
     # the plan depends on the block and the commanded waypoints, not on the arm: the same labels
     np.testing.assert_allclose(shifted.series("action")[: grasp[-1]], clean.series("action")[: grasp[-1]], atol=1e-9)
-    plant = loop.station.plant
-    ctx = plant.CreateDefaultContext()
 
     def horizontal_gaps(rows) -> np.ndarray:
-        gaps = []
-        for row in rows:
-            plant.SetPositionsAndVelocities(ctx, row["plant_state"])
-            gaps.append(np.linalg.norm(WorldView(plant, ctx).tcp_pose().translation()[:2] - row["action"][:2]))
-        return np.array(gaps)
+        actions = np.array([row["action"][:2] for row in rows])
+        return np.linalg.norm(_tcp_positions(loop, rows)[:, :2] - actions, axis=1)
 
     off, on_plan = horizontal_gaps([shifted.rows[i] for i in grasp]), horizontal_gaps([clean.rows[i] for i in grasp])
     assert on_plan.max() < 0.002, on_plan
