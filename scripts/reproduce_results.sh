@@ -172,12 +172,11 @@ for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks
   [ -f "data/wide/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 5 --max-seconds 2 $WIDE \
     --workers 2 --no-progress --out "data/wide/starts/$t.hdf5"
 done
-[ -f data/wide/mid/pick_block.hdf5 ] || sdp-drake collect --task pick_block --episodes 200 --seed 5 --from-skill yaw \
-  --skill-onset 1 --max-seconds 3 --action-noise "$NOISE" $WIDE --workers 2 --no-progress --out data/wide/mid/pick_block.hdf5
-[ -f data/wide/mid/rotate_block.hdf5 ] || sdp-drake collect --task rotate_block --episodes 200 --seed 5 \
-  --from-skill "close the gripper" --skill-onset 1 --max-seconds 5 $WIDE --workers 2 --no-progress --out data/wide/mid/rotate_block.hdf5
-[ -f data/wide/mid/stack_blocks.hdf5 ] || sdp-drake collect --task stack_blocks --episodes 200 --seed 5 \
-  --from-skill "move up" --skill-onset 1 --max-seconds 3.5 $WIDE --workers 2 --no-progress --out data/wide/mid/stack_blocks.hdf5
+for spec in "pick_block|yaw|3|--action-noise $NOISE" "rotate_block|close the gripper|5|" "stack_blocks|move up|3.5|"; do
+  IFS='|' read -r t skill s extra <<< "$spec"
+  [ -f "data/wide/mid/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 5 --from-skill "$skill" \
+    --skill-onset 1 --max-seconds "$s" $extra $WIDE --workers 2 --no-progress --out "data/wide/mid/$t.hdf5"
+done
 for spec in pick_block:200:4 block_in_bin:150:4 stack_blocks:150:4 rotate_block:200:6; do
   IFS=: read -r t n s <<< "$spec"
   [ -f "data/wide/grasp/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$n" --seed 6 --from-skill "move down" \
@@ -215,8 +214,8 @@ for stage in sdp_st3:stage10/sdp lcdp_st3:stage10/lcdp sdp_st4:stage11/sdp lcdp_
   [ -f "results/${stage#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${stage%%:*}/policy.safetensors" \
     --tasks all --episodes 2 --seeds $SEEDS --workers 2 --no-progress --out "results/${stage#*:}"
 done
-# Stages 12, 13, 14 and 15 again on 54 other episodes (seeds 103-105).
-for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14 sdp_wide:stage15; do
+# Stages 12, 13 and 14 again on 54 other episodes (seeds 103-105).
+for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
   [ -f "results/${stage#*:}_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 2 \
     --checkpoint "runs/${stage%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
     --out "results/${stage#*:}_seeds103-105/sdp"
