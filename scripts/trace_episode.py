@@ -22,7 +22,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.evaluate import PolicySpec, closed_loop, episode_instance
+from sdp_drake.systems.evaluate import GENERALIZATIONS, PolicySpec, closed_loop, episode_instance
 from sdp_drake.systems.rollout import run_episode
 from sdp_drake.systems.tasks import WorldView
 
@@ -32,9 +32,10 @@ def yaw_deg(pose) -> float:
     return round(float(np.degrees(RollPitchYaw(pose.rotation()).yaw_angle())), 1)
 
 
-def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2) -> dict:
+def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2,
+          generalization: str = "none") -> dict:
     """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer."""
-    loop = closed_loop(PolicySpec(checkpoint, threads=threads))
+    loop = closed_loop(PolicySpec(checkpoint, scenario=GENERALIZATIONS[generalization], threads=threads))
     instance = episode_instance(loop, task, seed, index)
     result = run_episode(loop, instance)
     plant = loop.station.plant
@@ -65,9 +66,11 @@ def main() -> None:
     ap.add_argument("--index", type=int, default=0, help="episode index within the seed")
     ap.add_argument("--every", type=int, default=5, help="print one tick in this many")
     ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    ap.add_argument("--generalization", choices=sorted(GENERALIZATIONS), default="none",
+                    help="the scene, as in sdp-drake eval --generalization")
     args = ap.parse_args()
 
-    found = trace(args.checkpoint, args.task, args.seed, args.index, args.threads)
+    found = trace(args.checkpoint, args.task, args.seed, args.index, args.threads, args.generalization)
     print(f"{args.task} seed {args.seed} episode {args.index}: {found['instruction']!r} {found['roles']}: "
           f"{'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")
     for tick in found["ticks"][:: args.every]:

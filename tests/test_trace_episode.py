@@ -28,3 +28,11 @@ def test_expert_pick_trace_shows_the_grasp_and_the_lift(script):
     lifted = np.array(end["blocks"]["block"])
     assert lifted[2] > start[2] + 0.05
     assert np.linalg.norm(np.array(end["tcp"]) - lifted) < 0.03
+
+
+def test_trace_in_the_unseen_object_scene_follows_the_purple_block(script):
+    found = script.trace("expert", "pick_block", seed=100, index=0, threads=1, generalization="unseen")
+    assert found["roles"] == {"block": "purple_block"} and "purple block" in found["instruction"]
+    assert found["success"]
+    # The named block is the purple one that the expert lifted, not a block left on the table.
+    assert found["ticks"][-1]["blocks"]["block"][2] > found["ticks"][0]["blocks"]["block"][2] + 0.05
