@@ -186,15 +186,18 @@ if [ -f runs/sdp_wide/train_state.pt ]; then start="--resume"; else start="--ini
 sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_wide --steps 5000 \
   --seed 13 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_wide.log 2>&1
 # Issue 3's "default preset in one to two hours": stage 14's recipe (its config fields, set
-# here instead of inherited through --init) on stage 14's data, from scratch, in one run.
-if [ -f runs/sdp_scratch/train_state.pt ]; then
-  start="--resume"
-else
-  start="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
-    --set start_weight=3 --set aux_condition=true"
-fi
-sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_scratch --steps 15000 --seed 12 \
-  --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch.log 2>&1
+# here instead of inherited through --init) on stage 14's data, from scratch, in one run; and
+# the same for lcdp, issue 4's comparison at equal training.
+for v in sdp lcdp; do
+  if [ -f "runs/${v}_scratch/train_state.pt" ]; then
+    start="--resume"
+  else
+    start="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
+      --set start_weight=3 --set aux_condition=true"
+  fi
+  sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant "$v" --out "runs/${v}_scratch" --steps 15000 \
+    --seed 12 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch.log" 2>&1
+done
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -224,7 +227,7 @@ done
 # Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
 # task and seed (21 per task); stages 15 and 14 also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
-           sdp_wide:stage15_protocol/sdp; do
+           lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
@@ -244,6 +247,10 @@ done
 cp runs/sdp_wide/policy.safetensors models/checkpoints/sdp_default.safetensors
 cp runs/sdp_wide/log.json models/checkpoints/sdp_default.log.json
 cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
+# lcdp's equal-training baseline (the from-scratch run), so that the comparison re-evaluates
+# without its 72-minute training.
+cp runs/lcdp_scratch/policy.safetensors models/checkpoints/lcdp_scratch.safetensors
+cp runs/lcdp_scratch/log.json models/checkpoints/lcdp_scratch.log.json
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 # compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
 # named NAME (compare names its columns after the folders).
@@ -260,8 +267,10 @@ compare_as results/comparison_stages12-13_seeds103-105.md stage13_seeds103-105/s
 compare_as results/comparison_stages13-14.md stage14/sdp:sdp_stage14 stage13/sdp:sdp_stage13
 compare_as results/comparison_stages13-14_seeds103-105.md stage14_seeds103-105/sdp:sdp_stage14 \
   stage13_seeds103-105/sdp:sdp_stage13
-compare_as results/comparison_scratch_protocol.md stage14_protocol/sdp:sdp_stage14 \
-  scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
+compare_as results/comparison_scratch_protocol.md scratch_protocol/sdp:sdp_scratch \
+  scratch_protocol/lcdp:lcdp_scratch stage14_protocol/sdp:sdp_stage14 dp_protocol/dp:dp
+compare_as results/comparison_protocol.md stage15_protocol/sdp:sdp_stage15 scratch_protocol/sdp:sdp_scratch \
+  scratch_protocol/lcdp:lcdp_scratch dp_protocol/dp:dp
 compare_as results/comparison_stage15_protocol.md stage15_protocol/sdp:sdp_stage15 stage14_protocol/sdp:sdp_stage14 \
   scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
 compare_as results/comparison_stages14-15_protocol_seeds103-105.md stage15_protocol_seeds103-105/sdp:sdp_stage15 \

@@ -47,6 +47,10 @@ def test_sim_refuses_a_non_empty_out_dir(tmp_path, capsys):
 
 
 @pytest.mark.skipif(not SHIPPED_CHECKPOINT.is_file(), reason="no shipped checkpoint in this checkout")
-def test_shipped_checkpoint_fits_the_station():
-    model = load_policy(SHIPPED_CHECKPOINT, variant="sdp")
-    _check_layout(model, chunk_size=10, origin=SHIPPED_CHECKPOINT)
+@pytest.mark.parametrize("name, variant", [("sdp_default", "sdp"), ("dp_default", "dp"), ("lcdp_scratch", "lcdp")])
+def test_shipped_checkpoints_fit_the_station_as_their_variant(name, variant):
+    path = SHIPPED_CHECKPOINT.with_name(f"{name}.safetensors")
+    model = load_policy(path, variant=variant)
+    _check_layout(model, chunk_size=10, origin=path)
+    with pytest.raises(ValueError, match=variant):
+        load_policy(path, variant="skill")
