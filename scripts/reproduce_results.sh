@@ -225,16 +225,16 @@ for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
 done
 
 # Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
-# task and seed (21 per task); stages 15 and 14 also on 3 other seeds.
+# task and seed (21 per task); stages 15 and 14 and the two from-scratch runs also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
-for run in sdp_wide:stage15 sdp_mid14:stage14; do
-  [ -f "results/${run#*:}_protocol_seeds103-105/sdp/results.json" ] || sdp-drake eval --tasks all --episodes 7 \
-    --checkpoint "runs/${run%%:*}/policy.safetensors" --seeds 103 104 105 --workers 2 --no-progress \
-    --out "results/${run#*:}_protocol_seeds103-105/sdp"
+for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch; do
+  out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
+  [ -f "$out/results.json" ] || sdp-drake eval --tasks all --episodes 7 --checkpoint "runs/${run%%:*}/policy.safetensors" \
+    --seeds 103 104 105 --workers 2 --no-progress --out "$out"
 done
 # Stage 15 with two distractors and with an unseen object, on 4 block tasks.
 for g in unseen distractors; do
@@ -273,5 +273,7 @@ compare_as results/comparison_protocol.md stage15_protocol/sdp:sdp_stage15 scrat
   scratch_protocol/lcdp:lcdp_scratch dp_protocol/dp:dp
 compare_as results/comparison_stage15_protocol.md stage15_protocol/sdp:sdp_stage15 stage14_protocol/sdp:sdp_stage14 \
   scratch_protocol/sdp:sdp_scratch dp_protocol/dp:dp
+compare_as results/comparison_scratch_protocol_seeds103-105.md scratch_protocol_seeds103-105/sdp:sdp_scratch \
+  scratch_protocol_seeds103-105/lcdp:lcdp_scratch
 compare_as results/comparison_stages14-15_protocol_seeds103-105.md stage15_protocol_seeds103-105/sdp:sdp_stage15 \
   stage14_protocol_seeds103-105/sdp:sdp_stage14

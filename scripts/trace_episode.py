@@ -3,9 +3,9 @@ the task's blocks were.
 
 Runs the episode ``sdp-drake eval`` runs for (task, seed, index) and prints, every ``--every``
 ticks, the policy's skill, the TCP position and yaw, the gripper opening and its command, the
-position and yaw of each block the task names and the drawer opening, all read from the
-recorded plant state (privileged information the policy never sees). This is how the failures
-quoted in the README were found::
+position and yaw of each block the task names (by role) and of the scene's other free objects
+(by name), and the drawer opening, all read from the recorded plant state (privileged
+information the policy never sees). This is how the failures quoted in the README were found::
 
     python scripts/trace_episode.py --checkpoint models/checkpoints/sdp_default.safetensors \
         --task pick_block --seed 100 --index 0
@@ -42,6 +42,8 @@ def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 
     context = plant.CreateDefaultContext()
     world = WorldView(plant, context)
     blocks = {role: name for role, name in instance.roles.items() if name.endswith("_block")}
+    # The scene's other free objects too, under their own names: a policy may go to the wrong one.
+    blocks |= {name: name for name in instance.block_poses if name not in blocks.values()}
     ticks = []
     for t, skill, row in zip(result.times, result.skills, result.rows):
         plant.SetPositionsAndVelocities(context, row["plant_state"])

@@ -36,3 +36,7 @@ def test_trace_in_the_unseen_object_scene_follows_the_purple_block(script):
     assert found["success"]
     # The named block is the purple one that the expert lifted, not a block left on the table.
     assert found["ticks"][-1]["blocks"]["block"][2] > found["ticks"][0]["blocks"]["block"][2] + 0.05
+    # The other blocks are traced under their names, and stayed on the table.
+    others = set(found["ticks"][0]["blocks"]) - {"block"}
+    assert others == {"green_block", "blue_block", "yellow_block"}
+    assert all(abs(found["ticks"][-1]["blocks"][n][2] - BLOCK_SIZE / 2) < 2e-3 for n in others)
