@@ -1,6 +1,7 @@
 """Side-by-side tables of several evaluations (`sdp-drake eval` output folders), as in the
 paper's tables: success per task, mean ± std over seeds, one column per policy, with the
-single-step and long-horizon averages the targets are stated on.
+single-step and long-horizon averages the targets are stated on. Where the evaluations hold
+per-episode records of the same episodes, a second table pairs each with the first column.
 
 `sdp-drake compare results/sdp results/lcdp results/dp [--out FILE]`
 """
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +57,40 @@ def comparison_markdown(results: dict[str, dict[str, Any]]) -> str:
     c = configs[0]
     head = (f"Success rate (%), mean ± std over seeds {c['seeds']}, {c['episodes']} episodes per task and seed "
             f"({c['episodes'] * len(c['seeds'])} per task).")
-    return head + "\n\n" + markdown_table(["Task", *names], rows)
+    return head + "\n\n" + markdown_table(["Task", *names], rows) + paired_markdown(results)
+
+
+def episode_outcomes(res: dict[str, Any]) -> dict[tuple[str, int, int], bool]:
+    """Success per (task, seed, episode index), from the per-episode records (empty if none)."""
+    return {(t, e["seed"], e["index"]): bool(e["success"]) for t, v in res["tasks"].items() for e in v.get("episodes", [])}
+
+
+def mcnemar_exact_p(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar test: under equal policies each episode that only one of them
+    solves is that one's with probability 1/2, so the smaller count is Binomial(n, 1/2)'s tail."""
+    n, k = only_a + only_b, min(only_a, only_b)
+    return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n) if n else 1.0
+
+
+def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
+    """Each evaluation against the first on the same episodes: successes, episodes solved by
+    both or by one only, and the exact McNemar p; "" unless all have the same episode records."""
+    outcomes = {name: episode_outcomes(r) for name, r in results.items()}
+    first, *others = outcomes
+    keys = outcomes[first].keys()
+    if not others or not keys or any(o.keys() != keys for o in outcomes.values()):
+        return ""
+    a = outcomes[first]
+    rows = []
+    for name in others:
+        b = outcomes[name]
+        only_a, only_b = sum(a[k] and not b[k] for k in keys), sum(b[k] and not a[k] for k in keys)
+        rows.append([name, f"{sum(a.values())} / {len(keys)}", f"{sum(b.values())} / {len(keys)}",
+                     str(sum(a[k] and b[k] for k in keys)), str(only_a), str(only_b),
+                     f"{mcnemar_exact_p(only_a, only_b):.2f}"])
+    head = f"Paired with {first} on the same {len(keys)} episodes (exact McNemar test on the episodes only one solves)."
+    return "\n\n" + head + "\n\n" + markdown_table(
+        ["", f"{first} successes", "its successes", "both", f"{first} only", "it only", "p"], rows)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.comparison import comparison_markdown, group_rates
+from sdp_drake.comparison import comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p
 
 
 def _results(rates: dict[str, tuple[bool, list[float]]], seeds=(100, 101), episodes=4) -> dict:
@@ -45,3 +45,35 @@ def test_table_rows_and_columns(tmp_path, capsys):
 def test_different_protocols_are_refused():
     with pytest.raises(ValueError, match="not comparable"):
         comparison_markdown({"a": A, "b": _results({"pick": (False, [1.0])}, seeds=(100,))})
+
+
+def _with_episodes(res: dict, outcomes: list[bool]) -> dict:
+    """``res`` with per-episode records: outcomes in order over its tasks, seeds and episodes."""
+    it = iter(outcomes)
+    for task, v in res["tasks"].items():
+        v["episodes"] = [{"task": task, "seed": s, "index": i, "success": next(it)}
+                         for s in res["config"]["seeds"] for i in range(res["config"]["episodes"])]
+    return res
+
+
+def test_exact_mcnemar_p_is_the_binomial_tail():
+    assert mcnemar_exact_p(0, 5) == pytest.approx(2 / 32)        # 2 * P(X <= 0), X ~ B(5, 1/2)
+    assert mcnemar_exact_p(6, 1) == pytest.approx(2 * 8 / 128)   # 2 * P(X <= 1), X ~ B(7, 1/2)
+    assert mcnemar_exact_p(3, 3) == 1.0 and mcnemar_exact_p(0, 0) == 1.0
+
+
+def test_paired_table_counts_the_episodes_each_solves():
+    n = 3 * 2 * 4  # tasks x seeds x episodes
+    a = _with_episodes(_results({"pick": (False, [0, 0]), "push": (False, [0, 0]), "two": (True, [0, 0])}),
+                       [True] * 10 + [False] * 14)
+    b = _with_episodes(_results({"pick": (False, [0, 0]), "push": (False, [0, 0]), "two": (True, [0, 0])}),
+                       [True] * 4 + [False] * 6 + [True] * 2 + [False] * 12)
+    assert len(episode_outcomes(a)) == n
+    lines = comparison_markdown({"sdp": a, "lcdp": b}).splitlines()
+    assert f"Paired with sdp on the same {n} episodes (exact McNemar test on the episodes only one solves)." in lines
+    # both 4, sdp only 6, lcdp only 2: p = 2 * P(X <= 2), X ~ B(8, 1/2) = 2 * 37 / 256
+    assert f"| lcdp | 10 / {n} | 6 / {n} | 4 | 6 | 2 | {2 * 37 / 256:.2f} |" in lines
+    # without per-episode records, or on other episodes, there is no paired table
+    assert "Paired" not in comparison_markdown({"sdp": A, "dp": B})
+    b["tasks"]["two"]["episodes"].pop()
+    assert "Paired" not in comparison_markdown({"sdp": a, "lcdp": b})
