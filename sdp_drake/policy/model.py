@@ -35,6 +35,7 @@ class Condition:
     image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
     state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
     target: torch.Tensor | None = None  # (B, 2 TARGET_SLOTS): the instructed target head's (normalised)
+    pooled: torch.Tensor | None = None  # (B, C): the mean VLM token, what the router reads
 
 
 class StateHead(nn.Module):
@@ -206,7 +207,7 @@ class SdpModel(nn.Module):
             vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p, image_tokens, state, target)
+        return Condition(prepared, routed, p, image_tokens, state, target, masked_mean(z_vl, vl_mask))
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)

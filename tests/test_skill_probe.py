@@ -1,0 +1,64 @@
+"""scripts/skill_probe.py: a linear probe reads a skill the features code and no more than chance
+of one they do not; the held-out frames are whole other demonstrations; the probed feature is the
+router's input."""
+
+import numpy as np
+import torch
+
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.data import Episode
+
+
+def test_probe_reads_a_linearly_coded_skill_and_no_more_than_chance_of_an_absent_one(load_script):
+    probe = load_script("skill_probe")
+    rng = np.random.default_rng(0)
+    n, classes, dims = 2000, 8, 16
+    y_fit, y_held = rng.integers(0, classes, n), rng.integers(0, classes, n)
+    centres = rng.normal(0.0, 3.0, (classes, dims))
+    # offset and scale far from the unit: the standardisation folded into the layer must hold
+    def coded(y):
+        return 100.0 + 50.0 * (centres[y] + rng.normal(0.0, 0.5, (len(y), dims)))
+
+    assert probe.probe_accuracy(coded(y_fit), y_fit, coded(y_held), y_held, classes) > 0.98
+
+    def noise(y):
+        return 100.0 + 50.0 * rng.normal(0.0, 1.0, (len(y), dims))
+
+    chance = 1 / classes
+    bound = chance + 4 * np.sqrt(chance * (1 - chance) / n)  # four binomial standard deviations
+    assert probe.probe_accuracy(noise(y_fit), y_fit, noise(y_held), y_held, classes) < bound
+
+
+def _episode(source: str, skills: list[int]) -> Episode:
+    t = len(skills)
+    image = np.zeros((t, 8, 8, 3), np.uint8)
+    return Episode(image, image, np.zeros((t, 8), np.float32), np.zeros((t, 7), np.float32),
+                   np.array(skills), "pick up the red block", source)
+
+
+def test_split_holds_out_the_last_demos_of_each_file_and_skips_unlabelled_ticks(load_script):
+    probe = load_script("skill_probe")
+    episodes = [_episode(f"{f}.hdf5:demo_{i}", [0, 1, -1, 3, 4, 5]) for f in ("a", "b") for i in range(3)]
+    fit, held = probe.split_frames(episodes, stride=2, holdout=1 / 3)
+    assert {ep.source for ep, _ in held} == {"a.hdf5:demo_2", "b.hdf5:demo_2"}
+    assert not {ep.source for ep, _ in fit} & {ep.source for ep, _ in held}
+    assert sorted({t for _, t in fit}) == [0, 4]  # ticks 0, 2, 4; tick 2 is unlabelled
+    assert len(fit) == 2 * 2 * 2 and len(held) == 2 * 2
+
+
+def test_probed_feature_is_the_routers_input(tiny_checkpoint, load_script):
+    probe = load_script("skill_probe")
+    model = load_policy(tiny_checkpoint).eval()
+    rng = np.random.default_rng(1)
+    ep = _episode("a.hdf5:demo_0", [0] * 5)
+    size = model.image_size
+    ep.static = rng.integers(0, 256, (5, size, size, 3), dtype=np.uint8)
+    ep.wrist = rng.integers(0, 256, (5, size, size, 3), dtype=np.uint8)
+    ep.proprio = rng.uniform(-1, 1, (5, 8)).astype(np.float32)
+    frames = [(ep, t) for t in range(5)]
+    pooled, routed = probe.policy_features(model, frames, batch=2)
+    assert pooled.shape == (5, model.cfg.width)
+    with torch.no_grad():
+        logits = model.router.mlp(torch.as_tensor(pooled, dtype=torch.float32))
+    np.testing.assert_array_equal(routed, logits.argmax(1).numpy())
+    assert len(set(map(tuple, pooled.round(4)))) == 5  # each frame its own feature
