@@ -198,6 +198,14 @@ for v in sdp lcdp; do
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant "$v" --out "runs/${v}_scratch" --steps 15000 \
     --seed 12 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch.log" 2>&1
 done
+# Stage 16's fine-tune (the wide scenes and off-centre grasps) from each from-scratch run: the
+# equal-training comparison again, on the shipped checkpoint's data. One at a time: two of
+# these side by side need about 23 GB.
+for v in sdp lcdp; do
+  if [ -f "runs/${v}_scratch_wide/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_scratch"; fi
+  sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant "$v" --out "runs/${v}_scratch_wide" \
+    --steps 5000 --seed 13 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch_wide.log" 2>&1
+done
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -227,7 +235,8 @@ done
 # Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
 # task and seed (21 per task); stages 15 and 14 and the two from-scratch runs also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
-           lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp; do
+           lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
+           sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
@@ -277,3 +286,9 @@ compare_as results/comparison_scratch_protocol_seeds103-105.md scratch_protocol_
   scratch_protocol_seeds103-105/lcdp:lcdp_scratch
 compare_as results/comparison_stages14-15_protocol_seeds103-105.md stage15_protocol_seeds103-105/sdp:sdp_stage15 \
   stage14_protocol_seeds103-105/sdp:sdp_stage14
+compare_as results/comparison_scratch_wide_protocol.md scratch_wide_protocol/sdp:sdp_scratch_wide \
+  scratch_wide_protocol/lcdp:lcdp_scratch_wide scratch_protocol/sdp:sdp_scratch scratch_protocol/lcdp:lcdp_scratch
+# Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
+python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \
+  models/checkpoints/lcdp_scratch.safetensors models/checkpoints/sdp_default.safetensors \
+  models/checkpoints/dp_default.safetensors | tail -1 > results/skill_probe/scratch_and_shipped.json
