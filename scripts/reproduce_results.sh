@@ -240,7 +240,8 @@ for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
-for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch; do
+for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
+           lcdp_scratch_wide:scratch_wide; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
   [ -f "$out/results.json" ] || sdp-drake eval --tasks all --episodes 7 --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --seeds 103 104 105 --workers 2 --no-progress --out "$out"
@@ -288,6 +289,8 @@ compare_as results/comparison_stages14-15_protocol_seeds103-105.md stage15_proto
   stage14_protocol_seeds103-105/sdp:sdp_stage14
 compare_as results/comparison_scratch_wide_protocol.md scratch_wide_protocol/sdp:sdp_scratch_wide \
   scratch_wide_protocol/lcdp:lcdp_scratch_wide scratch_protocol/sdp:sdp_scratch scratch_protocol/lcdp:lcdp_scratch
+compare_as results/comparison_scratch_wide_protocol_seeds103-105.md scratch_wide_protocol_seeds103-105/sdp:sdp_scratch_wide \
+  scratch_wide_protocol_seeds103-105/lcdp:lcdp_scratch_wide
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
 python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \
   models/checkpoints/lcdp_scratch.safetensors models/checkpoints/sdp_default.safetensors \
