@@ -199,12 +199,13 @@ for v in sdp lcdp; do
     --seed 12 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch.log" 2>&1
 done
 # Stage 16's fine-tune (the wide scenes and off-centre grasps) from each from-scratch run: the
-# equal-training comparison again, on the shipped checkpoint's data. One at a time: two of
-# these side by side need about 23 GB.
+# equal-training comparison again, on the shipped checkpoint's data. The README's runs went side
+# by side with one torch thread each (the thread count changes the float sums, so it is kept);
+# here one at a time, since two of them hold about 23 GB.
 for v in sdp lcdp; do
   if [ -f "runs/${v}_scratch_wide/train_state.pt" ]; then start="--resume"; else start="--init runs/${v}_scratch"; fi
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant "$v" --out "runs/${v}_scratch_wide" \
-    --steps 5000 --seed 13 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch_wide.log" 2>&1
+    --steps 5000 --seed 13 --threads 1 --fp16-export --no-progress $start > "logs/train_${v}_scratch_wide.log" 2>&1
 done
 
 for v in $VARIANTS; do
@@ -232,8 +233,8 @@ for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
     --out "results/${stage#*:}_seeds103-105/sdp"
 done
 
-# Stages 14 and 15, dp and the from-scratch run on the protocol's 3 seeds with 7 episodes per
-# task and seed (21 per task); stages 15 and 14 and the two from-scratch runs also on 3 other seeds.
+# Stages 14 and 15, dp, the from-scratch runs and their wide fine-tunes on the protocol's 3 seeds
+# with 7 episodes per task and seed (21 per task); all but dp also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
            sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp; do
