@@ -32,6 +32,7 @@ import torch
 from sdp_drake.analysis import skill_agreement
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import Episode, load_episodes
+from sdp_drake.skills import NUM_SKILLS
 
 DEFAULT_DATA = "data/*.hdf5"
 
@@ -116,11 +117,16 @@ def main() -> None:
     if not args.data:
         raise SystemExit(f"no demonstrations: {DEFAULT_DATA} matched nothing; pass --data")
     torch.set_num_threads(args.threads)
-    classes = 8
+    classes = NUM_SKILLS
     results: dict[str, object] = {}
+    loaded: dict[tuple, list[Episode]] = {}  # the demos once per image size and observation layout
     for checkpoint in args.checkpoint:
         model = load_policy(checkpoint).eval()
-        fit, held = split_frames(load_episodes(args.data, model.cfg), args.stride, args.holdout)
+        c = model.cfg
+        layout = (c.image_size, tuple(c.camera_keys), tuple(c.proprio_keys), c.action_dim, tuple(c.aux_state_columns))
+        if layout not in loaded:
+            loaded[layout] = load_episodes(args.data, c)
+        fit, held = split_frames(loaded[layout], args.stride, args.holdout)
         y_fit = np.array([ep.skills[t] for ep, t in fit])
         y_held = np.array([ep.skills[t] for ep, t in held])
         if "majority" not in results:  # the references depend on the frames only, not the policy

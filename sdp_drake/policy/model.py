@@ -181,6 +181,7 @@ class SdpModel(nn.Module):
             text, mask = text[:, :used], mask[:, :used]
             text, mask = text.to(static.device), mask.to(static.device)
         z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
+        pooled = masked_mean(z_vl, vl_mask)
         first = 0 if text is None else text.shape[1]  # VLM token order: text, static, wrist, (proprio)
         image_tokens = z_vl[:, first : first + 2 * self.cfg.num_image_tokens]
         state = self.state_head(image_tokens) if self.state_head is not None else None
@@ -193,7 +194,7 @@ class SdpModel(nn.Module):
             target = self.target_head(image_tokens)
             cond = cond + self.target_cond(target.detach())
         if self.obs_cond is not None:
-            cond = cond + self.obs_cond(masked_mean(z_vl, vl_mask))
+            cond = cond + self.obs_cond(pooled)
         if self.proprio_cond is not None:
             cond = cond + self.proprio_cond(proprio)
         routed = p = None
@@ -207,7 +208,7 @@ class SdpModel(nn.Module):
             vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p, image_tokens, state, target, masked_mean(z_vl, vl_mask))
+        return Condition(prepared, routed, p, image_tokens, state, target, pooled)
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)
