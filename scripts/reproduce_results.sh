@@ -188,13 +188,10 @@ sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --varian
 # Issue 3's "default preset in one to two hours": stage 14's recipe (its config fields, set
 # here instead of inherited through --init) on stage 14's data, from scratch, in one run; and
 # the same for lcdp, issue 4's comparison at equal training.
+SCRATCH_RECIPE="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
+  --set start_weight=3 --set aux_condition=true"
 for v in sdp lcdp; do
-  if [ -f "runs/${v}_scratch/train_state.pt" ]; then
-    start="--resume"
-  else
-    start="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
-      --set start_weight=3 --set aux_condition=true"
-  fi
+  if [ -f "runs/${v}_scratch/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant "$v" --out "runs/${v}_scratch" --steps 15000 \
     --seed 12 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch.log" 2>&1
 done
@@ -207,6 +204,11 @@ for v in sdp lcdp; do
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant "$v" --out "runs/${v}_scratch_wide" \
     --steps 5000 --seed 13 --threads 1 --fp16-export --no-progress $start > "logs/train_${v}_scratch_wide.log" 2>&1
 done
+# The same recipe from scratch on all of stage 15's data (training item 19), sdp alone on both
+# threads: issue 3's bar again, on the shipped checkpoint's data in one run.
+if [ -f runs/sdp_scratch_all/train_state.pt ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
+sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_scratch_all \
+  --steps 15000 --seed 14 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch_all.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -237,12 +239,13 @@ done
 # with 7 episodes per task and seed (21 per task); all but dp also on 3 other seeds.
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
-           sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp; do
+           sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp \
+           sdp_scratch_all:scratch_all_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
 done
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
-           lcdp_scratch_wide:scratch_wide; do
+           lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
   [ -f "$out/results.json" ] || sdp-drake eval --tasks all --episodes 7 --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --seeds 103 104 105 --workers 2 --no-progress --out "$out"
@@ -292,6 +295,10 @@ compare_as results/comparison_scratch_wide_protocol.md scratch_wide_protocol/sdp
   scratch_wide_protocol/lcdp:lcdp_scratch_wide scratch_protocol/sdp:sdp_scratch scratch_protocol/lcdp:lcdp_scratch
 compare_as results/comparison_scratch_wide_protocol_seeds103-105.md scratch_wide_protocol_seeds103-105/sdp:sdp_scratch_wide \
   scratch_wide_protocol_seeds103-105/lcdp:lcdp_scratch_wide
+compare_as results/comparison_scratch_all_protocol.md scratch_all_protocol/sdp:sdp_scratch_all \
+  scratch_protocol/sdp:sdp_scratch scratch_protocol/lcdp:lcdp_scratch stage15_protocol/sdp:sdp_stage15
+compare_as results/comparison_scratch_all_protocol_seeds103-105.md scratch_all_protocol_seeds103-105/sdp:sdp_scratch_all \
+  scratch_protocol_seeds103-105/sdp:sdp_scratch stage15_protocol_seeds103-105/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
 python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \
   models/checkpoints/lcdp_scratch.safetensors models/checkpoints/sdp_default.safetensors \
