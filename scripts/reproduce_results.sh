@@ -243,6 +243,7 @@ for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_
            sdp_scratch_all:scratch_all_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
+  cp "runs/${run%%:*}/log.json" "results/${run#*:}/train_log.json"  # the training's log beside its results
 done
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
            lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
