@@ -201,7 +201,7 @@ class SdpModel(nn.Module):
         if self.router is not None:
             assert self.prompts is not None
             p = self.prompts()
-            routed = self.router(z_vl, vl_mask, p, skill_override)
+            routed = self.router(pooled, p, skill_override)
         prepared = self.dit.prepare(
             cond,
             z_vl if self.cfg.uses_cross_attention else None,

@@ -7,8 +7,6 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from .vlm import masked_mean
-
 
 @dataclass
 class RouterOutput:
@@ -25,18 +23,18 @@ class SkillRouter(nn.Module):
 
     def forward(
         self,
-        z_vl: torch.Tensor,
-        mask: torch.Tensor,
+        pooled: torch.Tensor,
         prompts: torch.Tensor,
         forced: torch.Tensor | None = None,
     ) -> RouterOutput:
-        """``forced``: (B,) int skill per element, -1 where the router decides.
+        """``pooled``: (B, C) masked mean of z_vl (the model computes it once per chunk);
+        ``forced``: (B,) int skill per element, -1 where the router decides.
 
         Only the top-1 weight is kept, so the router MLP receives gradient through it. A
         forced skill takes the router's top-1 weight (its confidence), so z keeps the scale
         the denoiser was trained on; only the direction p_i changes.
         """
-        logits = self.mlp(masked_mean(z_vl, mask))
+        logits = self.mlp(pooled)
         scores = logits.softmax(-1)
         top_w, index = scores.max(-1)
         if forced is not None:

@@ -15,10 +15,9 @@ from sdp_drake.skills import SKILLS
 def test_router_top1_passes_gradient_to_router_mlp() -> None:
     torch.manual_seed(0)
     router = SkillRouter(16, 8)
-    z_vl = torch.randn(4, 5, 16)
-    mask = torch.ones(4, 5, dtype=torch.bool)
+    pooled = torch.randn(4, 16)
     p = torch.randn(8, 16)
-    out = router(z_vl, mask, p)
+    out = router(pooled, p)
     assert out.index.shape == (4,) and torch.equal(out.index, out.scores.argmax(-1))
     # only the selected prompt (scaled by its weight) contributes
     expected = out.scores.max(-1).values.unsqueeze(-1) * p[out.index]
@@ -31,10 +30,10 @@ def test_router_top1_passes_gradient_to_router_mlp() -> None:
 def test_forced_skill_overrides_router() -> None:
     torch.manual_seed(0)
     router = SkillRouter(16, 8)
-    z_vl, mask, p = torch.randn(3, 5, 16), torch.ones(3, 5, dtype=torch.bool), torch.randn(8, 16)
-    free = router(z_vl, mask, p)
+    pooled, p = torch.randn(3, 16), torch.randn(8, 16)
+    free = router(pooled, p)
     forced_idx = torch.tensor([(int(free.index[0]) + 1) % 8, -1, 2])
-    out = router(z_vl, mask, p, forced_idx)
+    out = router(pooled, p, forced_idx)
     assert out.index.tolist() == [forced_idx[0].item(), free.index[1].item(), 2]
     assert torch.allclose(out.z[1], free.z[1])
     assert torch.allclose(out.z[0], free.scores[0].max() * p[forced_idx[0]])
