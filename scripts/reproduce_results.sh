@@ -209,6 +209,11 @@ done
 if [ -f runs/sdp_scratch_all/train_state.pt ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
 sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_scratch_all \
   --steps 15000 --seed 14 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch_all.log 2>&1
+# Item 20: the same run with 20,000 steps in place of 15,000 (the cosine schedule stretches
+# with it), the longest that fits two hours on both cores at item 19's speed.
+if [ -f runs/sdp_scratch_all_20k/train_state.pt ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
+sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_scratch_all_20k \
+  --steps 20000 --seed 14 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch_all_20k.log 2>&1
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
@@ -240,7 +245,7 @@ done
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
            sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp \
-           sdp_scratch_all:scratch_all_protocol/sdp; do
+           sdp_scratch_all:scratch_all_protocol/sdp sdp_scratch_all_20k:scratch_all_20k_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
   cp "runs/${run%%:*}/log.json" "results/${run#*:}/train_log.json"  # the training's log beside its results
@@ -300,6 +305,8 @@ compare_as results/comparison_scratch_all_protocol.md scratch_all_protocol/sdp:s
   scratch_protocol/sdp:sdp_scratch scratch_protocol/lcdp:lcdp_scratch stage15_protocol/sdp:sdp_stage15
 compare_as results/comparison_scratch_all_protocol_seeds103-105.md scratch_all_protocol_seeds103-105/sdp:sdp_scratch_all \
   scratch_protocol_seeds103-105/sdp:sdp_scratch stage15_protocol_seeds103-105/sdp:sdp_stage15
+compare_as results/comparison_scratch_all_20k_protocol.md scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
+  scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
 python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \
   models/checkpoints/lcdp_scratch.safetensors models/checkpoints/sdp_default.safetensors \
