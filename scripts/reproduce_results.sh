@@ -204,16 +204,15 @@ for v in sdp lcdp; do
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant "$v" --out "runs/${v}_scratch_wide" \
     --steps 5000 --seed 13 --threads 1 --fp16-export --no-progress $start > "logs/train_${v}_scratch_wide.log" 2>&1
 done
-# The same recipe from scratch on all of stage 15's data (training item 19), sdp alone on both
-# threads: issue 3's bar again, on the shipped checkpoint's data in one run.
-if [ -f runs/sdp_scratch_all/train_state.pt ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
-sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_scratch_all \
-  --steps 15000 --seed 14 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch_all.log 2>&1
-# Item 20: the same run with 20,000 steps in place of 15,000 (the cosine schedule stretches
-# with it), the longest that fits two hours on both cores at item 19's speed.
-if [ -f runs/sdp_scratch_all_20k/train_state.pt ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
-sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out runs/sdp_scratch_all_20k \
-  --steps 20000 --seed 14 --threads 2 --fp16-export --no-progress $start > logs/train_sdp_scratch_all_20k.log 2>&1
+# The same recipe from scratch on all of stage 15's data, sdp alone on both threads: issue 3's
+# bar again, on the shipped checkpoint's data in one run; 15,000 steps (training item 19), then
+# 20,000 (item 20, the cosine schedule stretched with them: the longest that fits two hours).
+for run in sdp_scratch_all:15000 sdp_scratch_all_20k:20000; do
+  name=${run%%:*}
+  if [ -f "runs/$name/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
+  sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out "runs/$name" \
+    --steps "${run#*:}" --seed 14 --threads 2 --fp16-export --no-progress $start > "logs/train_$name.log" 2>&1
+done
 
 for v in $VARIANTS; do
   run="runs/$v"; [ -d "runs/${v}_noise" ] && run="runs/${v}_noise"
