@@ -10,6 +10,12 @@ information the policy never sees). This is how the failures quoted in the READM
     python scripts/trace_episode.py --checkpoint models/checkpoints/sdp_default.safetensors \
         --task pick_block --seed 100 --index 0
 
+With ``--instruction`` it runs the main job's episode instead, the one ``sdp-drake sim
+--instruction I --seed S`` runs (layout and sampler seeded by S itself)::
+
+    python scripts/trace_episode.py --checkpoint runs/sdp_scratch_all_20k/policy.safetensors \
+        --instruction "put the red block in the bin" --seed 0
+
 The last line is one JSON object: the outcome, and per tick the TCP and block positions.
 """
 
@@ -22,9 +28,9 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.evaluate import GENERALIZATIONS, PolicySpec, closed_loop, episode_instance
+from sdp_drake.systems.evaluate import GENERALIZATIONS, PolicySpec, closed_loop, episode_instance, prepare_policy
 from sdp_drake.systems.rollout import run_episode
-from sdp_drake.systems.tasks import WorldView
+from sdp_drake.systems.tasks import WorldView, match_instruction, sample_instance
 
 
 def yaw_deg(pose) -> float:
@@ -32,11 +38,27 @@ def yaw_deg(pose) -> float:
     return round(float(np.degrees(RollPitchYaw(pose.rotation()).yaw_angle())), 1)
 
 
-def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 2,
-          generalization: str = "none") -> dict:
-    """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer."""
+def main_job_instance(loop, instruction: str, seed: int):
+    """The instance ``sdp-drake sim --instruction I --seed S`` runs, the policy reseeded as sim seeds it."""
+    matched = match_instruction(instruction)
+    if matched is None:
+        raise SystemExit(f"{instruction!r} is none of the tasks' instructions (see `sdp-drake tasks`)")
+    spec, roles, choices = matched
+    instance = sample_instance(spec, seed, roles=roles, choices=choices, instruction=instruction)
+    prepare_policy(loop, seed)
+    return instance
+
+
+def trace(checkpoint: str, task: str | None, seed: int, index: int = 0, threads: int = 2,
+          generalization: str = "none", instruction: str | None = None) -> dict:
+    """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer:
+    evaluation episode (task, seed, index), or with ``instruction`` the main job's of ``seed``."""
     loop = closed_loop(PolicySpec(checkpoint, scenario=GENERALIZATIONS[generalization], threads=threads))
-    instance = episode_instance(loop, task, seed, index)
+    if instruction is None:
+        instance = episode_instance(loop, task, seed, index)
+    else:
+        instance = main_job_instance(loop, instruction, seed)
+        task, index = instance.spec.name, None
     result = run_episode(loop, instance)
     plant = loop.station.plant
     context = plant.CreateDefaultContext()
@@ -63,17 +85,24 @@ def trace(checkpoint: str, task: str, seed: int, index: int = 0, threads: int = 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", required=True, help="policy checkpoint, or 'expert'")
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--seed", type=int, required=True, help="evaluation seed (as in sdp-drake eval --seeds)")
-    ap.add_argument("--index", type=int, default=0, help="episode index within the seed")
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", help="an evaluation episode of this task")
+    which.add_argument("--instruction", help="the main job's episode of this instruction (as sdp-drake sim runs it)")
+    ap.add_argument("--seed", type=int, required=True,
+                    help="evaluation seed (as in sdp-drake eval --seeds), or with --instruction sim's --seed")
+    ap.add_argument("--index", type=int, default=0, help="episode index within the seed (evaluation episodes)")
     ap.add_argument("--every", type=int, default=5, help="print one tick in this many")
-    ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    ap.add_argument("--threads", type=int, default=2,
+                    help="torch threads (sdp-drake sim uses 1: pass 1 to reproduce its episode exactly)")
     ap.add_argument("--generalization", choices=sorted(GENERALIZATIONS), default="none",
                     help="the scene, as in sdp-drake eval --generalization")
     args = ap.parse_args()
+    if args.instruction is not None and args.generalization != "none":
+        ap.error("--instruction runs the main job's episode, which is in the default scene: drop --generalization")
 
-    found = trace(args.checkpoint, args.task, args.seed, args.index, args.threads, args.generalization)
-    print(f"{args.task} seed {args.seed} episode {args.index}: {found['instruction']!r} {found['roles']}: "
+    found = trace(args.checkpoint, args.task, args.seed, args.index, args.threads, args.generalization,
+                  args.instruction)
+    print(f"{found['task']} seed {args.seed} episode {found['index']}: {found['instruction']!r} {found['roles']}: "
           f"{'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")
     for tick in found["ticks"][:: args.every]:
         where = " ".join(f"{role}={np.array(p)} {tick['block_yaws'][role]:+.0f}deg"

@@ -281,8 +281,14 @@ def camera_images(station: Station, context: Context) -> dict[str, np.ndarray]:
 
 
 def free_body_xy_columns(plant: MultibodyPlant, bodies: list[str]) -> list[int]:
+    """The columns of the plant's state holding each named free body's world x and y, in the
+    order given (see :func:`free_body_position_columns`)."""
+    return free_body_position_columns(plant, bodies, (4, 5))
+
+
+def free_body_position_columns(plant: MultibodyPlant, bodies: list[str], offsets: tuple[int, ...]) -> list[int]:
     """The columns of the plant's state (``plant_state``, and so of a recording's ``states``)
-    holding each named free body's world x and y, in the order given.
+    at ``offsets`` into each named free body's positions, body by body in the order given.
 
     A quaternion floating joint orders its positions (qw, qx, qy, qz, x, y, z)."""
     columns = []
@@ -292,15 +298,25 @@ def free_body_xy_columns(plant: MultibodyPlant, bodies: list[str]) -> list[int]:
         floating = [j for j in joints if j.child_body().index() == body.index() and j.type_name() == "quaternion_floating"]
         if not floating:
             raise ValueError(f"body {name!r} is not a free body (no quaternion floating joint)")
-        columns += [floating[0].position_start() + 4, floating[0].position_start() + 5]
+        columns += [floating[0].position_start() + k for k in offsets]
     return columns
 
 
 def block_xy_columns() -> list[int]:
     """Every task block's (x, y) columns of the default station's state (``sdp-drake train
     --aux-blocks``), in tasks.yaml's block order."""
+    return _task_block_columns((4, 5))
+
+
+def block_quaternion_columns() -> list[int]:
+    """Every task block's (qw, qx, qy, qz) columns of the default station's state (``sdp-drake
+    train --target-yaw``), in tasks.yaml's block order."""
+    return _task_block_columns((0, 1, 2, 3))
+
+
+def _task_block_columns(offsets: tuple[int, ...]) -> list[int]:
     station = build_station(scenario_with(load_scenario(), render_cameras=False))
-    return free_body_xy_columns(station.plant, list(load_task_file().blocks))
+    return free_body_position_columns(station.plant, list(load_task_file().blocks), offsets)
 
 
 def block_colours() -> list[str]:

@@ -1,12 +1,14 @@
 """Tests of the station helpers: execute_chunk, camera_images, action_error (notebook 01) and
-the state columns of the blocks (the auxiliary training target)."""
+the state columns of the blocks (the auxiliary training targets)."""
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
 from sdp_drake.actions import action_error
 from sdp_drake.systems.scenario import load_scenario
-from sdp_drake.systems.station import block_xy_columns, build_station, camera_images, execute_chunk, free_body_xy_columns
+from sdp_drake.policy.data import block_yaw_features
+from sdp_drake.systems.station import (block_quaternion_columns, block_xy_columns, build_station, camera_images, execute_chunk,
+                                       free_body_xy_columns)
 from sdp_drake.systems.tasks import load_task, load_task_file, sample_instance, set_initial_state
 
 
@@ -69,3 +71,29 @@ def test_block_xy_columns_hold_the_blocks_positions(station):
         np.testing.assert_allclose(state[columns[2 * i : 2 * i + 2]], xy, atol=1e-12)
     with pytest.raises(ValueError, match="not a free body"):
         free_body_xy_columns(station.plant, ["table_top"])
+
+
+def test_block_quaternion_columns_give_the_blocks_yaws(station):
+    """The columns --target-yaw reads hold each block's orientation as Drake's pose API gives
+    it (a quaternion, up to sign), and the training target made of them, (cos 4 yaw, sin 4
+    yaw), is that of the yaw Drake's RollPitchYaw reads, for a layout of randomly yawed blocks."""
+    from pydrake.math import RollPitchYaw
+
+    sim, ctx, _ = _start(station)
+    state = station.diagram.GetOutputPort("plant_state").Eval(ctx)
+    plant_ctx = station.plant.GetMyContextFromRoot(ctx)
+    blocks = list(load_task_file().blocks)
+    columns = block_quaternion_columns()
+    assert len(columns) == 4 * len(blocks) and not set(columns) & set(block_xy_columns())
+    features = block_yaw_features(state[columns][None])[0]
+    yaws = []
+    for i, name in enumerate(blocks):
+        pose = station.plant.EvalBodyPoseInWorld(plant_ctx, station.plant.GetBodyByName(name))
+        q = pose.rotation().ToQuaternion()
+        wxyz = np.array([q.w(), q.x(), q.y(), q.z()])
+        got = state[columns[4 * i : 4 * i + 4]]
+        assert min(np.abs(got - wxyz).max(), np.abs(got + wxyz).max()) < 1e-9
+        yaw = RollPitchYaw(pose.rotation()).yaw_angle()
+        yaws.append(yaw)
+        np.testing.assert_allclose(features[2 * i : 2 * i + 2], [np.cos(4 * yaw), np.sin(4 * yaw)], atol=1e-6)
+    assert np.ptp(np.mod(yaws, np.pi / 2)) > 0.1  # the layout does yaw the blocks differently

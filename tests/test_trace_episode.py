@@ -40,3 +40,26 @@ def test_trace_in_the_unseen_object_scene_follows_the_purple_block(script):
     others = set(found["ticks"][0]["blocks"]) - {"block"}
     assert others == {"green_block", "blue_block", "yellow_block"}
     assert all(abs(found["ticks"][-1]["blocks"][n][2] - BLOCK_SIZE / 2) < 2e-3 for n in others)
+
+
+def test_trace_of_an_instruction_is_the_main_jobs_episode(script, tmp_path):
+    """With an instruction the trace runs the episode `sdp-drake sim --seed S` runs: the same
+    outcome, duration and skill sequence as sim's summary for that seed (not the evaluation
+    episode derived from it), with the instruction's block traced."""
+    import json
+
+    from sdp_drake.cli import main
+    from sdp_drake.skills import SKILLS
+    from sdp_drake.systems.sim_cli import skill_segments
+
+    said = "put the red block in the bin"
+    assert main(["sim", "--instruction", said, "--checkpoint", "expert", "--seed", "2", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    found = script.trace("expert", None, seed=2, threads=1, instruction=said)
+    assert found["roles"] == {"block": "red_block"} and found["success"] and found["task"] == "block_in_bin"
+    assert found["duration_s"] == pytest.approx(summary["duration_s"], abs=0.01)
+    t = np.array([tick["t"] for tick in found["ticks"]])
+    skills = np.array([SKILLS.index(tick["skill"]) for tick in found["ticks"]])
+    assert [SKILLS[s] for *_, s in skill_segments(t, skills)] == [s["skill"] for s in summary["skills"]]
+    other = script.trace("expert", "block_in_bin", seed=2, threads=1)  # the evaluation episode of seed 2
+    assert other["ticks"][0]["blocks"]["block"] != found["ticks"][0]["blocks"]["block"]

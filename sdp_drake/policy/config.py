@@ -129,6 +129,15 @@ class PolicyConfig:
     # chunk moved 0.02 of a block displacement where the expert's, 0.44 times the instructed
     # block's (x, y) plus a constant, moves 0.49. (): off.
     target_blocks: tuple[str, ...] = ()
+    # The instructed target's yaw (``sdp-drake train --target-yaw``): the quaternion (qw, qx,
+    # qy, qz) columns of ``states`` of each target_blocks block, four by four in that order.
+    # When set, each target slot also carries its block's yaw as (cos 4 yaw, sin 4 yaw), which
+    # the head regresses and the denoiser is conditioned on: a block's faces repeat every 90
+    # degrees, so this is the yaw a grasp must match, and it is continuous. Not in the paper.
+    # Without it, two from-scratch runs (training items 19 and 20) turned the jaws to about
+    # -56 degrees whatever the block's yaw (scripts/trace_episode.py), and failed the grasps of
+    # blocks 40-50 degrees off that. (): off.
+    target_yaw_columns: tuple[int, ...] = ()
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
     # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
@@ -168,6 +177,11 @@ class PolicyConfig:
         return self.variant in ("skill", "sdp")
 
     @property
+    def target_slot_dims(self) -> int:
+        """Numbers per instructed-target slot: (x, y), and (cos 4 yaw, sin 4 yaw) with target_yaw_columns."""
+        return 4 if self.target_yaw_columns else 2
+
+    @property
     def templates_used(self) -> tuple[str, ...]:
         return self.prompt_templates if self.variant == "sdp" else self.prompt_templates[:1]
 
@@ -197,6 +211,11 @@ class PolicyConfig:
         if self.target_blocks and len(self.aux_state_columns) != 2 * len(self.target_blocks):
             raise ValueError(f"target_blocks names {len(self.target_blocks)} blocks, so aux_state_columns must be their "
                              f"{2 * len(self.target_blocks)} (x, y) columns, got {len(self.aux_state_columns)}")
+        if self.target_yaw_columns and len(self.target_yaw_columns) != 4 * len(self.target_blocks):
+            raise ValueError(f"target_yaw_columns must be the 4 quaternion columns of each of the {len(self.target_blocks)} "
+                             f"target_blocks, got {len(self.target_yaw_columns)} columns")
+        if any(int(c) != c or c < 0 for c in self.target_yaw_columns):
+            raise ValueError(f"target_yaw_columns must be column indices >= 0, got {self.target_yaw_columns}")
         if len(set(self.target_blocks)) != len(self.target_blocks):
             raise ValueError(f"target_blocks has repeated colours: {self.target_blocks}")
         if not self.aux_weight >= 0:
@@ -226,7 +245,7 @@ class PolicyConfig:
 # field -> the value that reproduces what the code did before the field was added
 _FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
                                       "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False,
-                                      "target_blocks": ()}
+                                      "target_blocks": (), "target_yaw_columns": ()}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

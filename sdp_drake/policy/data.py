@@ -61,6 +61,12 @@ class Normalizer:
         scale = np.where(scale < 1e-6, 1.0, scale)
         return cls(offset.astype(np.float32), scale.astype(np.float32), kind, low.astype(np.float32), high.astype(np.float32))
 
+    @classmethod
+    def concatenated(cls, parts: Sequence["Normalizer"]) -> "Normalizer":
+        """The statistics of ``parts``' dimensions side by side (one kind)."""
+        cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
+        return cls(cat("offset"), cat("scale"), parts[0].kind, cat("low"), cat("high"))
+
     def repeated(self, n: int) -> "Normalizer":
         """The same statistics for ``n`` consecutive copies of the dimensions."""
         return Normalizer(np.tile(self.offset, n), np.tile(self.scale, n), self.kind, np.tile(self.low, n),
@@ -92,6 +98,7 @@ class Episode:
     source: str
     aux: np.ndarray | None = None  # (T, K) float32: the cfg.aux_state_columns of `states`
     finished: bool = True  # False: cut short (dones end in 0); chunks must not be padded
+    yaw4: np.ndarray | None = None  # (T, 2 blocks) float32: (cos 4 yaw, sin 4 yaw) of cfg.target_yaw_columns' blocks
 
 
 def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
@@ -141,7 +148,7 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                 finished = "dones" not in demo or bool(np.asarray(demo["dones"])[-1])
                 episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
                                         f"{path}:{name}", _state_columns(demo, cfg.aux_state_columns, f"{path}:{name}"),
-                                        finished))
+                                        finished, block_yaw_features(_state_columns(demo, cfg.target_yaw_columns, f"{path}:{name}"))))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
@@ -159,6 +166,16 @@ def _state_columns(demo: Any, columns: Sequence[int], where: str) -> np.ndarray 
     return states[:, list(columns)]
 
 
+def block_yaw_features(quaternions: np.ndarray | None) -> np.ndarray | None:
+    """(T, 4 n) (qw, qx, qy, qz) per body -> (T, 2 n) (cos 4 yaw, sin 4 yaw) per body, with yaw
+    the rotation about world z of the body's x axis (q and -q give the same)."""
+    if quaternions is None:
+        return None
+    w, x, y, z = (quaternions.reshape(len(quaternions), -1, 4)[..., i].astype(np.float64) for i in range(4))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([np.cos(4 * yaw), np.sin(4 * yaw)], axis=-1).reshape(len(quaternions), -1).astype(np.float32)
+
+
 def named_blocks(instruction: str, colours: Sequence[str]) -> list[int]:
     """Indices into ``colours`` of the blocks an instruction names, in the order it first names
     them ("stack the red block on the blue block" -> red, blue), at most TARGET_SLOTS."""
@@ -167,22 +184,28 @@ def named_blocks(instruction: str, colours: Sequence[str]) -> list[int]:
     return [i for _, i in order][:TARGET_SLOTS]
 
 
-def instructed_targets(aux: np.ndarray, instruction: str, colours: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 2 TARGET_SLOTS) raw (x, y) of the named blocks, zeros in the slots not named, and
-    the (2 TARGET_SLOTS,) mask of the slots named. ``aux`` holds the (x, y) of every block of
-    ``colours``, pair by pair."""
-    target = np.zeros((len(aux), 2 * TARGET_SLOTS), dtype=np.float32)
-    mask = np.zeros(2 * TARGET_SLOTS, dtype=np.float32)
+def instructed_targets(aux: np.ndarray, instruction: str, colours: Sequence[str],
+                       yaw4: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(T, d TARGET_SLOTS) raw targets of the named blocks, zeros in the slots not named, and
+    the (d TARGET_SLOTS,) mask of the slots named. ``aux`` holds the (x, y) of every block of
+    ``colours``, pair by pair; a slot is its block's (x, y) (d = 2), followed by its (cos 4 yaw,
+    sin 4 yaw) from ``yaw4`` (same layout) when given (d = 4)."""
+    d = 2 if yaw4 is None else 4
+    target = np.zeros((len(aux), d * TARGET_SLOTS), dtype=np.float32)
+    mask = np.zeros(d * TARGET_SLOTS, dtype=np.float32)
     for slot, block in enumerate(named_blocks(instruction, colours)):
-        target[:, 2 * slot : 2 * slot + 2] = aux[:, 2 * block : 2 * block + 2]
-        mask[2 * slot : 2 * slot + 2] = 1.0
+        target[:, d * slot : d * slot + 2] = aux[:, 2 * block : 2 * block + 2]
+        if yaw4 is not None:
+            target[:, d * slot + 2 : d * slot + 4] = yaw4[:, 2 * block : 2 * block + 2]
+        mask[d * slot : d * slot + d] = 1.0
     return target, mask
 
 
 def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 0) -> dict[str, Normalizer]:
     """Statistics of actions and proprioception, and of the auxiliary targets if loaded. With
     ``target_slots``, also the instructed target's: one (x, y) normaliser fitted over every
-    block's positions (the aux columns, pair by pair), repeated for each slot."""
+    block's positions (the aux columns, pair by pair), followed, when the episodes carry
+    ``yaw4``, by one fitted over every block's (cos 4 yaw, sin 4 yaw), repeated for each slot."""
     out = {
         "actions": Normalizer.fit(np.concatenate([e.actions for e in episodes]), kind),
         "proprio": Normalizer.fit(np.concatenate([e.proprio for e in episodes]), kind),
@@ -191,7 +214,10 @@ def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 
         aux = np.concatenate([e.aux for e in episodes])
         out["aux"] = Normalizer.fit(aux, kind)
         if target_slots:
-            out["target"] = Normalizer.fit(aux.reshape(-1, 2), kind).repeated(target_slots)
+            slot = [Normalizer.fit(aux.reshape(-1, 2), kind)]
+            if episodes[0].yaw4 is not None:
+                slot.append(Normalizer.fit(np.concatenate([e.yaw4 for e in episodes]).reshape(-1, 2), kind))
+            out["target"] = Normalizer.concatenated(slot).repeated(target_slots)
     return out
 
 
@@ -204,8 +230,10 @@ class DemoDataset:
         slots = TARGET_SLOTS if cfg.target_blocks else 0
         self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization, slots))
         needed = {"aux": episodes[0].aux is not None, "target": bool(slots)}
-        missing = [k for k, need in needed.items() if need and k not in self.normalizers]
-        if missing:  # e.g. a warm restart (--init) from a run without these targets
+        sizes = {"target": cfg.target_slot_dims * slots}
+        missing = [k for k, need in needed.items() if need and (
+            k not in self.normalizers or len(self.normalizers[k].offset) != sizes.get(k, len(self.normalizers[k].offset)))]
+        if missing:  # e.g. a warm restart (--init) from a run without these targets (or without their yaw)
             fitted = fit_normalizers(episodes, cfg.normalization, slots)
             self.normalizers.update({k: fitted[k] for k in missing})
         self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
@@ -220,7 +248,7 @@ class DemoDataset:
             self._target = []
             for e in episodes:
                 assert e.aux is not None  # validate(): target_blocks needs aux_state_columns
-                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks)
+                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks, e.yaw4)
                 self._target.append((self.normalizers["target"].normalize(target) * mask, mask))
         self.instructions = sorted({e.instruction for e in episodes})
 

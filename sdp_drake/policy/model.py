@@ -34,7 +34,7 @@ class Condition:
     prompts: torch.Tensor | None  # p (S, C)
     image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
     state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
-    target: torch.Tensor | None = None  # (B, 2 TARGET_SLOTS): the instructed target head's (normalised)
+    target: torch.Tensor | None = None  # (B, d TARGET_SLOTS): the instructed target head's (normalised; d = cfg.target_slot_dims)
     pooled: torch.Tensor | None = None  # (B, C): the mean VLM token, what the router reads
 
 
@@ -123,8 +123,8 @@ class SdpModel(nn.Module):
         self.state_cond = condition_mlp(len(cfg.aux_state_columns), c) if cfg.aux_condition else None
         self.target_head = self.target_cond = None
         if cfg.target_blocks:
-            self.target_head = StateHead(2 * cfg.num_image_tokens, c, 2 * TARGET_SLOTS)
-            self.target_cond = condition_mlp(2 * TARGET_SLOTS, c)
+            self.target_head = StateHead(2 * cfg.num_image_tokens, c, cfg.target_slot_dims * TARGET_SLOTS)
+            self.target_cond = condition_mlp(cfg.target_slot_dims * TARGET_SLOTS, c)
         self.dit = DiT(
             action_dim=cfg.action_dim,
             chunk_size=cfg.chunk_size,

@@ -359,6 +359,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--instructed-target", action="store_true",
                    help="with --aux-blocks: also regress the (x, y) of the blocks the instruction names and condition "
                    "the denoiser on them (target_blocks)")
+    p.add_argument("--target-yaw", action="store_true",
+                   help="with --instructed-target: each named block's target also carries its yaw as "
+                   "(cos 4 yaw, sin 4 yaw) (target_yaw_columns)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: torch's; use 1 per run when runs share the cores)")
@@ -374,10 +377,12 @@ def run(args: argparse.Namespace) -> int:
             raise FileNotFoundError(f"dataset file {f} does not exist")
     if args.steps is not None and args.steps < 0:
         raise CliError("--steps must be >= 0")
-    if args.resume and (args.set or args.aux_blocks or args.instructed_target):
-        raise CliError("--set, --aux-blocks and --instructed-target cannot change a run being resumed")
+    if args.resume and (args.set or args.aux_blocks or args.instructed_target or args.target_yaw):
+        raise CliError("--set, --aux-blocks, --instructed-target and --target-yaw cannot change a run being resumed")
     if args.instructed_target and not args.aux_blocks:
         raise CliError("--instructed-target reads the blocks' positions that --aux-blocks loads: pass both")
+    if args.target_yaw and not args.instructed_target:
+        raise CliError("--target-yaw adds the yaw to the instructed target: pass --instructed-target too")
     if args.threads is not None:
         if args.threads < 1:
             raise CliError(f"--threads must be >= 1, got {args.threads}")
@@ -386,11 +391,13 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     overrides = parse_overrides(args.set)
     if args.aux_blocks:
-        from sdp_drake.systems.station import block_colours, block_xy_columns  # Drake, only for these options
+        from sdp_drake.systems.station import block_colours, block_quaternion_columns, block_xy_columns  # Drake
 
         overrides["aux_state_columns"] = block_xy_columns()
         if args.instructed_target:
             overrides["target_blocks"] = block_colours()
+        if args.target_yaw:
+            overrides["target_yaw_columns"] = block_quaternion_columns()
     summary = train(
         args.data,
         args.out,

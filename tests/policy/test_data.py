@@ -11,7 +11,7 @@ import torch
 from conftest import write_demo_file
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import (
-    DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes, named_blocks, resize_image,
+    DemoDataset, Normalizer, augment_images, block_yaw_features, jitter_proprio, load_episodes, named_blocks, resize_image,
 )
 
 
@@ -180,3 +180,41 @@ def test_instructed_targets_are_the_named_blocks_in_the_order_named(tmp_path: Pa
     assert named_blocks("pick up the purple block", ("red", "yellow")) == []
     with pytest.raises(ValueError, match="aux_state_columns must be their 4"):
         make_config("tiny", "sdp", aux_state_columns=(0, 1), target_blocks=("red", "blue"))
+
+
+def test_target_yaw_is_the_named_blocks_yaw_modulo_90_degrees(tmp_path: Path) -> None:
+    """With target_yaw_columns each slot is (x, y, cos 4 yaw, sin 4 yaw) of its block, the yaw
+    read from quaternions built by scipy from known yaws (any tilt about the block's own z-up
+    axis aside), the same for q and -q and for yaws 90 degrees apart."""
+    import h5py
+    from scipy.spatial.transform import Rotation
+
+    f = write_demo_file(tmp_path / "d.hdf5", n_demos=2)
+    rng = np.random.default_rng(5)
+    yaws = rng.uniform(-np.pi, np.pi, (2, 12, 2))  # demo, tick, (red, blue)
+    with h5py.File(f, "a") as h:
+        for i, text in enumerate(["stack the blue block on the red block", "open the drawer"]):
+            demo = h["data"][f"demo_{i}"]
+            quats = [Rotation.from_euler("z", yaws[i, :, b, None]).as_quat(scalar_first=True) for b in range(2)]
+            quats[1][::2] *= -1  # the same rotation
+            states = np.concatenate([rng.uniform(-1, 1, (12, 4)), *quats], axis=1)  # red x, y, blue x, y, quaternions
+            del demo["states"]
+            demo["states"] = states.astype(np.float32)
+            demo.attrs["language_instruction"] = text
+    cfg = make_config("tiny", "sdp", aux_state_columns=(0, 1, 2, 3), target_blocks=("red", "blue"),
+                      target_yaw_columns=tuple(range(4, 12)))
+    assert cfg.target_slot_dims == 4
+    ds = DemoDataset.from_files([f], cfg)
+    target = ds.normalizers["target"]
+    assert len(target.offset) == 8
+    b = ds.batch([5, 12 + 3])
+    raw = target.unnormalize(b["target"].numpy()) * b["target_mask"].numpy()
+    blue, red = yaws[0, 5, 1], yaws[0, 5, 0]  # named in this order
+    np.testing.assert_allclose(raw[0, [2, 3, 6, 7]], [np.cos(4 * blue), np.sin(4 * blue), np.cos(4 * red), np.sin(4 * red)],
+                               atol=1e-4)
+    np.testing.assert_array_equal(b["target_mask"].numpy(), [np.ones(8), np.zeros(8)])
+    turned = np.c_[np.zeros((1, 4)), Rotation.from_euler("z", [[red + np.pi / 2]]).as_quat(scalar_first=True),
+                   Rotation.from_euler("z", [[blue - np.pi / 2]]).as_quat(scalar_first=True)]
+    np.testing.assert_allclose(block_yaw_features(turned[:, 4:]), ds.episodes[0].yaw4[5:6], atol=1e-5)
+    with pytest.raises(ValueError, match="4 quaternion columns"):
+        make_config("tiny", "sdp", aux_state_columns=(0, 1, 2, 3), target_blocks=("red", "blue"), target_yaw_columns=(4, 5))

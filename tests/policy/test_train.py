@@ -186,6 +186,20 @@ def test_init_adds_the_instructed_target_head(demo_file: Path, tmp_path: Path) -
     assert _train(demo_file, tmp_path / "c", "--steps", "1", "--instructed-target") == 2  # needs --aux-blocks
 
 
+def test_target_yaw_widens_the_instructed_target(demo_file: Path, tmp_path: Path) -> None:
+    """With target_yaw_columns each of the two target slots is 4 numbers, (x, y, cos 4 yaw,
+    sin 4 yaw): head, condition, statistics and the exported policy all carry 8."""
+    out = tmp_path / "yaw"
+    assert _train(demo_file, out, "--steps", "3", "--variant", "lcdp", "--set", "aux_state_columns=[0, 1]",
+                  "--set", 'target_blocks=["red"]', "--set", "target_yaw_columns=[0, 1, 2, 0]") == 0
+    state = torch.load(out / "train_state.pt", weights_only=False)
+    assert len(state["normalizers"]["target"]["offset"]) == 8
+    assert all(math.isfinite(e["target"]) for e in json.loads((out / "log.json").read_text())["entries"])
+    policy = load_policy(out / "policy.safetensors")
+    assert policy.cfg.target_slot_dims == 4 and policy.target_cond[0].in_features == 8
+    assert _train(demo_file, tmp_path / "c", "--steps", "1", "--target-yaw") == 2  # needs --instructed-target
+
+
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
