@@ -17,7 +17,8 @@ hardly moves.
 
 For a policy trained with the instructed target (``train --instructed-target``) it also reports
 ``<tick>_target_mm``: how far its target head places the blocks the instruction names from where
-they are (median over the named blocks), at the same frames.
+they are (median over the named blocks), at the same frames; with ``train --target-yaw`` also
+``<tick>_target_yaw_deg``: how far its yaw is from theirs, modulo 90 degrees.
 """
 
 from __future__ import annotations
@@ -46,14 +47,21 @@ def shift_image(image: np.ndarray, dx: int) -> np.ndarray:
 
 
 @torch.inference_mode()
-def target_errors(model, ep: Episode, t: int) -> list[float]:
-    """Distances (m) between the target head's (x, y) of each block the instruction names and
-    the block's recorded position, at tick ``t``."""
+def target_errors(model, ep: Episode, t: int) -> tuple[list[float], list[float]]:
+    """For each block the instruction names, at tick ``t``: the distance (m) between the target
+    head's (x, y) and the block's recorded position, and (with the yaw in the target) the angle
+    (degrees, modulo the block's 90-degree symmetry) between the head's yaw and the block's."""
     cond = model.encode(*model.observation_tensors(ep.static[t], ep.wrist[t], ep.proprio[t]), [ep.instruction])
-    predicted = model.normalizers["target"].unnormalize(cond.target[0].cpu().numpy())
-    truth, named = instructed_targets(ep.aux[t : t + 1], ep.instruction, model.cfg.target_blocks)
-    gaps = np.linalg.norm((predicted - truth[0]).reshape(-1, 2), axis=1)
-    return gaps[named.reshape(-1, 2)[:, 0] > 0].tolist()
+    d = model.cfg.target_slot_dims
+    predicted = model.normalizers["target"].unnormalize(cond.target[0].cpu().numpy()).reshape(-1, d)
+    yaw4 = None if ep.yaw4 is None else ep.yaw4[t : t + 1]
+    truth, named = instructed_targets(ep.aux[t : t + 1], ep.instruction, model.cfg.target_blocks, yaw4)
+    truth, named = truth[0].reshape(-1, d), named.reshape(-1, d)[:, 0] > 0
+    gaps = np.linalg.norm(predicted[:, :2] - truth[:, :2], axis=1)[named].tolist()
+    if d == 2:
+        return gaps, []
+    turn = np.arctan2(predicted[:, 3], predicted[:, 2]) - np.arctan2(truth[:, 3], truth[:, 2])  # 4 x the yaw gap
+    return gaps, (np.degrees(np.abs(np.angle(np.exp(1j * turn)))) / 4)[named].tolist()
 
 
 def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> dict[str, float]:
@@ -71,13 +79,17 @@ def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5) -> 
             expert = ep.actions[min(t + k - 1, len(ep.actions) - 1)]
             errors.setdefault(key, []).append(float(np.linalg.norm(end - expert[:3])))
             if model.target_head is not None:
-                errors.setdefault(f"{key}_target", []).extend(target_errors(model, ep, t))
+                gaps, yaws = target_errors(model, ep, t)
+                errors.setdefault(f"{key}_target", []).extend(gaps)
+                if yaws:
+                    errors.setdefault(f"{key}_target_yaw", []).extend(yaws)
             for dx in (-shift, shift) if shift else ():
                 moved = {"static": chunk_end(shift_image(ep.static[t], dx), ep.wrist[t]),
                          "wrist": chunk_end(ep.static[t], shift_image(ep.wrist[t], dx))}
                 for camera, e in moved.items():
                     errors.setdefault(f"{key}_{camera}_shift", []).append(float(np.linalg.norm(e - end)))
-    return {f"{key}_mm": round(1000 * float(np.median(v)), 1) for key, v in errors.items()}
+    return {f"{key}_deg" if key.endswith("_yaw") else f"{key}_mm":
+            round((1 if key.endswith("_yaw") else 1000) * float(np.median(v)), 1) for key, v in errors.items()}
 
 
 def main() -> None:

@@ -206,12 +206,14 @@ for v in sdp lcdp; do
 done
 # The same recipe from scratch on all of stage 15's data, sdp alone on both threads: issue 3's
 # bar again, on the shipped checkpoint's data in one run; 15,000 steps (training item 19), then
-# 20,000 (item 20, the cosine schedule stretched with them: the longest that fits two hours).
-for run in sdp_scratch_all:15000 sdp_scratch_all_20k:20000; do
-  name=${run%%:*}
-  if [ -f "runs/$name/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
+# 20,000 (item 20, the cosine schedule stretched with them: the longest that fits two hours),
+# then 15,000 with the named blocks' yaw in the instructed target (item 21). Each entry is
+# run:steps:extra options.
+for run in sdp_scratch_all:15000: sdp_scratch_all_20k:20000: sdp_scratch_yaw:15000:--target-yaw; do
+  IFS=: read -r name steps extra <<< "$run"
+  if [ -f "runs/$name/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE $extra"; fi
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out "runs/$name" \
-    --steps "${run#*:}" --seed 14 --threads 2 --fp16-export --no-progress $start > "logs/train_$name.log" 2>&1
+    --steps "$steps" --seed 14 --threads 2 --fp16-export --no-progress $start > "logs/train_$name.log" 2>&1
 done
 
 for v in $VARIANTS; do
@@ -244,7 +246,8 @@ done
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
            sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp \
-           sdp_scratch_all:scratch_all_protocol/sdp sdp_scratch_all_20k:scratch_all_20k_protocol/sdp; do
+           sdp_scratch_all:scratch_all_protocol/sdp sdp_scratch_all_20k:scratch_all_20k_protocol/sdp \
+           sdp_scratch_yaw:scratch_yaw_protocol/sdp; do
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
   cp "runs/${run%%:*}/log.json" "results/${run#*:}/train_log.json"  # the training's log beside its results
@@ -305,6 +308,8 @@ compare_as results/comparison_scratch_all_protocol.md scratch_all_protocol/sdp:s
 compare_as results/comparison_scratch_all_protocol_seeds103-105.md scratch_all_protocol_seeds103-105/sdp:sdp_scratch_all \
   scratch_protocol_seeds103-105/sdp:sdp_scratch stage15_protocol_seeds103-105/sdp:sdp_stage15
 compare_as results/comparison_scratch_all_20k_protocol.md scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
+  scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
+compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:sdp_scratch_yaw \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
 python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \

@@ -4,13 +4,15 @@ import dataclasses
 
 import numpy as np
 import torch
+from pydrake.math import RollPitchYaw
 
 from sdp_drake.demos import load_episode
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import DemoDataset
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.systems.collect import collect_demos
-from sdp_drake.systems.station import block_colours, block_xy_columns, build_station, free_body_xy_columns
+from sdp_drake.systems.station import (block_colours, block_quaternion_columns, block_xy_columns, build_station,
+                                       free_body_xy_columns)
 from sdp_drake.systems.scenario import load_scenario, scenario_with
 from sdp_drake.systems.tasks import match_instruction
 
@@ -33,5 +35,25 @@ def test_target_error_is_the_distance_to_the_block_the_instruction_names(tiny_ch
     plant = build_station(scenario_with(load_scenario(), render_cameras=False)).plant
     t = 20
     expected = [np.linalg.norm(ep.states[t, free_body_xy_columns(plant, [roles[r]])] - offset) for r in ("block", "base")]
-    got = script.target_errors(model, ds.episodes[0], t)
+    got, yaws = script.target_errors(model, ds.episodes[0], t)
     np.testing.assert_allclose(got, expected, atol=1e-5)
+    assert yaws == []  # no yaw in this target
+    # With the yaw in the target, a zero head's yaw is the normaliser's (cos 4 yaw, sin 4 yaw) offset;
+    # its error is measured against each named block's yaw as Drake's pose API reads it from the state.
+    cfg = dataclasses.replace(cfg, target_yaw_columns=tuple(block_quaternion_columns()))
+    ds = DemoDataset.from_files([str(data)], cfg)
+    model = SdpModel(cfg, ds.proprio_dim, ds.normalizers).eval()
+    torch.nn.init.zeros_(model.target_head.mlp[2].weight)
+    torch.nn.init.zeros_(model.target_head.mlp[2].bias)
+    offset = ds.normalizers["target"].offset
+    got, yaws = script.target_errors(model, ds.episodes[0], t)
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, ep.states[t])
+    head_yaw4 = np.arctan2(offset[3], offset[2])
+    want = []
+    for r in ("block", "base"):
+        yaw = RollPitchYaw(plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(roles[r])).rotation()).yaw_angle()
+        want.append(np.degrees(abs(np.angle(np.exp(1j * (head_yaw4 - 4 * yaw))))) / 4)
+    np.testing.assert_allclose(yaws, want, atol=1e-3)
+    assert all(0 <= y <= 45 for y in yaws)
