@@ -147,6 +147,7 @@ class PolicySpec:
     time_limit: float | None = None  # overrides every task's limit
     threads: int = 1                # torch threads per worker
     execute_steps: int | None = None  # actions executed per chunk; None: the scenario's
+    denoise_steps: int | None = None  # diffusion sampling steps per chunk; None: the checkpoint's
 
     @property
     def is_expert(self) -> bool:
@@ -178,12 +179,12 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
 
     use_expert = spec.is_expert if expert is None else expert
     cameras = cameras or not use_expert
-    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, cameras, html)
+    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, spec.denoise_steps, cameras, html)
     if key not in _LOOPS:
         scenario = run_scenario(spec.scenario, spec.execute_steps)
         if not cameras:
             scenario = scenario_with(scenario, render_cameras=False)
-        factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads)
+        factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads, spec.denoise_steps)
         _LOOPS[key] = build_closed_loop(scenario, factory, meshcat=Meshcat() if html else None)
     return _LOOPS[key]
 
@@ -556,13 +557,14 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
              chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
              video: str | None = None, html: bool = False, artifact_episodes: int = 1,
              skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
-             execute_steps: int | None = None, progress: bool = True) -> dict:
+             execute_steps: int | None = None, denoise_steps: int | None = None, progress: bool = True) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``); write ``out/results.json`` and
     ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
 
     ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
-    executes the first n actions of every chunk before the policy predicts again.
+    executes the first n actions of every chunk before the policy predicts again;
+    ``denoise_steps`` samples each chunk in that many diffusion steps (None: the checkpoint's).
     """
     from sdp_drake.systems.scenario import executed_steps
 
@@ -577,6 +579,8 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         raise KeyError(f"unknown generalization {generalization!r}; choose one of {', '.join(GENERALIZATIONS)}")
     if scenario is not None and generalization != "none":
         raise ValueError("give either --scenario or --generalization, not both")
+    if denoise_steps is not None and denoise_steps < 1:
+        raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
     if video not in (None, "mp4", "avi"):
         raise ValueError(f"video format must be mp4 or avi, got {video!r}")
     task_list = resolve_tasks(tasks) if episodes else []
@@ -591,7 +595,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
     scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
     if force_skill_at is not None and ckpt == EXPERT:
         raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
-    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps)
+    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps)
 
     out.mkdir(parents=True, exist_ok=True)
     art_dir = out / "episodes"
@@ -626,6 +630,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
         "force_skill_at": force_skill_at, "execute_steps": executed_steps(scenario_run),
+        "denoise_steps": denoise_steps,
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
@@ -707,7 +712,8 @@ def results_markdown(res: dict) -> str:
              + f", seeds {seeds}; generalization: "
              f"{cfg['generalization']}; scenario: {cfg['scenario'] or 'default'}"
              f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}"
-             f"{'; ' + str(cfg['execute_steps']) + ' actions executed per chunk' if cfg.get('execute_steps') else ''}.",
+             f"{'; ' + str(cfg['execute_steps']) + ' actions executed per chunk' if cfg.get('execute_steps') else ''}"
+             f"{'; ' + str(cfg['denoise_steps']) + ' denoising steps per chunk' if cfg.get('denoise_steps') else ''}.",
              ""]
     if res["tasks"]:
         lines += ["## Success rate (%), mean ± std over seeds", ""]
@@ -766,6 +772,7 @@ def _run_cli(args: argparse.Namespace) -> int:
                        timeline=args.timeline, video=args.video, html=args.html,
                        artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
+                       denoise_steps=args.denoise_steps,
                        progress=not args.no_progress)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
@@ -803,5 +810,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
     p.add_argument("--execute-steps", type=int, default=None, metavar="N",
                    help="execute the first N actions of each chunk, then predict again (default: all)")
+    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
+                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_cli)

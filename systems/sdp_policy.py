@@ -43,7 +43,10 @@ class SdpPolicy(ChunkedPolicySystem):
     """
 
     def __init__(self, checkpoint: str | Path | SdpModel, chunk_size: int, period: float,
-                 image_size: tuple[int, int] = (128, 128), seed: int = 0, threads: int | None = 1):
+                 image_size: tuple[int, int] = (128, 128), seed: int = 0, threads: int | None = 1,
+                 denoise_steps: int | None = None):
+        if denoise_steps is not None and denoise_steps < 1:
+            raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
         model = checkpoint if isinstance(checkpoint, SdpModel) else load_policy(checkpoint)
         self.model = model
         self.checkpoint = None if isinstance(checkpoint, SdpModel) else Path(checkpoint)
@@ -53,6 +56,7 @@ class SdpPolicy(ChunkedPolicySystem):
         self._seed = int(seed)
         self._generator = torch.Generator().manual_seed(self._seed)
         self._threads = threads
+        self.denoise_steps = denoise_steps  # None: the checkpoint's num_denoise_steps
         self.inference_times: list[float] = []
 
     @property
@@ -82,7 +86,7 @@ class SdpPolicy(ChunkedPolicySystem):
             actions, skill, scores = self.model.predict_chunk(
                 static, wrist, proprio, self.read_instruction(context),
                 skill_override=override if override >= 0 and self.model.router is not None else None,
-                generator=self._generator)
+                generator=self._generator, steps=self.denoise_steps)
         self.inference_times.append(time.perf_counter() - start)
         skills = np.full(self.chunk_size, float(skill))
         return np.asarray(actions, float), skills, np.asarray(scores, float)
@@ -104,10 +108,12 @@ def _check_layout(model: SdpModel, chunk_size: int, origin: Path | None) -> None
         raise PolicyLayoutError(f"{where} does not fit the station: " + "; ".join(problems))
 
 
-def sdp_policy_factory(checkpoint: str | Path | SdpModel, seed: int = 0, threads: int | None = 1):
+def sdp_policy_factory(checkpoint: str | Path | SdpModel, seed: int = 0, threads: int | None = 1,
+                       denoise_steps: int | None = None):
     """A ``policy_factory`` for :func:`sdp_drake.systems.rollout.build_closed_loop`."""
     def factory(station):
         sc = station.scenario
         static = sc.cameras[[c.name for c in sc.cameras].index("static")]
-        return SdpPolicy(checkpoint, sc.chunk_size, sc.policy_period, (static.width, static.height), seed, threads)
+        return SdpPolicy(checkpoint, sc.chunk_size, sc.policy_period, (static.width, static.height), seed, threads,
+                         denoise_steps)
     return factory

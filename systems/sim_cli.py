@@ -61,7 +61,10 @@ def _run(args: argparse.Namespace) -> int:
     meshcat = Meshcat()
     if args.meshcat:
         print(f"Meshcat: {meshcat.web_url()}")
-    factory = expert_factory if checkpoint == "expert" else sdp_policy_factory(checkpoint, seed=args.seed)
+    if args.denoise_steps is not None and args.denoise_steps < 1:
+        raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
+    factory = (expert_factory if checkpoint == "expert"
+               else sdp_policy_factory(checkpoint, seed=args.seed, denoise_steps=args.denoise_steps))
     scenario = load_scenario()
     if args.execute_steps is not None:  # out of range: a ScenarioError, a one-line CLI error
         scenario = scenario_with(scenario, execute_steps=args.execute_steps)
@@ -82,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
                                     for a, b, s in segments))
     summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
                "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
-               "execute_steps": executed_steps(scenario),
+               "execute_steps": executed_steps(scenario), "denoise_steps": args.denoise_steps,
                "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
                           for a, b, s in segments]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -117,5 +120,7 @@ def register(subparsers: Any) -> None:
                    help="seconds of simulated time at most (default: the task's limit; 30 s for other instructions)")
     p.add_argument("--execute-steps", type=int, default=None, metavar="N",
                    help="execute the first N actions of each chunk, then predict again (default: all)")
+    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
+                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
     p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
     p.set_defaults(run=_run)

@@ -114,6 +114,10 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
                       timeline=True, video="avi", skill_analysis=True, force_skill_at=0.5, progress=False)
     assert res["config"]["policy"] == "sdp" and not res["errors"]
     assert res["config"]["execute_steps"] == 10  # the default scenario executes whole chunks
+    assert res["config"]["denoise_steps"] is None  # the checkpoint's own
+    # --denoise-steps reaches the policy of the workers' loops (and keys them: the default one is another)
+    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint), denoise_steps=2)).policy.denoise_steps == 2
+    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint))).policy.denoise_steps is None
     (episode,) = res["tasks"]["pick_block"]["episodes"]
     assert episode["ticks"] == 15 and not episode["success"]
     import cv2
@@ -146,6 +150,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["--checkpoint", "expert", "--chains", "1", "--chain-tasks", "pick_block"], "cannot be chained"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "learned policy"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--execute-steps", "11"], "execute_steps must be in"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--denoise-steps", "0"], "denoise_steps must be >= 1"),
     ]
     for extra, message in cases:
         argv = ["eval", "--episodes", "1", "--no-progress"] + extra

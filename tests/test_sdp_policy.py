@@ -70,3 +70,26 @@ def test_override_from_a_time_and_recorded_scores():
     # the next episode starts unforced again (the override is reset with the context)
     again = run_episode(loop, inst, time_limit=2.0)
     assert [int(r["skill"][0]) for r in again.rows] == free_skills
+
+
+@pytest.mark.parametrize("steps", [None, 7])
+def test_denoise_steps_sets_the_denoiser_calls_per_chunk(steps):
+    """--denoise-steps N: each chunk's DDIM sampler evaluates the denoiser N times (None: the
+    checkpoint's num_denoise_steps); the VLM still runs once per chunk."""
+    model = tiny()
+    calls = {"denoise": 0, "encode": 0}
+    for name in calls:
+        inner = getattr(model, name)
+
+        def counted(*args, _inner=inner, _name=name, **kwargs):
+            calls[_name] += 1
+            return _inner(*args, **kwargs)
+
+        setattr(model, name, counted)
+    loop = build_closed_loop(policy_factory=sdp_policy_factory(model, seed=1, denoise_steps=steps))
+    run_episode(loop, sample_instance(load_task("pick_block"), seed=0), time_limit=0.5)
+    chunks = len(loop.policy.inference_times)
+    assert chunks >= 1 and calls["encode"] == chunks
+    assert calls["denoise"] == chunks * (steps or model.cfg.num_denoise_steps)
+    with pytest.raises(ValueError, match="denoise_steps must be >= 1"):
+        SdpPolicy(tiny(), 10, 0.1, denoise_steps=0)

@@ -136,7 +136,8 @@ class PolicyConfig:
     # degrees, so this is the yaw a grasp must match, and it is continuous. Not in the paper.
     # Without it, two from-scratch runs (training items 19 and 20) turned the jaws to about
     # -56 degrees whatever the block's yaw (scripts/trace_episode.py), and failed the grasps of
-    # blocks 40-50 degrees off that. (): off.
+    # blocks 40-50 degrees off that. With it (item 21) the head did not learn the yaw from the
+    # start images in 15,000 steps, its positions got worse, and fewer episodes succeeded. (): off.
     target_yaw_columns: tuple[int, ...] = ()
     # --- optimisation
     # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half

@@ -298,8 +298,10 @@ class SdpModel(nn.Module):
         instruction: str,
         skill_override: int | None = None,
         generator: torch.Generator | None = None,
+        steps: int | None = None,
     ) -> tuple[np.ndarray, int, np.ndarray]:
-        """One action chunk for one observation.
+        """One action chunk for one observation, sampled in ``steps`` denoising steps (None:
+        the config's ``num_denoise_steps``).
 
         Returns (actions (k, 7) float32 in the data's units, chosen skill index, the router's
         8 softmax scores). Variants without a router return skill -1 and all-zero scores.
@@ -315,7 +317,7 @@ class SdpModel(nn.Module):
             if self.router is None:
                 raise ValueError(f"variant {self.variant!r} has no skills to override")
             forced = torch.tensor([int(skill_override)], device=dev)
-        x, routed = self.sample(static, wrist, prop_t, [instruction], forced, generator)
+        x, routed = self.sample(static, wrist, prop_t, [instruction], forced, generator, steps)
         actions = x[0].clamp(-1.0, 1.0) * self.action_scale + self.action_offset
         if routed is None:
             return actions.cpu().numpy(), -1, np.zeros(len(SKILLS), dtype=np.float32)
