@@ -34,6 +34,8 @@ def _run(args: argparse.Namespace) -> int:
     checkpoint = resolve_checkpoint(args.checkpoint)
     if not args.instruction.strip():
         raise CliError("--instruction is empty")
+    if args.denoise_steps is not None and args.denoise_steps < 1:
+        raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
 
     from pydrake.geometry import Meshcat
 
@@ -61,8 +63,6 @@ def _run(args: argparse.Namespace) -> int:
     meshcat = Meshcat()
     if args.meshcat:
         print(f"Meshcat: {meshcat.web_url()}")
-    if args.denoise_steps is not None and args.denoise_steps < 1:
-        raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
     factory = (expert_factory if checkpoint == "expert"
                else sdp_policy_factory(checkpoint, seed=args.seed, denoise_steps=args.denoise_steps))
     scenario = load_scenario()
