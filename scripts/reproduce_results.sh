@@ -252,6 +252,10 @@ for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_
     --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
   cp "runs/${run%%:*}/log.json" "results/${run#*:}/train_log.json"  # the training's log beside its results
 done
+# Item 20 sampled in 16 denoising steps instead of 4, on the protocol's episodes of the main job's two tasks.
+[ -f results/scratch_all_20k_nd16_grasp/sdp/results.json ] || sdp-drake eval --denoise-steps 16 \
+  --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --tasks pick_block block_in_bin --episodes 7 --seeds $SEEDS \
+  --workers 2 --no-progress --out results/scratch_all_20k_nd16_grasp/sdp
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
            lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
