@@ -30,7 +30,8 @@ from pydrake.math import RollPitchYaw
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.evaluate import GENERALIZATIONS, PolicySpec, closed_loop, episode_instance, prepare_policy
 from sdp_drake.systems.rollout import run_episode
-from sdp_drake.systems.tasks import WorldView, match_instruction, sample_instance
+from sdp_drake.systems import sim_cli
+from sdp_drake.systems.tasks import WorldView
 
 
 def yaw_deg(pose) -> float:
@@ -40,11 +41,9 @@ def yaw_deg(pose) -> float:
 
 def main_job_instance(loop, instruction: str, seed: int):
     """The instance ``sdp-drake sim --instruction I --seed S`` runs, the policy reseeded as sim seeds it."""
-    matched = match_instruction(instruction)
+    instance, matched = sim_cli.main_job_instance(instruction, seed)
     if matched is None:
         raise SystemExit(f"{instruction!r} is none of the tasks' instructions (see `sdp-drake tasks`)")
-    spec, roles, choices = matched
-    instance = sample_instance(spec, seed, roles=roles, choices=choices, instruction=instruction)
     prepare_policy(loop, seed)
     return instance
 

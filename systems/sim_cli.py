@@ -43,22 +43,18 @@ def _run(args: argparse.Namespace) -> int:
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
     from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
-    from sdp_drake.systems.tasks import TaskSpec, SuccessSpec, match_instruction, sample_instance
 
-    matched = match_instruction(args.instruction)
+    instance, matched = main_job_instance(args.instruction, args.seed, args.time_limit)
+    spec = instance.spec
     if matched is None and checkpoint == "expert":
         raise CliError(f"the scripted expert only follows the tasks' instructions (see `sdp-drake tasks`), "
                        f"not {args.instruction!r}")
     if matched is None:
         print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`); "
               f"it is tokenised like any text and the rollout runs for {args.time_limit or 30:g} s with no success check")
-        spec = TaskSpec(name="free", instructions=[args.instruction], success=SuccessSpec("never", {}),
-                        time_limit=args.time_limit or 30.0)
-        instance = sample_instance(spec, args.seed, instruction=args.instruction)
     else:
-        spec, roles, choices = matched
+        _, roles, choices = matched
         print(f"task: {spec.name} ({', '.join(f'{k}={v}' for k, v in {**roles, **choices}.items()) or 'no roles'})")
-        instance = sample_instance(spec, args.seed, roles=roles, choices=choices, instruction=args.instruction)
 
     meshcat = Meshcat()
     if args.meshcat:
@@ -93,6 +89,21 @@ def _run(args: argparse.Namespace) -> int:
     if args.meshcat:
         input("Meshcat is still serving the scene; press Enter to quit. ")
     return 0 if result.success or matched is None else 1
+
+
+def main_job_instance(instruction: str, seed: int, time_limit: float | None = None):
+    """The task instance ``sdp-drake sim --instruction I --seed S`` runs, and what
+    :func:`~sdp_drake.systems.tasks.match_instruction` made of I (None: none of the tasks'
+    instructions; then a task of its own with no success check, ``time_limit`` or 30 s long)."""
+    from sdp_drake.systems.tasks import SuccessSpec, TaskSpec, match_instruction, sample_instance
+
+    matched = match_instruction(instruction)
+    if matched is None:
+        spec = TaskSpec(name="free", instructions=[instruction], success=SuccessSpec("never", {}),
+                        time_limit=time_limit or 30.0)
+        return sample_instance(spec, seed, instruction=instruction), None
+    spec, roles, choices = matched
+    return sample_instance(spec, seed, roles=roles, choices=choices, instruction=instruction), matched
 
 
 def resolve_checkpoint(value: str | None) -> Path | str:
