@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import torch
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw
 
 from sdp_drake.demos import load_episode
@@ -57,3 +58,40 @@ def test_target_error_is_the_distance_to_the_block_the_instruction_names(tiny_ch
         want.append(np.degrees(abs(np.angle(np.exp(1j * (head_yaw4 - 4 * yaw))))) / 4)
     np.testing.assert_allclose(yaws, want, atol=1e-3)
     assert all(0 <= y <= 45 for y in yaws)
+
+
+def test_rotation_error_at_the_yaw_onset_is_the_angle_between_the_orientations(tiny_checkpoint, tmp_path, load_script):
+    """The yaw-onset frame is the expert's first "yaw" tick, and ``_rot_deg`` is the angle that
+    Drake's RotationMatrix / AngleAxis give between the predicted and the expert's chunk end."""
+    from pydrake.math import RotationMatrix
+
+    from sdp_drake.actions import R_DOWN
+    from sdp_drake.policy.data import load_episodes
+    from sdp_drake.skills import SKILLS
+
+    script = load_script("offline_chunk_error")
+    data = tmp_path / "pick_block.hdf5"
+    assert collect_demos("pick_block", 1, data, seed=5, progress=False).successes == 1
+    model = load_policy(tiny_checkpoint).eval()
+    ep = load_episodes([str(data)], model.cfg)[0]
+    ticks = dict(script.frames(ep))
+    yaw = SKILLS.index("yaw")
+    assert ep.skills[ticks["yaw_onset"]] == yaw and (ep.skills[: ticks["yaw_onset"]] != yaw).all()
+    t, samples = ticks["yaw_onset"], 3
+    expert = ep.actions[t + model.chunk_size - 1]
+
+    def orientation(action):  # R_WT = Exp(r) R_DOWN, built with Drake's own rotation types
+        r = np.asarray(action[3:6], float)
+        angle = np.linalg.norm(r)
+        return RotationMatrix(AngleAxis(angle, r / angle if angle else np.array([0.0, 0.0, 1.0]))).matrix() @ R_DOWN
+
+    want = []
+    for seed in range(samples):
+        chunk, _, _ = model.predict_chunk(ep.static[t], ep.wrist[t], ep.proprio[t], ep.instruction,
+                                          generator=torch.Generator().manual_seed(seed), steps=2)
+        relative = RotationMatrix(orientation(chunk[-1]).T @ orientation(expert))
+        want.append(np.degrees(relative.ToAngleAxis().angle()))
+    got = script.chunk_end_errors(tiny_checkpoint, str(data), 1, shift=0, samples=samples, denoise_steps=2)
+    assert got["yaw_onset_rot_deg"] == round(float(np.median(want)), 1)
+    assert got["yaw_onset_rot_over20_pct"] == round(100 * float(np.mean(np.array(want) > 20)), 1)
+    assert 0 <= got["yaw_onset_rot_deg"] <= 180
