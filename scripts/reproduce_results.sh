@@ -319,3 +319,16 @@ compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:s
 python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.safetensors \
   models/checkpoints/lcdp_scratch.safetensors models/checkpoints/sdp_default.safetensors \
   models/checkpoints/dp_default.safetensors | tail -1 > results/skill_probe/scratch_and_shipped.json
+# The grasp-yaw decision offline (README, Results): the shipped sdp and the from-scratch lcdp at
+# the first tick of the expert's "yaw" skill, 4 noise seeds per frame, in 4 and in 16 steps, on
+# 20 fresh scenes per task (seed 50, no training file holds them).
+mkdir -p data/heldout results/yaw_onset_probe
+for t in pick_block block_in_bin; do
+  [ -f "data/heldout/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 20 --seed 50 --workers 2 --no-progress \
+    --out "data/heldout/$t.hdf5"
+  for n in 4 16; do
+    python scripts/offline_chunk_error.py --data "data/heldout/$t.hdf5" --checkpoint models/checkpoints/sdp_default.safetensors \
+      models/checkpoints/lcdp_scratch.safetensors --demos 20 --shift 0 --samples 4 --denoise-steps "$n" \
+      | tail -1 > "results/yaw_onset_probe/${t}_nd$n.json"
+  done
+done
