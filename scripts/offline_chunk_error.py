@@ -21,10 +21,10 @@ they are (median over the named blocks), at the same frames; with ``train --targ
 ``<tick>_target_yaw_deg``: how far its yaw is from theirs, modulo 90 degrees.
 
 ``<tick>_rot_deg`` is the angle between the predicted chunk's last orientation and the expert's
-(median, degrees; ``<tick>_rot_over20_pct``: the percentage over 20 degrees). At ``yaw_onset``, the first tick of the expert's "yaw" skill, that is the
-grasp-yaw decision: the chunk turns the jaws towards the block's faces, and a policy that cannot
-tell which of the 90-degree-symmetric yaws the expert chose turns them part-way (README,
-Results). ``--samples K`` draws K chunks per frame (noise seeds 0..K-1) and ``--denoise-steps``
+(median, degrees; ``<tick>_rot_over20_pct``: the percentage over 20 degrees). At ``yaw_onset``,
+the first tick of the expert's "yaw" skill, that is the grasp-yaw decision: the chunk turns the
+jaws towards the block's faces, and a policy that cannot tell which of the 90-degree-symmetric
+yaws the expert chose turns them part-way (README, Results). ``--samples K`` draws K chunks per frame (noise seeds 0..K-1) and ``--denoise-steps``
 sets the sampler's steps, to tell a sampler that stops between two modes from a policy that
 learned only their mean.
 """
