@@ -24,7 +24,7 @@
 #   STEPS=8000 EPISODES=20 bash scripts/reproduce_results.sh   # the full protocol (hours on 2 cores)
 #
 # Stages whose outputs exist are skipped, so an interrupted run continues where it stopped
-# (training resumes from its last checkpoint).
+# (training resumes from its last checkpoint; a collection stopped part-way starts again).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEMOS=${DEMOS:-30}        # attempts per task (the expert succeeds on all; failures would be dropped)
@@ -44,8 +44,16 @@ VARIANTS="sdp lcdp dp"
 export OMP_NUM_THREADS=1  # one core per training process: the variants train side by side
 
 mkdir -p data runs results logs
+# collected FILE: whether a collection wrote FILE to the end. One stopped by SIGTERM or SIGKILL
+# leaves FILE (its completed episodes) with FILE.parts beside it; both are removed and the
+# collection runs again from its first episode (collect refuses to write over them).
+collected() {
+  [ -f "$1" ] && [ ! -d "$1.parts" ] && return 0
+  rm -rf "$1" "$1.parts"
+  return 1
+}
 for t in $TASKS; do
-  [ -f "data/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$DEMOS" --out "data/$t.hdf5" --seed 0 --workers 2 --no-progress
+  collected "data/$t.hdf5" || sdp-drake collect --task "$t" --episodes "$DEMOS" --out "data/$t.hdf5" --seed 0 --workers 2 --no-progress
 done
 
 for v in $VARIANTS; do
@@ -70,7 +78,7 @@ mkdir -p data/noise
 for spec in pick_block:60 block_in_bin:60 stack_blocks:60 push_block:60 rotate_block:60 \
             block_in_drawer:30 two_blocks_in_bin:30 open_drawer:30 close_drawer:30; do
   t=${spec%%:*}
-  [ -f "data/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
+  collected "data/noise/$t.hdf5" || sdp-drake collect --task "$t" --episodes "${spec##*:}" --out "data/noise/$t.hdf5" \
     --seed 1 --workers 2 --action-noise "$NOISE" --no-progress
 done
 TRAIN_DATA="data/*.hdf5 data/noise/*.hdf5"  # the demonstrations of stages 3-8 (a glob, unquoted below)
@@ -103,7 +111,7 @@ warm_restart aux ac "$COND_STEPS" 6 --set aux_condition=true
 # memorise; start frames no longer weighted up (they are a quarter of the samples now).
 mkdir -p data/starts
 for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
-  [ -f "data/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$STARTS" --seed 3 --max-seconds 2 \
+  collected "data/starts/$t.hdf5" || sdp-drake collect --task "$t" --episodes "$STARTS" --seed 3 --max-seconds 2 \
     --workers 2 --no-progress --out "data/starts/$t.hdf5"
 done
 TRAIN_DATA="$TRAIN_DATA data/starts/*.hdf5"
@@ -126,18 +134,18 @@ wait
 # of stack_blocks and two_blocks_in_bin, seed 4) beside the first half of stage 3's noisy
 # demonstrations and of stage 9's start scenes (the same seeds: the same scenes).
 mkdir -p data/mid data/s13/noise data/s13/starts
-[ -f data/mid/stack_blocks.hdf5 ] || sdp-drake collect --task stack_blocks --episodes 200 --seed 4 \
+collected data/mid/stack_blocks.hdf5 || sdp-drake collect --task stack_blocks --episodes 200 --seed 4 \
   --from-skill "move up" --skill-onset 1 --max-seconds 3.5 --workers 2 --no-progress --out data/mid/stack_blocks.hdf5
-[ -f data/mid/two_blocks_in_bin.hdf5 ] || sdp-drake collect --task two_blocks_in_bin --episodes 200 --seed 4 \
+collected data/mid/two_blocks_in_bin.hdf5 || sdp-drake collect --task two_blocks_in_bin --episodes 200 --seed 4 \
   --from-skill "move up" --skill-onset 2 --max-seconds 3.5 --workers 2 --no-progress --out data/mid/two_blocks_in_bin.hdf5
 for spec in pick_block:30 block_in_bin:30 stack_blocks:30 push_block:30 rotate_block:30 \
             block_in_drawer:15 two_blocks_in_bin:15 open_drawer:15 close_drawer:15; do
   t=${spec%%:*}
-  [ -f "data/s13/noise/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "${spec##*:}" --seed 1 \
+  collected "data/s13/noise/$t.hdf5" || sdp-drake collect --task "$t" --episodes "${spec##*:}" --seed 1 \
     --action-noise "$NOISE" --workers 2 --no-progress --out "data/s13/noise/$t.hdf5"
 done
 for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
-  [ -f "data/s13/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 3 --max-seconds 2 \
+  collected "data/s13/starts/$t.hdf5" || sdp-drake collect --task "$t" --episodes 200 --seed 3 --max-seconds 2 \
     --workers 2 --no-progress --out "data/s13/starts/$t.hdf5"
 done
 TRAIN_DATA="data/*.hdf5 data/s13/noise/*.hdf5 data/s13/starts/*.hdf5 data/mid/*.hdf5"
@@ -152,11 +160,11 @@ sdp-drake train --data $TRAIN_DATA --variant sdp --out runs/sdp_mid --steps 4000
 # rotate_block from the gripper closing (5 s), and block_in_drawer from the lift off the opened
 # drawer's handle to the block (4.5 s).
 mkdir -p data/mid14
-[ -f data/mid14/pick_block.hdf5 ] || sdp-drake collect --task pick_block --episodes 200 --seed 4 \
+collected data/mid14/pick_block.hdf5 || sdp-drake collect --task pick_block --episodes 200 --seed 4 \
   --from-skill yaw --skill-onset 1 --max-seconds 3 --action-noise "$NOISE" --workers 2 --no-progress --out data/mid14/pick_block.hdf5
-[ -f data/mid14/rotate_block.hdf5 ] || sdp-drake collect --task rotate_block --episodes 200 --seed 4 \
+collected data/mid14/rotate_block.hdf5 || sdp-drake collect --task rotate_block --episodes 200 --seed 4 \
   --from-skill "close the gripper" --skill-onset 1 --max-seconds 5 --workers 2 --no-progress --out data/mid14/rotate_block.hdf5
-[ -f data/mid14/block_in_drawer.hdf5 ] || sdp-drake collect --task block_in_drawer --episodes 200 --seed 4 \
+collected data/mid14/block_in_drawer.hdf5 || sdp-drake collect --task block_in_drawer --episodes 200 --seed 4 \
   --from-skill "move up" --skill-onset 1 --max-seconds 4.5 --workers 2 --no-progress --out data/mid14/block_in_drawer.hdf5
 if [ -f runs/sdp_mid14/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid"; fi
 sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sdp_mid14 --steps 5000 --seed 11 \
@@ -169,17 +177,17 @@ sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant sdp --out runs/sd
 WIDE="--block-region 0.34 0.565 -0.16 0.18"
 mkdir -p data/wide/starts data/wide/mid data/wide/grasp
 for t in pick_block block_in_bin stack_blocks push_block rotate_block two_blocks_in_bin; do
-  [ -f "data/wide/starts/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 5 --max-seconds 2 $WIDE \
+  collected "data/wide/starts/$t.hdf5" || sdp-drake collect --task "$t" --episodes 200 --seed 5 --max-seconds 2 $WIDE \
     --workers 2 --no-progress --out "data/wide/starts/$t.hdf5"
 done
 for spec in "pick_block|yaw|3|--action-noise $NOISE" "rotate_block|close the gripper|5|" "stack_blocks|move up|3.5|"; do
   IFS='|' read -r t skill s extra <<< "$spec"
-  [ -f "data/wide/mid/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 200 --seed 5 --from-skill "$skill" \
+  collected "data/wide/mid/$t.hdf5" || sdp-drake collect --task "$t" --episodes 200 --seed 5 --from-skill "$skill" \
     --skill-onset 1 --max-seconds "$s" $extra $WIDE --workers 2 --no-progress --out "data/wide/mid/$t.hdf5"
 done
 for spec in pick_block:200:4 block_in_bin:150:4 stack_blocks:150:4 rotate_block:200:6; do
   IFS=: read -r t n s <<< "$spec"
-  [ -f "data/wide/grasp/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes "$n" --seed 6 --from-skill "move down" \
+  collected "data/wide/grasp/$t.hdf5" || sdp-drake collect --task "$t" --episodes "$n" --seed 6 --from-skill "move down" \
     --skill-onset 1 --max-seconds "$s" $WIDE --grasp-offset 0.012 --workers 2 --no-progress --out "data/wide/grasp/$t.hdf5"
 done
 if [ -f runs/sdp_wide/train_state.pt ]; then start="--resume"; else start="--init runs/sdp_mid14"; fi
@@ -324,7 +332,7 @@ python scripts/skill_probe.py --threads 1 --checkpoint runs/sdp_scratch/policy.s
 # 20 fresh scenes per task (seed 50, no training file holds them).
 mkdir -p data/heldout results/yaw_onset_probe
 for t in pick_block block_in_bin; do
-  [ -f "data/heldout/$t.hdf5" ] || sdp-drake collect --task "$t" --episodes 20 --seed 50 --workers 2 --no-progress \
+  collected "data/heldout/$t.hdf5" || sdp-drake collect --task "$t" --episodes 20 --seed 50 --workers 2 --no-progress \
     --out "data/heldout/$t.hdf5"
   for n in 4 16; do
     python scripts/offline_chunk_error.py --data "data/heldout/$t.hdf5" --checkpoint models/checkpoints/sdp_default.safetensors \
