@@ -24,9 +24,9 @@ they are (median over the named blocks), at the same frames; with ``train --targ
 (median, degrees; ``<tick>_rot_over20_pct``: the percentage over 20 degrees). At ``yaw_onset``,
 the first tick of the expert's "yaw" skill, that is the grasp-yaw decision: the chunk turns the
 jaws towards the block's faces, and a policy that cannot tell which of the 90-degree-symmetric
-yaws the expert chose turns them part-way (README, Results). ``--samples K`` draws K chunks per frame (noise seeds 0..K-1) and ``--denoise-steps``
-sets the sampler's steps, to tell a sampler that stops between two modes from a policy that
-learned only their mean.
+yaws the expert chose turns them part-way (README, Results). ``--samples K`` draws K chunks per
+frame (noise seeds 0..K-1) and ``--denoise-steps`` sets the sampler's steps, to tell a sampler
+that stops between two modes from a policy that learned only their mean.
 """
 
 from __future__ import annotations
