@@ -49,6 +49,8 @@ def sample_training_sigmas(
 
 def exponential_sigmas(steps: int, sigma_min: float, sigma_max: float) -> torch.Tensor:
     """``steps`` log-linearly spaced sigmas from sigma_max to sigma_min, then a final 0."""
+    if steps < 1:  # 0 would return [0]: a "sample" that is the initial noise itself
+        raise ValueError(f"denoise_steps must be >= 1, got {steps}")
     s = torch.exp(torch.linspace(math.log(sigma_max), math.log(sigma_min), steps, dtype=torch.float64))
     return torch.cat([s, s.new_zeros(1)]).float()
 

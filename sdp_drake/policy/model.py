@@ -262,8 +262,9 @@ class SdpModel(nn.Module):
         steps: int | None = None,
     ) -> tuple[torch.Tensor, RouterOutput | None]:
         """Normalised action chunks (B, k, A) and the router's decision."""
+        steps = self.cfg.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
+        sigmas = exponential_sigmas(steps, self.cfg.sigma_min, self.cfg.sigma_max)
         cond = self.encode(static, wrist, proprio, instructions, skill_override)
-        sigmas = exponential_sigmas(steps or self.cfg.num_denoise_steps, self.cfg.sigma_min, self.cfg.sigma_max)
         shape = (static.shape[0], self.chunk_size, self.action_dim)
         x = sample_ddim(lambda x_, s_: self.denoise(x_, s_, cond), shape, sigmas, generator=generator,
                         device=static.device)

@@ -63,6 +63,8 @@ def test_exponential_schedule() -> None:
     assert s.shape == (5,) and s[-1] == 0
     assert torch.allclose(s[:4].log().diff(), torch.full((3,), (math.log(0.001) - math.log(80.0)) / 3), atol=1e-5)
     assert math.isclose(float(s[0]), 80.0, rel_tol=1e-5) and math.isclose(float(s[3]), 0.001, rel_tol=1e-4)
+    with pytest.raises(ValueError, match="denoise_steps must be >= 1"):
+        exponential_sigmas(0, 0.001, 80.0)  # would be [0]: the initial noise returned as the sample
 
 
 def test_dpm_solver_step_is_ddim() -> None:

@@ -63,6 +63,13 @@ def test_all_variants_build_and_sample() -> None:
         assert x.shape == (2, 10, 7)
 
 
+def test_sample_steps_zero_fails_instead_of_meaning_the_default() -> None:
+    img = torch.randint(0, 255, (1, 3, 32, 32), dtype=torch.uint8)
+    model = SdpModel(make_config("tiny", "sdp"), proprio_dim=8).eval()
+    with pytest.raises(ValueError, match="denoise_steps must be >= 1, got 0"):
+        model.sample(img, img, torch.zeros(1, 8), ["a"], steps=0)
+
+
 def test_paper_preset_forward() -> None:
     cfg = make_config("paper", "sdp")
     assert cfg.dit_blocks == 12 and cfg.image_size == 224
