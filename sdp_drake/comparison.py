@@ -2,6 +2,7 @@
 paper's tables: success per task, mean ± std over seeds, one column per policy, with the
 single-step and long-horizon averages the targets are stated on. Where the evaluations hold
 per-episode records of the same episodes, a second table pairs each with the first column.
+A column may be one evaluation run in parts over its tasks, given as DIR+DIR+...
 
 `sdp-drake compare results/sdp results/lcdp results/dp [--out FILE]`
 """
@@ -12,7 +13,7 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -24,6 +25,32 @@ def load_results(folder: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: give folders written by `sdp-drake eval`")
     return json.loads(path.read_text())
+
+
+def merge_results(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """One evaluation from parts run separately over disjoint tasks (for instance in two
+    sessions): the parts' tasks and errors together. Every setting but the tasks and the worker
+    count must be the same, or the parts are not one protocol's."""
+    def settings(res: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in res["config"].items() if k not in ("tasks", "workers")}
+
+    first = parts[0]
+    if any(settings(p) != settings(first) for p in parts[1:]):
+        raise ValueError("the parts differ in a setting other than their tasks: not one evaluation")
+    tasks: dict[str, Any] = {}
+    for part in parts:
+        if shared := tasks.keys() & part["tasks"].keys():
+            raise ValueError(f"task(s) {sorted(shared)} in more than one part")
+        tasks |= part["tasks"]
+    return {"config": {**first["config"], "tasks": list(tasks)}, "tasks": tasks,
+            "errors": [e for p in parts for e in p.get("errors", [])]}
+
+
+def load_column(spec: str) -> dict[str, Any]:
+    """A folder's results, or those of DIR+DIR+... merged (`merge_results`)."""
+    if "+" not in spec or Path(spec).is_dir():
+        return load_results(spec)
+    return merge_results([load_results(p) for p in spec.split("+")])
 
 
 def group_rates(res: dict[str, Any], long_horizon: bool | None) -> dict[str, float]:
@@ -94,7 +121,7 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    results = {Path(d).name: load_results(d) for d in args.folders}
+    results = {Path(d.split("+")[0]).name: load_column(d) for d in args.folders}
     text = comparison_markdown(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -105,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("compare", help="one table of several `sdp-drake eval` results",
                               description="One Markdown table of several `sdp-drake eval` output folders "
-                                          "(column names: the folder names).")
+                                          "(column names: the folder names). DIR+DIR+... is one evaluation run in parts "
+                                          "over disjoint tasks, named after its first folder.")
     p.add_argument("folders", nargs="+", metavar="DIR")
     p.add_argument("--out", metavar="FILE", help="also write the table to FILE")
     p.set_defaults(run=_run)

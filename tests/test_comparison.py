@@ -5,7 +5,7 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.comparison import comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p
+from sdp_drake.comparison import comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p, merge_results
 
 
 def _results(rates: dict[str, tuple[bool, list[float]]], seeds=(100, 101), episodes=4) -> dict:
@@ -77,3 +77,45 @@ def test_paired_table_counts_the_episodes_each_solves():
     assert "Paired" not in comparison_markdown({"sdp": A, "dp": B})
     b["tasks"]["two"]["episodes"].pop()
     assert "Paired" not in comparison_markdown({"sdp": a, "lcdp": b})
+
+
+def _part(res: dict, tasks: list[str]) -> dict:
+    """``res`` as if evaluated over ``tasks`` only."""
+    return {"config": {**res["config"], "tasks": tasks, "workers": 1},
+            "tasks": {t: res["tasks"][t] for t in tasks}, "errors": []}
+
+
+def test_an_evaluation_in_parts_compares_as_the_whole(tmp_path):
+    whole = _with_episodes(_results({"pick": (False, [1.0, 0.5]), "push": (False, [0.5, 0.5]),
+                                     "two": (True, [0.0, 0.5])}), [True, False] * 12)
+    whole["config"] |= {"checkpoint": "c.safetensors", "denoise_steps": 16, "tasks": ["pick", "push", "two"]}
+    other = _with_episodes(_results({"pick": (False, [0, 0]), "push": (False, [0, 0]), "two": (True, [0, 0])}),
+                           [False] * 20 + [True] * 4)
+    merged = merge_results([_part(whole, ["two"]), _part(whole, ["pick", "push"])])
+    assert episode_outcomes(merged) == episode_outcomes(whole)
+    assert group_rates(merged, None) == group_rates(whole, None)
+    for name, res in (("whole", whole), ("a", _part(whole, ["pick"])), ("b", _part(whole, ["push", "two"])),
+                      ("other", other)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps(res))
+    assert main(["compare", str(tmp_path / "whole"), str(tmp_path / "other"), "--out", str(tmp_path / "w.md")]) == 0
+    assert main(["compare", f"{tmp_path / 'a'}+{tmp_path / 'b'}", str(tmp_path / "other"),
+                 "--out", str(tmp_path / "p.md")]) == 0
+    # the same table and paired counts, the column named after the first part's folder
+    assert (tmp_path / "p.md").read_text() == (tmp_path / "w.md").read_text().replace("whole", "a")
+    assert "| other | 12 / 24 | 4 / 24 |" in (tmp_path / "p.md").read_text()
+
+
+def test_parts_of_different_evaluations_are_refused():
+    whole = _results({"pick": (False, [1.0, 0.5]), "push": (False, [0.5, 0.5])})
+    whole["config"]["checkpoint"] = "c.safetensors"
+    with pytest.raises(ValueError, match=r"task\(s\) \['pick'\] in more than one part"):
+        merge_results([_part(whole, ["pick"]), _part(whole, ["pick", "push"])])
+    other_ckpt = _part(whole, ["push"])
+    other_ckpt["config"]["checkpoint"] = "d.safetensors"
+    with pytest.raises(ValueError, match="not one evaluation"):
+        merge_results([_part(whole, ["pick"]), other_ckpt])
+    other_seeds = _part(_results({"push": (False, [0.5])}, seeds=(100,)), ["push"])
+    other_seeds["config"]["checkpoint"] = "c.safetensors"
+    with pytest.raises(ValueError, match="not one evaluation"):
+        merge_results([_part(whole, ["pick"]), other_seeds])
