@@ -264,6 +264,14 @@ done
 [ -f results/scratch_all_20k_nd16_grasp/sdp/results.json ] || sdp-drake eval --denoise-steps 16 \
   --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --tasks pick_block block_in_bin --episodes 7 --seeds $SEEDS \
   --workers 2 --no-progress --out results/scratch_all_20k_nd16_grasp/sdp
+# ... and on the other seven tasks' protocol episodes, one folder per task (each kept as it
+# ends): with the two above, all 189 at 16 steps.
+REST="push_block open_drawer close_drawer rotate_block stack_blocks block_in_drawer two_blocks_in_bin"
+for t in $REST; do
+  [ -f "results/scratch_all_20k_nd16_parts/$t/results.json" ] || sdp-drake eval --denoise-steps 16 --tasks "$t" \
+    --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --episodes 7 --seeds $SEEDS --workers 2 --no-progress \
+    --out "results/scratch_all_20k_nd16_parts/$t"
+done
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
            lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
@@ -285,12 +293,20 @@ cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 # without its 72-minute training.
 cp runs/lcdp_scratch/policy.safetensors models/checkpoints/lcdp_scratch.safetensors
 cp runs/lcdp_scratch/log.json models/checkpoints/lcdp_scratch.log.json
+# sdp's one-run from-scratch policy (training item 20), so that its evaluations need neither
+# its data nor its two hours of training.
+cp runs/sdp_scratch_all_20k/policy.safetensors models/checkpoints/sdp_scratch.safetensors
+cp runs/sdp_scratch_all_20k/log.json models/checkpoints/sdp_scratch.log.json
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 # compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
-# named NAME (compare names its columns after the folders).
+# named NAME (compare names its columns after the folders). RESULTS may be A+B+... (one
+# evaluation in parts over its tasks), which compare merges under A's name.
 compare_as() {
-  local out=$1 dir p cols=(); shift; dir=$(mktemp -d)
-  for p in "$@"; do cp -r "results/${p%%:*}" "$dir/${p#*:}"; cols+=("$dir/${p#*:}"); done
+  local out=$1 dir p src first rest cols=(); shift; dir=$(mktemp -d)
+  for p in "$@"; do
+    src=${p%%:*}; first=${src%%+*}; rest=${src#"$first"}
+    cp -r "results/$first" "$dir/${p#*:}"; cols+=("$dir/${p#*:}${rest//+/+results/}")
+  done
   sdp-drake compare "${cols[@]}" --out "$out"
 }
 compare_as results/comparison_stages10-12.md stage12/sdp:sdp_stage12 stage12/lcdp:lcdp_stage12 \
@@ -321,6 +337,9 @@ compare_as results/comparison_scratch_all_protocol_seeds103-105.md scratch_all_p
   scratch_protocol_seeds103-105/sdp:sdp_scratch stage15_protocol_seeds103-105/sdp:sdp_stage15
 compare_as results/comparison_scratch_all_20k_protocol.md scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
+compare_as results/comparison_scratch_all_20k_nd16_protocol.md \
+  "scratch_all_20k_nd16_grasp/sdp$(printf '+scratch_all_20k_nd16_parts/%s' $REST):sdp_scratch_all_20k_nd16" \
+  scratch_all_20k_protocol/sdp:sdp_scratch_all_20k stage15_protocol/sdp:sdp_stage15
 compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:sdp_scratch_yaw \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
