@@ -121,7 +121,11 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    results = {Path(d.split("+")[0]).name: load_column(d) for d in args.folders}
+    names = [Path(d if Path(d).is_dir() else d.split("+")[0]).name for d in args.folders]
+    if dup := sorted({n for n in names if names.count(n) > 1}):
+        raise ValueError(f"columns are named after their folders, and {dup} name more than one: "
+                         "copy a folder under another name")
+    results = {name: load_column(d) for name, d in zip(names, args.folders)}
     text = comparison_markdown(results)
     if args.out:
         Path(args.out).write_text(text + "\n")

@@ -40,6 +40,11 @@ def test_table_rows_and_columns(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "sdp"), str(tmp_path / "dp"), "--out", str(tmp_path / "t.md")]) == 0
     assert (tmp_path / "t.md").read_text().strip() == text.strip()
     assert main(["compare", str(tmp_path / "nothing")]) == 2
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "sdp").mkdir()
+    (tmp_path / "other" / "sdp" / "results.json").write_text(json.dumps(B))
+    # two columns of one name would overwrite each other: refused
+    assert main(["compare", str(tmp_path / "sdp"), str(tmp_path / "other" / "sdp")]) == 2
 
 
 def test_different_protocols_are_refused():
