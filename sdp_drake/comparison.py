@@ -46,11 +46,15 @@ def merge_results(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "errors": [e for p in parts for e in p.get("errors", [])]}
 
 
+def column_parts(spec: str) -> list[str]:
+    """The folders of a column: DIR, or each of DIR+DIR+... (unless that is itself a folder)."""
+    return [spec] if Path(spec).is_dir() else spec.split("+")
+
+
 def load_column(spec: str) -> dict[str, Any]:
     """A folder's results, or those of DIR+DIR+... merged (`merge_results`)."""
-    if "+" not in spec or Path(spec).is_dir():
-        return load_results(spec)
-    return merge_results([load_results(p) for p in spec.split("+")])
+    parts = column_parts(spec)
+    return load_results(parts[0]) if len(parts) == 1 else merge_results([load_results(p) for p in parts])
 
 
 def group_rates(res: dict[str, Any], long_horizon: bool | None) -> dict[str, float]:
@@ -121,7 +125,7 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    names = [Path(d if Path(d).is_dir() else d.split("+")[0]).name for d in args.folders]
+    names = [Path(column_parts(d)[0]).name for d in args.folders]
     if dup := sorted({n for n in names if names.count(n) > 1}):
         raise ValueError(f"columns are named after their folders, and {dup} name more than one: "
                          "copy a folder under another name")
