@@ -25,8 +25,9 @@ they are (median over the named blocks), at the same frames; with ``train --targ
 the first tick of the expert's "yaw" skill, that is the grasp-yaw decision: the chunk turns the
 jaws towards the block's faces, and a policy that cannot tell which of the 90-degree-symmetric
 yaws the expert chose turns them part-way (README, Results). ``--samples K`` draws K chunks per
-frame (noise seeds 0..K-1) and ``--denoise-steps`` sets the sampler's steps, to tell a sampler
-that stops between two modes from a policy that learned only their mean.
+frame (noise seeds 0..K-1) and ``--denoise-steps`` (``--sigma-range``) sets the sampler's steps
+(noise range), to tell a sampler that stops between two modes from a policy that learned only
+their mean.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ import numpy as np
 import torch
 
 from sdp_drake.actions import action_error
+from sdp_drake.cli import add_sampler_arguments
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import Episode, instructed_targets, load_episodes
 from sdp_drake.skills import SKILLS
@@ -84,7 +86,8 @@ def frames(ep: Episode) -> list[tuple[str, int]]:
 
 
 def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5, samples: int = 1,
-                     denoise_steps: int | None = None) -> dict[str, float]:
+                     denoise_steps: int | None = None,
+                     sigma_range: tuple[float, float] | None = None) -> dict[str, float]:
     """Median errors over the first ``demos`` episodes of ``data`` (and ``samples`` noise seeds
     per frame), keyed ``<tick>_<what>_<unit>``."""
     model = load_policy(checkpoint).eval()
@@ -94,7 +97,8 @@ def chunk_end_errors(checkpoint: str, data: str, demos: int, shift: int = 5, sam
         for key, t in frames(ep):
             def chunk_end(static: np.ndarray, wrist: np.ndarray, seed: int = 0) -> np.ndarray:
                 chunk, _, _ = model.predict_chunk(static, wrist, ep.proprio[t], ep.instruction,
-                                                  generator=torch.Generator().manual_seed(seed), steps=denoise_steps)
+                                                  generator=torch.Generator().manual_seed(seed), steps=denoise_steps,
+                                                  sigma_range=sigma_range)
                 return chunk[-1]
 
             expert = ep.actions[min(t + k - 1, len(ep.actions) - 1)]
@@ -129,12 +133,13 @@ def main() -> None:
     p.add_argument("--demos", type=int, default=12)
     p.add_argument("--shift", type=int, default=5, help="image shift in pixels for the sensitivity (0: skip)")
     p.add_argument("--samples", type=int, default=1, help="chunks drawn per frame, noise seeds 0..K-1")
-    p.add_argument("--denoise-steps", type=int, default=None, help="sampler steps (default: the checkpoint's)")
+    add_sampler_arguments(p)  # --denoise-steps, --sigma-range
     args = p.parse_args()
     if args.samples < 1 or (args.denoise_steps is not None and args.denoise_steps < 1):
         p.error("--samples and --denoise-steps must be >= 1")
     torch.set_num_threads(1)
-    results = {c: chunk_end_errors(c, args.data, args.demos, args.shift, args.samples, args.denoise_steps)
+    results = {c: chunk_end_errors(c, args.data, args.demos, args.shift, args.samples, args.denoise_steps,
+                                   args.sigma_range)
                for c in args.checkpoint}
     print(json.dumps(results))
 

@@ -28,6 +28,15 @@ class CliError(Exception):
     """An error caused by the user's input: printed as one line, exit status 2."""
 
 
+def add_sampler_arguments(p: argparse.ArgumentParser) -> None:
+    """--denoise-steps and --sigma-range, the diffusion sampler's settings (eval and sim)."""
+    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
+                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
+    p.add_argument("--sigma-range", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
+                   help="the sampler's noise levels, log-spaced from MAX down to MIN (default: the "
+                        "checkpoint's: 0.05 2.5, or 0.001 80 for checkpoints trained before that default)")
+
+
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sdp-drake", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)

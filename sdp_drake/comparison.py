@@ -30,9 +30,10 @@ def load_results(folder: str | Path) -> dict[str, Any]:
 def merge_results(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """One evaluation from parts run separately over disjoint tasks (for instance in two
     sessions): the parts' tasks and errors together. Every setting but the tasks and the worker
-    count must be the same, or the parts are not one protocol's."""
+    count must be the same, or the parts are not one protocol's. A setting recorded as None (its
+    default) matches one a part does not record (run before the setting existed)."""
     def settings(res: dict[str, Any]) -> dict[str, Any]:
-        return {k: v for k, v in res["config"].items() if k not in ("tasks", "workers")}
+        return {k: v for k, v in res["config"].items() if k not in ("tasks", "workers") and v is not None}
 
     first = parts[0]
     if any(settings(p) != settings(first) for p in parts[1:]):

@@ -148,6 +148,7 @@ class PolicySpec:
     threads: int = 1                # torch threads per worker
     execute_steps: int | None = None  # actions executed per chunk; None: the scenario's
     denoise_steps: int | None = None  # diffusion sampling steps per chunk; None: the checkpoint's
+    sigma_range: tuple[float, float] | None = None  # the sampler's (sigma_min, sigma_max); None: the checkpoint's
 
     @property
     def is_expert(self) -> bool:
@@ -179,12 +180,14 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
 
     use_expert = spec.is_expert if expert is None else expert
     cameras = cameras or not use_expert
-    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, spec.denoise_steps, cameras, html)
+    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, spec.denoise_steps, spec.sigma_range,
+           cameras, html)
     if key not in _LOOPS:
         scenario = run_scenario(spec.scenario, spec.execute_steps)
         if not cameras:
             scenario = scenario_with(scenario, render_cameras=False)
-        factory = expert_factory if use_expert else sdp_policy_factory(spec.checkpoint, 0, spec.threads, spec.denoise_steps)
+        factory = (expert_factory if use_expert
+                   else sdp_policy_factory(spec.checkpoint, 0, spec.threads, spec.denoise_steps, spec.sigma_range))
         _LOOPS[key] = build_closed_loop(scenario, factory, meshcat=Meshcat() if html else None)
     return _LOOPS[key]
 
@@ -557,14 +560,16 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
              chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
              video: str | None = None, html: bool = False, artifact_episodes: int = 1,
              skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
-             execute_steps: int | None = None, denoise_steps: int | None = None, progress: bool = True) -> dict:
+             execute_steps: int | None = None, denoise_steps: int | None = None,
+             sigma_range: tuple[float, float] | None = None, progress: bool = True) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``); write ``out/results.json`` and
     ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
 
     ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
     executes the first n actions of every chunk before the policy predicts again;
-    ``denoise_steps`` samples each chunk in that many diffusion steps (None: the checkpoint's).
+    ``denoise_steps`` samples each chunk in that many diffusion steps and ``sigma_range``
+    ((sigma_min, sigma_max)) over that noise range (None: the checkpoint's).
     """
     from sdp_drake.systems.scenario import executed_steps
 
@@ -581,6 +586,11 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         raise ValueError("give either --scenario or --generalization, not both")
     if denoise_steps is not None and denoise_steps < 1:
         raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
+    if sigma_range is not None:
+        from sdp_drake.policy.diffusion import check_sigma_range
+
+        check_sigma_range(*sigma_range)
+        sigma_range = (float(sigma_range[0]), float(sigma_range[1]))
     if video not in (None, "mp4", "avi"):
         raise ValueError(f"video format must be mp4 or avi, got {video!r}")
     task_list = resolve_tasks(tasks) if episodes else []
@@ -595,7 +605,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
     scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
     if force_skill_at is not None and ckpt == EXPERT:
         raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
-    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps)
+    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range)
 
     out.mkdir(parents=True, exist_ok=True)
     art_dir = out / "episodes"
@@ -630,7 +640,7 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
         "force_skill_at": force_skill_at, "execute_steps": executed_steps(scenario_run),
-        "denoise_steps": denoise_steps,
+        "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
@@ -713,7 +723,8 @@ def results_markdown(res: dict) -> str:
              f"{cfg['generalization']}; scenario: {cfg['scenario'] or 'default'}"
              f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}"
              f"{'; ' + str(cfg['execute_steps']) + ' actions executed per chunk' if cfg.get('execute_steps') else ''}"
-             f"{'; ' + str(cfg['denoise_steps']) + ' denoising steps per chunk' if cfg.get('denoise_steps') else ''}.",
+             f"{'; ' + str(cfg['denoise_steps']) + ' denoising steps per chunk' if cfg.get('denoise_steps') else ''}"
+             f"{'; sampler sigmas %g to %g' % tuple(cfg['sigma_range']) if cfg.get('sigma_range') else ''}.",
              ""]
     if res["tasks"]:
         lines += ["## Success rate (%), mean ± std over seeds", ""]
@@ -772,7 +783,7 @@ def _run_cli(args: argparse.Namespace) -> int:
                        timeline=args.timeline, video=args.video, html=args.html,
                        artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
-                       denoise_steps=args.denoise_steps,
+                       denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
                        progress=not args.no_progress)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
@@ -781,6 +792,8 @@ def _run_cli(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
+    from sdp_drake.cli import add_sampler_arguments
+
     p = subparsers.add_parser(
         "eval", help="evaluate a policy checkpoint (or the expert) in closed loop",
         description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
@@ -810,7 +823,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
     p.add_argument("--execute-steps", type=int, default=None, metavar="N",
                    help="execute the first N actions of each chunk, then predict again (default: all)")
-    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
-                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
+    add_sampler_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_cli)

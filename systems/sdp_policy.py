@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from pydrake.systems.framework import Context
 
+from sdp_drake.policy.diffusion import check_sigma_range
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.model import SdpModel
@@ -40,13 +41,17 @@ class SdpPolicy(ChunkedPolicySystem):
     the diffusion sampler reproducible (one torch generator per system). ``threads`` is torch's
     thread count during inference: 1 by default, since the simulation already keeps one core
     busy and two threads on two shared cores measured 3x slower (benchmarks/policy_latency.py).
+    ``denoise_steps`` and ``sigma_range`` ((sigma_min, sigma_max)) replace the checkpoint's
+    sampler settings (None: keep them).
     """
 
     def __init__(self, checkpoint: str | Path | SdpModel, chunk_size: int, period: float,
                  image_size: tuple[int, int] = (128, 128), seed: int = 0, threads: int | None = 1,
-                 denoise_steps: int | None = None):
+                 denoise_steps: int | None = None, sigma_range: tuple[float, float] | None = None):
         if denoise_steps is not None and denoise_steps < 1:
             raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
+        if sigma_range is not None:
+            check_sigma_range(*sigma_range)
         model = checkpoint if isinstance(checkpoint, SdpModel) else load_policy(checkpoint)
         self.model = model
         self.checkpoint = None if isinstance(checkpoint, SdpModel) else Path(checkpoint)
@@ -57,6 +62,7 @@ class SdpPolicy(ChunkedPolicySystem):
         self._generator = torch.Generator().manual_seed(self._seed)
         self._threads = threads
         self.denoise_steps = denoise_steps  # None: the checkpoint's num_denoise_steps
+        self.sigma_range = None if sigma_range is None else tuple(sigma_range)
         self.inference_times: list[float] = []
 
     @property
@@ -86,7 +92,7 @@ class SdpPolicy(ChunkedPolicySystem):
             actions, skill, scores = self.model.predict_chunk(
                 static, wrist, proprio, self.read_instruction(context),
                 skill_override=override if override >= 0 and self.model.router is not None else None,
-                generator=self._generator, steps=self.denoise_steps)
+                generator=self._generator, steps=self.denoise_steps, sigma_range=self.sigma_range)
         self.inference_times.append(time.perf_counter() - start)
         skills = np.full(self.chunk_size, float(skill))
         return np.asarray(actions, float), skills, np.asarray(scores, float)
@@ -109,11 +115,11 @@ def _check_layout(model: SdpModel, chunk_size: int, origin: Path | None) -> None
 
 
 def sdp_policy_factory(checkpoint: str | Path | SdpModel, seed: int = 0, threads: int | None = 1,
-                       denoise_steps: int | None = None):
+                       denoise_steps: int | None = None, sigma_range: tuple[float, float] | None = None):
     """A ``policy_factory`` for :func:`sdp_drake.systems.rollout.build_closed_loop`."""
     def factory(station):
         sc = station.scenario
         static = sc.cameras[[c.name for c in sc.cameras].index("static")]
         return SdpPolicy(checkpoint, sc.chunk_size, sc.policy_period, (static.width, static.height), seed, threads,
-                         denoise_steps)
+                         denoise_steps, sigma_range)
     return factory

@@ -36,6 +36,10 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError("--instruction is empty")
     if args.denoise_steps is not None and args.denoise_steps < 1:
         raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
+    if args.sigma_range is not None:
+        from sdp_drake.policy.diffusion import check_sigma_range
+
+        check_sigma_range(*args.sigma_range)
 
     from pydrake.geometry import Meshcat
 
@@ -60,7 +64,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.meshcat:
         print(f"Meshcat: {meshcat.web_url()}")
     factory = (expert_factory if checkpoint == "expert"
-               else sdp_policy_factory(checkpoint, seed=args.seed, denoise_steps=args.denoise_steps))
+               else sdp_policy_factory(checkpoint, seed=args.seed, denoise_steps=args.denoise_steps,
+                                    sigma_range=args.sigma_range))
     scenario = load_scenario()
     if args.execute_steps is not None:  # out of range: a ScenarioError, a one-line CLI error
         scenario = scenario_with(scenario, execute_steps=args.execute_steps)
@@ -82,6 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
                "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
                "execute_steps": executed_steps(scenario), "denoise_steps": args.denoise_steps,
+               "sigma_range": args.sigma_range,
                "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
                           for a, b, s in segments]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -120,6 +126,8 @@ def resolve_checkpoint(value: str | None) -> Path | str:
 
 
 def register(subparsers: Any) -> None:
+    from sdp_drake.cli import add_sampler_arguments
+
     p = subparsers.add_parser("sim", help="simulate one instruction with a policy in the station",
                               description="Simulate one instruction in closed loop and report what the policy did.")
     p.add_argument("--instruction", required=True, help='e.g. "put the red block in the bin"')
@@ -131,7 +139,6 @@ def register(subparsers: Any) -> None:
                    help="seconds of simulated time at most (default: the task's limit; 30 s for other instructions)")
     p.add_argument("--execute-steps", type=int, default=None, metavar="N",
                    help="execute the first N actions of each chunk, then predict again (default: all)")
-    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
-                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
+    add_sampler_arguments(p)
     p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
     p.set_defaults(run=_run)

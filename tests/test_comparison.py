@@ -124,3 +124,11 @@ def test_parts_of_different_evaluations_are_refused():
     other_seeds["config"]["checkpoint"] = "c.safetensors"
     with pytest.raises(ValueError, match="not one evaluation"):
         merge_results([_part(whole, ["pick"]), other_seeds])
+    # a sampler range given differs from the checkpoint's; a setting recorded as None (its
+    # default) is the same as one an older part does not record
+    ranged = _part(whole, ["push"])
+    ranged["config"]["sigma_range"] = [0.05, 2.5]
+    with pytest.raises(ValueError, match="not one evaluation"):
+        merge_results([_part(whole, ["pick"]), ranged])
+    ranged["config"]["sigma_range"] = None
+    assert set(merge_results([_part(whole, ["pick"]), ranged])["tasks"]) == {"pick", "push"}

@@ -118,6 +118,8 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
     # --denoise-steps reaches the policy of the workers' loops (and keys them: the default one is another)
     assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint), denoise_steps=2)).policy.denoise_steps == 2
     assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint))).policy.denoise_steps is None
+    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint), sigma_range=(0.1, 1.0))).policy.sigma_range == (0.1, 1.0)
+    assert res["config"]["sigma_range"] is None
     (episode,) = res["tasks"]["pick_block"]["episodes"]
     assert episode["ticks"] == 15 and not episode["success"]
     import cv2
@@ -151,6 +153,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "learned policy"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--execute-steps", "11"], "execute_steps must be in"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--denoise-steps", "0"], "denoise_steps must be >= 1"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--sigma-range", "2.5", "0.05"], "0 < sigma_min < sigma_max"),
     ]
     for extra, message in cases:
         argv = ["eval", "--episodes", "1", "--no-progress"] + extra

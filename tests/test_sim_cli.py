@@ -29,11 +29,12 @@ def test_sim_with_an_unknown_instruction_says_so(tmp_path, capsys):
 
     ckpt = save_policy(SdpModel(make_config("tiny", "sdp"), 8), tmp_path / "tiny.safetensors")
     code = main(["sim", "--instruction", "juggle the blocks", "--checkpoint", str(ckpt),
-                 "--time-limit", "0.5", "--denoise-steps", "2", "--out", str(tmp_path / "sim")])
+                 "--time-limit", "0.5", "--denoise-steps", "2", "--sigma-range", "0.1", "1", "--out", str(tmp_path / "sim")])
     assert code == 0
     assert "outside the trained instructions" in capsys.readouterr().out
     assert (tmp_path / "sim" / "skill_timeline.png").is_file()
-    assert json.loads((tmp_path / "sim" / "summary.json").read_text())["denoise_steps"] == 2
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
+    assert summary["denoise_steps"] == 2 and summary["sigma_range"] == [0.1, 1.0]
     assert main(["sim", "--instruction", "open the drawer", "--checkpoint", str(ckpt), "--denoise-steps", "0",
                  "--out", str(tmp_path / "zero")]) == 2
     assert "--denoise-steps must be >= 1" in capsys.readouterr().err

@@ -19,6 +19,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from .diffusion import check_sigma_range
+
 VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
 ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
@@ -75,6 +77,17 @@ class PolicyConfig:
     train_sigma_loc: float | None = None  # None: ln(sigma_data)
     train_sigma_scale: float = 0.5
     num_denoise_steps: int = 4  # N_d
+    # The sampler's schedule: N_d sigmas log-spaced from sampling_sigma_max down to
+    # sampling_sigma_min, then 0. Training's noise levels (log-logistic around sigma_data, scale
+    # 0.5) put 98% of them in [0.07, 3.5]; sigma_min/sigma_max above only truncate them. Starting
+    # at 80 (the MoDE/BESO default) spends one of four steps where the denoiser was never trained
+    # and leaves three for the rest; 2.5 is 5 sigma_data, where noise of that size already hides
+    # the data (the prior N(0, 2.5^2) is off by 2% in std). On a two-mode mixture in the actions'
+    # range, 4 steps over [0.05, 2.5] keep the modes apart as 16 over [0.001, 80] do
+    # (tests/policy/test_diffusion.py). Checkpoints from before these fields sample over
+    # [sigma_min, sigma_max], as they did when they were evaluated (from_dict).
+    sampling_sigma_min: float = 0.05
+    sampling_sigma_max: float = 2.5
     # --- losses
     orth_gamma: float = 0.01
     # "cos": the paper's mean of pairwise cosines, which antipodal groups of prompts minimise
@@ -223,6 +236,7 @@ class PolicyConfig:
             raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
         if len(self.camera_keys) != 2:
             raise ValueError("camera_keys must name exactly two cameras: static, wrist")
+        check_sigma_range(self.sampling_sigma_min, self.sampling_sigma_max)
         return self
 
     # ------------------------------------------------------------------ (de)serialisation
@@ -234,6 +248,8 @@ class PolicyConfig:
         names = {f.name: f for f in dataclasses.fields(cls)}
         # checkpoints from before a field existed were trained with its then-only behaviour
         d = {**_FIELDS_ADDED_LATER, **d}
+        d.setdefault("sampling_sigma_min", d.get("sigma_min", cls.sigma_min))
+        d.setdefault("sampling_sigma_max", d.get("sigma_max", cls.sigma_max))
         unknown = set(d) - set(names)
         if unknown:
             raise ValueError(f"unknown config fields: {sorted(unknown)}")

@@ -47,10 +47,17 @@ def sample_training_sigmas(
     return (loc + scale * torch.logit(u)).exp()
 
 
+def check_sigma_range(sigma_min: float, sigma_max: float) -> None:
+    """ValueError unless 0 < sigma_min < sigma_max (a sampler's schedule)."""
+    if not 0 < sigma_min < sigma_max:
+        raise ValueError(f"the sampler's sigmas need 0 < sigma_min < sigma_max, got {sigma_min} and {sigma_max}")
+
+
 def exponential_sigmas(steps: int, sigma_min: float, sigma_max: float) -> torch.Tensor:
     """``steps`` log-linearly spaced sigmas from sigma_max to sigma_min, then a final 0."""
     if steps < 1:  # 0 would return [0]: a "sample" that is the initial noise itself
         raise ValueError(f"denoise_steps must be >= 1, got {steps}")
+    check_sigma_range(sigma_min, sigma_max)
     s = torch.exp(torch.linspace(math.log(sigma_max), math.log(sigma_min), steps, dtype=torch.float64))
     return torch.cat([s, s.new_zeros(1)]).float()
 

@@ -260,10 +260,13 @@ class SdpModel(nn.Module):
         skill_override: torch.Tensor | None = None,
         generator: torch.Generator | None = None,
         steps: int | None = None,
+        sigma_range: tuple[float, float] | None = None,
     ) -> tuple[torch.Tensor, RouterOutput | None]:
-        """Normalised action chunks (B, k, A) and the router's decision."""
+        """Normalised action chunks (B, k, A) and the router's decision. ``sigma_range``
+        (sigma_min, sigma_max) replaces the config's sampling range (None: keep it)."""
         steps = self.cfg.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
-        sigmas = exponential_sigmas(steps, self.cfg.sigma_min, self.cfg.sigma_max)
+        lo, hi = sigma_range or (self.cfg.sampling_sigma_min, self.cfg.sampling_sigma_max)
+        sigmas = exponential_sigmas(steps, lo, hi)
         cond = self.encode(static, wrist, proprio, instructions, skill_override)
         shape = (static.shape[0], self.chunk_size, self.action_dim)
         x = sample_ddim(lambda x_, s_: self.denoise(x_, s_, cond), shape, sigmas, generator=generator,
@@ -300,9 +303,10 @@ class SdpModel(nn.Module):
         skill_override: int | None = None,
         generator: torch.Generator | None = None,
         steps: int | None = None,
+        sigma_range: tuple[float, float] | None = None,
     ) -> tuple[np.ndarray, int, np.ndarray]:
         """One action chunk for one observation, sampled in ``steps`` denoising steps (None:
-        the config's ``num_denoise_steps``).
+        the config's ``num_denoise_steps``) over ``sigma_range`` (see :meth:`sample`).
 
         Returns (actions (k, 7) float32 in the data's units, chosen skill index, the router's
         8 softmax scores). Variants without a router return skill -1 and all-zero scores.
@@ -318,7 +322,7 @@ class SdpModel(nn.Module):
             if self.router is None:
                 raise ValueError(f"variant {self.variant!r} has no skills to override")
             forced = torch.tensor([int(skill_override)], device=dev)
-        x, routed = self.sample(static, wrist, prop_t, [instruction], forced, generator, steps)
+        x, routed = self.sample(static, wrist, prop_t, [instruction], forced, generator, steps, sigma_range)
         actions = x[0].clamp(-1.0, 1.0) * self.action_scale + self.action_offset
         if routed is None:
             return actions.cpu().numpy(), -1, np.zeros(len(SKILLS), dtype=np.float32)

@@ -58,6 +58,51 @@ def test_sampler_error_shrinks_with_steps() -> None:
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
 
 
+# A two-mode action distribution inside the normalised actions' range [-1, 1] (sigma_data 0.5).
+NARROW_MEANS = torch.tensor([-0.6, 0.6], dtype=torch.float64)
+NARROW_STD = 0.05
+
+
+def narrow_gmm_denoiser(x: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+    """Exact E[x0 | x] for the mixture 0.3 N(-0.6, 0.05^2) + 0.7 N(0.6, 0.05^2), x of shape (B, 1)."""
+    var = NARROW_STD**2 + sigma.view(-1, 1, 1).double() ** 2
+    xd = x.double().unsqueeze(-1)
+    r = torch.softmax(torch.log(WEIGHTS.double()) - 0.5 * (xd - NARROW_MEANS) ** 2 / var, -1)
+    return (r * (NARROW_MEANS + NARROW_STD**2 / var * (xd - NARROW_MEANS))).sum(-1).to(x.dtype)
+
+
+def test_default_four_step_range_keeps_modes_apart_like_sixteen_legacy_steps() -> None:
+    """The config's sampling range (PolicyConfig.sampling_sigma_*): 4 steps over [0.05, 2.5]
+    land on the modes with their weights, as 16 over the training range [0.001, 80] do, where 4
+    over [0.001, 80] blend them (half their first step's noise is ignored by the denoiser) and
+    starve the smaller mode."""
+    from sdp_drake.policy.config import PolicyConfig
+
+    cfg = PolicyConfig()
+
+    def sample(steps: int, lo: float, hi: float) -> tuple[float, float]:
+        g = torch.Generator().manual_seed(0)
+        x = sample_ddim(narrow_gmm_denoiser, (20000, 1), exponential_sigmas(steps, lo, hi), generator=g).flatten()
+        return float((x.abs() < 0.3).float().mean()), float((x < 0).float().mean())  # between, left share
+
+    between, left = sample(4, cfg.sampling_sigma_min, cfg.sampling_sigma_max)
+    assert between < 0.01 and abs(left - 0.3) < 0.02, (between, left)
+    between16, left16 = sample(16, cfg.sigma_min, cfg.sigma_max)
+    assert between16 < 0.01 and abs(left16 - 0.3) < 0.03, (between16, left16)
+    between4, left4 = sample(4, cfg.sigma_min, cfg.sigma_max)
+    assert between4 > 0.1 and left4 < 0.2, (between4, left4)
+
+
+def test_sigma_range_is_checked() -> None:
+    from sdp_drake.policy.diffusion import check_sigma_range
+
+    for lo, hi in ((2.5, 0.05), (0.0, 2.5), (1.0, 1.0)):
+        with pytest.raises(ValueError, match="0 < sigma_min < sigma_max"):
+            exponential_sigmas(4, lo, hi)
+        with pytest.raises(ValueError, match="0 < sigma_min < sigma_max"):
+            check_sigma_range(lo, hi)
+
+
 def test_exponential_schedule() -> None:
     s = exponential_sigmas(4, 0.001, 80.0)
     assert s.shape == (5,) and s[-1] == 0

@@ -70,6 +70,32 @@ def test_sample_steps_zero_fails_instead_of_meaning_the_default() -> None:
         model.sample(img, img, torch.zeros(1, 8), ["a"], steps=0)
 
 
+def test_sampling_range_new_default_legacy_checkpoints_and_override(monkeypatch) -> None:
+    """New configs sample over [0.05, 2.5]; a config saved before the sampling fields existed
+    keeps sampling over its training range (as when it was evaluated); ``sigma_range`` replaces
+    either. Checked on the sigmas the model hands its sampler."""
+    import sdp_drake.policy.model as model_module
+    from sdp_drake.policy.config import PolicyConfig
+
+    seen = []
+
+    def spy(denoiser, shape, sigmas, **kwargs):
+        seen.append([round(float(s), 4) for s in sigmas])
+        return torch.zeros(shape)
+
+    monkeypatch.setattr(model_module, "sample_ddim", spy)
+    img = torch.randint(0, 255, (1, 3, 32, 32), dtype=torch.uint8)
+    new = make_config("tiny", "sdp")
+    old = {k: v for k, v in new.to_dict().items() if not k.startswith("sampling_sigma")}
+    for cfg, sigma_range in ((new, None), (PolicyConfig.from_dict(old), None), (new, (0.1, 1.0))):
+        SdpModel(cfg, proprio_dim=8).eval().sample(img, img, torch.zeros(1, 8), ["a"], steps=3,
+                                                    sigma_range=sigma_range)
+    assert seen == [[2.5, 0.3536, 0.05, 0.0], [80.0, 0.2828, 0.001, 0.0], [1.0, 0.3162, 0.1, 0.0]]
+    assert PolicyConfig.from_dict(new.to_dict()) == new
+    with pytest.raises(ValueError, match="0 < sigma_min < sigma_max"):
+        make_config("tiny", "sdp", sampling_sigma_min=3.0)
+
+
 def test_paper_preset_forward() -> None:
     cfg = make_config("paper", "sdp")
     assert cfg.dit_blocks == 12 and cfg.image_size == 224
