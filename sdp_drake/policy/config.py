@@ -79,13 +79,13 @@ class PolicyConfig:
     num_denoise_steps: int = 4  # N_d
     # The sampler's schedule: N_d sigmas log-spaced from sampling_sigma_max down to
     # sampling_sigma_min, then 0. Training's noise levels (log-logistic around sigma_data, scale
-    # 0.5) put 98% of them in [0.07, 3.5]; sigma_min/sigma_max above only truncate them. Starting
-    # at 80 (the MoDE/BESO default) spends one of four steps where the denoiser was never trained
-    # and leaves three for the rest; 2.5 is 5 sigma_data, where noise of that size already hides
-    # the data (the prior N(0, 2.5^2) is off by 2% in std). On a two-mode mixture in the actions'
-    # range, 4 steps over [0.05, 2.5] keep the modes apart as 16 over [0.001, 80] do
-    # (tests/policy/test_diffusion.py). Checkpoints from before these fields sample over
-    # [sigma_min, sigma_max], as they did when they were evaluated (from_dict).
+    # 0.5) put 98% of them in [0.05, 5]; sigma_min/sigma_max above only truncate them. Four
+    # steps from 80 to 0.001 (the MoDE/BESO range) spend the first where the denoiser hardly
+    # trained and the last where its output hardly counts (c_skip = 0.999996). 2.5 is 5
+    # sigma_data: noise that size already hides the data (the prior N(0, 2.5^2) is 2% off in
+    # std). On a two-mode mixture in the actions' range, 4 steps over [0.05, 2.5] keep the modes
+    # and their weights as 16 over [0.001, 80] do (tests/policy/test_diffusion.py). Checkpoints
+    # from before these fields sample over [sigma_min, sigma_max], as when they were evaluated.
     sampling_sigma_min: float = 0.05
     sampling_sigma_max: float = 2.5
     # --- losses

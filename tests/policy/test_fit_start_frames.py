@@ -11,7 +11,11 @@ from sdp_drake.policy.train import train
 
 
 def test_training_on_first_frames_fits_them(demo_file: Path, tmp_path: Path, capsys, monkeypatch, load_script) -> None:
-    train([demo_file], tmp_path / "run", variant="lcdp", preset="tiny", steps=2, progress=False)
+    # An untrained denoiser returns its input, so a sample keeps the noise of the sampler's last
+    # level: 0.05 (normalised) over the default range, spreading the chunk ends by itself; over
+    # [0.001, 80] almost none, so both demonstrations get one chunk before the fit.
+    train([demo_file], tmp_path / "run", variant="lcdp", preset="tiny", steps=2, progress=False,
+          overrides={"sampling_sigma_min": 0.001, "sampling_sigma_max": 80.0})
     script = load_script("fit_start_frames")
     checkpoint = tmp_path / "run" / "policy.safetensors"
     before = checkpoint.read_bytes()
