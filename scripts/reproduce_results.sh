@@ -277,6 +277,10 @@ done
 [ -f results/scratch_all_20k_sigma_protocol/sdp/results.json ] || sdp-drake eval --sigma-range 0.05 2.5 \
   --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --tasks all --episodes 7 --seeds $SEEDS --workers 2 \
   --no-progress --out results/scratch_all_20k_sigma_protocol/sdp
+# ... and the shipped stage 15 (which keeps its old range by default) over the new one.
+[ -f results/stage15_sigma_protocol/sdp/results.json ] || sdp-drake eval --sigma-range 0.05 2.5 \
+  --checkpoint runs/sdp_wide/policy.safetensors --tasks all --episodes 7 --seeds $SEEDS --workers 2 \
+  --no-progress --out results/stage15_sigma_protocol/sdp
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
            lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
@@ -348,6 +352,8 @@ compare_as results/comparison_scratch_all_20k_nd16_protocol.md \
 compare_as results/comparison_scratch_all_20k_sigma_protocol.md scratch_all_20k_sigma_protocol/sdp:sdp_scratch_all_20k_sigma \
   scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
   "scratch_all_20k_nd16_grasp/sdp$(printf '+scratch_all_20k_nd16_parts/%s' $REST):sdp_scratch_all_20k_nd16"
+compare_as results/comparison_stage15_sigma_protocol.md stage15_sigma_protocol/sdp:sdp_stage15_sigma \
+  stage15_protocol/sdp:sdp_stage15
 compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:sdp_scratch_yaw \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
