@@ -346,12 +346,11 @@ compare_as results/comparison_scratch_all_protocol_seeds103-105.md scratch_all_p
   scratch_protocol_seeds103-105/sdp:sdp_scratch stage15_protocol_seeds103-105/sdp:sdp_stage15
 compare_as results/comparison_scratch_all_20k_protocol.md scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
-compare_as results/comparison_scratch_all_20k_nd16_protocol.md \
-  "scratch_all_20k_nd16_grasp/sdp$(printf '+scratch_all_20k_nd16_parts/%s' $REST):sdp_scratch_all_20k_nd16" \
+ND16="scratch_all_20k_nd16_grasp/sdp$(printf '+scratch_all_20k_nd16_parts/%s' $REST):sdp_scratch_all_20k_nd16"  # all 189
+compare_as results/comparison_scratch_all_20k_nd16_protocol.md "$ND16" \
   scratch_all_20k_protocol/sdp:sdp_scratch_all_20k stage15_protocol/sdp:sdp_stage15
 compare_as results/comparison_scratch_all_20k_sigma_protocol.md scratch_all_20k_sigma_protocol/sdp:sdp_scratch_all_20k_sigma \
-  scratch_all_20k_protocol/sdp:sdp_scratch_all_20k \
-  "scratch_all_20k_nd16_grasp/sdp$(printf '+scratch_all_20k_nd16_parts/%s' $REST):sdp_scratch_all_20k_nd16"
+  scratch_all_20k_protocol/sdp:sdp_scratch_all_20k "$ND16"
 compare_as results/comparison_stage15_sigma_protocol.md stage15_sigma_protocol/sdp:sdp_stage15_sigma \
   stage15_protocol/sdp:sdp_stage15
 compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:sdp_scratch_yaw \

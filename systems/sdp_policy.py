@@ -14,8 +14,8 @@ import numpy as np
 import torch
 from pydrake.systems.framework import Context
 
-from sdp_drake.policy.diffusion import check_sigma_range
 from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.diffusion import check_sigma_range
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.systems.policy_system import ChunkedPolicySystem

@@ -74,8 +74,7 @@ def narrow_gmm_denoiser(x: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 def test_default_four_step_range_keeps_modes_apart_like_sixteen_legacy_steps() -> None:
     """The config's sampling range (PolicyConfig.sampling_sigma_*): 4 steps over [0.05, 2.5]
     land on the modes with their weights, as 16 over the training range [0.001, 80] do, where 4
-    over [0.001, 80] blend them (half their first step's noise is ignored by the denoiser) and
-    starve the smaller mode."""
+    over [0.001, 80] blend them and starve the smaller mode."""
     from sdp_drake.policy.config import PolicyConfig
 
     cfg = PolicyConfig()
