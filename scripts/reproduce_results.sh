@@ -41,6 +41,11 @@ EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
 VARIANTS="sdp lcdp dp"
+# The sampler's own noise range (sampling_sigma_min/max) came after all but the last of the
+# runs below: those were sampled over their training range, 0.001 to 80, when evaluated. Their
+# fresh starts record that range (runs started with --init inherit it); training never reads
+# the two fields, so the weights are the same with or without them.
+LEGACY_SAMPLER="--set sampling_sigma_min=0.001 --set sampling_sigma_max=80"
 export OMP_NUM_THREADS=1  # one core per training process: the variants train side by side
 
 mkdir -p data runs results logs
@@ -59,8 +64,9 @@ done
 for v in $VARIANTS; do
   if [ -f "runs/$v/train_state.pt" ]; then resume=--resume; else resume=; fi
   [ "$v" = sdp ] && [ -z "$resume" ] && unsupervised="--set skill_label_weight=0 --set orth_form=cos" || unsupervised=
+  [ -z "$resume" ] && legacy=$LEGACY_SAMPLER || legacy=
   sdp-drake train --data data/*.hdf5 --variant "$v" --out "runs/$v" --steps "$STEPS" --seed 0 \
-    --fp16-export --no-progress $resume $unsupervised > "logs/train_$v.log" 2>&1 &
+    --fp16-export --no-progress $resume $unsupervised $legacy > "logs/train_$v.log" 2>&1 &
 done
 wait
 
@@ -199,7 +205,7 @@ sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --varian
 SCRATCH_RECIPE="--aux-blocks --instructed-target --set keypoints=8 --set aug_shift=0 --set aug_proprio=0.05
   --set start_weight=3 --set aux_condition=true"
 for v in sdp lcdp; do
-  if [ -f "runs/${v}_scratch/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE"; fi
+  if [ -f "runs/${v}_scratch/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE $LEGACY_SAMPLER"; fi
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 --variant "$v" --out "runs/${v}_scratch" --steps 15000 \
     --seed 12 --threads 2 --fp16-export --no-progress $start > "logs/train_${v}_scratch.log" 2>&1
 done
@@ -216,9 +222,11 @@ done
 # bar again, on the shipped checkpoint's data in one run; 15,000 steps (training item 19), then
 # 20,000 (item 20, the cosine schedule stretched with them: the longest that fits two hours),
 # then 15,000 with the named blocks' yaw in the instructed target (item 21). Each entry is
-# run:steps:extra options.
+# run:steps:extra options. Item 19 was trained again with the code that gave the sampler its
+# range (session 22; the first run's weights were lost with a machine), and samples over it.
 for run in sdp_scratch_all:15000: sdp_scratch_all_20k:20000: sdp_scratch_yaw:15000:--target-yaw; do
   IFS=: read -r name steps extra <<< "$run"
+  [ "$name" = sdp_scratch_all ] || extra="$extra $LEGACY_SAMPLER"
   if [ -f "runs/$name/train_state.pt" ]; then start="--resume"; else start="$SCRATCH_RECIPE $extra"; fi
   sdp-drake train --data $TRAIN_DATA data/mid14/*.hdf5 data/wide/*/*.hdf5 --variant sdp --out "runs/$name" \
     --steps "$steps" --seed 14 --threads 2 --fp16-export --no-progress $start > "logs/train_$name.log" 2>&1
@@ -250,14 +258,17 @@ for stage in sdp_tg:stage12 sdp_mid:stage13 sdp_mid14:stage14; do
 done
 
 # Stages 14 and 15, dp, the from-scratch runs and their wide fine-tunes on the protocol's 3 seeds
-# with 7 episodes per task and seed (21 per task); all but dp also on 3 other seeds.
+# with 7 episodes per task and seed (21 per task); all but dp also on 3 other seeds. Item 19's
+# first run was evaluated over the range it trained on, so its retrained weights are given it.
+ITEM19_RANGE="--sigma-range 0.001 80"
 for run in sdp_mid14:stage14_protocol/sdp dp:dp_protocol/dp sdp_scratch:scratch_protocol/sdp \
            lcdp_scratch:scratch_protocol/lcdp sdp_wide:stage15_protocol/sdp \
            sdp_scratch_wide:scratch_wide_protocol/sdp lcdp_scratch_wide:scratch_wide_protocol/lcdp \
            sdp_scratch_all:scratch_all_protocol/sdp sdp_scratch_all_20k:scratch_all_20k_protocol/sdp \
            sdp_scratch_yaw:scratch_yaw_protocol/sdp; do
+  [ "${run%%:*}" = sdp_scratch_all ] && range=$ITEM19_RANGE || range=
   [ -f "results/${run#*:}/results.json" ] || sdp-drake eval --checkpoint "runs/${run%%:*}/policy.safetensors" \
-    --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress --out "results/${run#*:}"
+    --tasks all --episodes 7 --seeds $SEEDS --workers 2 --no-progress $range --out "results/${run#*:}"
   cp "runs/${run%%:*}/log.json" "results/${run#*:}/train_log.json"  # the training's log beside its results
 done
 # Item 20 sampled in 16 denoising steps instead of 4, on the protocol's episodes of the main job's two tasks.
@@ -277,6 +288,24 @@ done
 [ -f results/scratch_all_20k_sigma_protocol/sdp/results.json ] || sdp-drake eval --sigma-range 0.05 2.5 \
   --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --tasks all --episodes 7 --seeds $SEEDS --workers 2 \
   --no-progress --out results/scratch_all_20k_sigma_protocol/sdp
+# Item 19 trained again (session 22), over its config's range (today's default), on the
+# protocol's 189 episodes and on the 189 of seeds 103-105.
+for seeds in "$SEEDS": "103 104 105":_seeds103-105; do
+  out="results/scratch_all_v2_protocol${seeds#*:}/sdp"
+  [ -f "$out/results.json" ] || sdp-drake eval --checkpoint runs/sdp_scratch_all/policy.safetensors --tasks all \
+    --episodes 7 --seeds ${seeds%%:*} --workers 2 --no-progress --out "$out"
+done
+cp runs/sdp_scratch_all/log.json results/scratch_all_v2_protocol/sdp/train_log.json
+# ... and in the main job with seeds 0-3 (sim exits 1 when the task fails; a crash leaves no
+# summary.json to copy and stops the script).
+for s in 0 1 2 3; do
+  out="results/scratch_all_v2_main_job/seed_$s"
+  [ -f "$out/summary.json" ] && continue
+  rm -rf "logs/sim_v2_$s"; mkdir -p "$out"
+  sdp-drake sim --instruction "put the red block in the bin" --checkpoint runs/sdp_scratch_all/policy.safetensors \
+    --seed "$s" --out "logs/sim_v2_$s" > "logs/sim_v2_$s.log" 2>&1 || true
+  cp "logs/sim_v2_$s/summary.json" "logs/sim_v2_$s/skill_timeline.png" "$out/"
+done
 # ... and the shipped stage 15 (which keeps its old range by default) over the new one.
 [ -f results/stage15_sigma_protocol/sdp/results.json ] || sdp-drake eval --sigma-range 0.05 2.5 \
   --checkpoint runs/sdp_wide/policy.safetensors --tasks all --episodes 7 --seeds $SEEDS --workers 2 \
@@ -284,8 +313,9 @@ done
 for run in sdp_wide:stage15 sdp_mid14:stage14 sdp_scratch:scratch lcdp_scratch:scratch sdp_scratch_wide:scratch_wide \
            lcdp_scratch_wide:scratch_wide sdp_scratch_all:scratch_all; do
   out="results/${run#*:}_protocol_seeds103-105/${run%%_*}"  # .../sdp or .../lcdp
+  [ "${run%%:*}" = sdp_scratch_all ] && range=$ITEM19_RANGE || range=
   [ -f "$out/results.json" ] || sdp-drake eval --tasks all --episodes 7 --checkpoint "runs/${run%%:*}/policy.safetensors" \
-    --seeds 103 104 105 --workers 2 --no-progress --out "$out"
+    --seeds 103 104 105 --workers 2 --no-progress $range --out "$out"
 done
 # Stage 15 with two distractors and with an unseen object, on 4 block tasks.
 for g in unseen distractors; do
@@ -302,10 +332,10 @@ cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 # without its 72-minute training.
 cp runs/lcdp_scratch/policy.safetensors models/checkpoints/lcdp_scratch.safetensors
 cp runs/lcdp_scratch/log.json models/checkpoints/lcdp_scratch.log.json
-# sdp's one-run from-scratch policy (training item 20), so that its evaluations need neither
-# its data nor its two hours of training.
-cp runs/sdp_scratch_all_20k/policy.safetensors models/checkpoints/sdp_scratch.safetensors
-cp runs/sdp_scratch_all_20k/log.json models/checkpoints/sdp_scratch.log.json
+# sdp's one-run from-scratch policy (training item 19, trained again in session 22), so that its
+# evaluations need neither its data nor its hour and three quarters of training.
+cp runs/sdp_scratch_all/policy.safetensors models/checkpoints/sdp_scratch.safetensors
+cp runs/sdp_scratch_all/log.json models/checkpoints/sdp_scratch.log.json
 sdp-drake compare results/sdp results/lcdp results/dp --out results/comparison.md
 # compare_as OUT RESULTS:NAME...: sdp-drake compare on copies of the results folders, each
 # named NAME (compare names its columns after the folders). RESULTS may be A+B+... (one
@@ -353,6 +383,12 @@ compare_as results/comparison_scratch_all_20k_sigma_protocol.md scratch_all_20k_
   scratch_all_20k_protocol/sdp:sdp_scratch_all_20k "$ND16"
 compare_as results/comparison_stage15_sigma_protocol.md stage15_sigma_protocol/sdp:sdp_stage15_sigma \
   stage15_protocol/sdp:sdp_stage15
+compare_as results/comparison_scratch_all_v2_protocol.md scratch_all_v2_protocol/sdp:sdp_scratch_all_v2 \
+  scratch_all_protocol/sdp:sdp_scratch_all scratch_all_20k_sigma_protocol/sdp:sdp_scratch_all_20k_sigma \
+  stage15_protocol/sdp:sdp_stage15
+compare_as results/comparison_scratch_all_v2_protocol_seeds103-105.md \
+  scratch_all_v2_protocol_seeds103-105/sdp:sdp_scratch_all_v2 scratch_all_protocol_seeds103-105/sdp:sdp_scratch_all \
+  stage15_protocol_seeds103-105/sdp:sdp_stage15
 compare_as results/comparison_scratch_yaw_protocol.md scratch_yaw_protocol/sdp:sdp_scratch_yaw \
   scratch_all_protocol/sdp:sdp_scratch_all stage15_protocol/sdp:sdp_stage15
 # Is the expert's skill readable from each policy's mean vision-language token (README, Results)?
