@@ -41,8 +41,8 @@ EPISODES=${EPISODES:-3}   # evaluation episodes per task and seed
 SEEDS=${SEEDS:-"100 101 102"}
 TASKS="pick_block block_in_bin stack_blocks push_block rotate_block open_drawer close_drawer block_in_drawer two_blocks_in_bin"
 VARIANTS="sdp lcdp dp"
-# The sampler's own noise range (sampling_sigma_min/max) came after all but the last of the
-# runs below: those were sampled over their training range, 0.001 to 80, when evaluated. Their
+# The sampler's own noise range (sampling_sigma_min/max) came after every run below but item
+# 19's retraining: they were sampled over their training range, 0.001 to 80, when evaluated. Their
 # fresh starts record that range (runs started with --init inherit it); training never reads
 # the two fields, so the weights are the same with or without them.
 LEGACY_SAMPLER="--set sampling_sigma_min=0.001 --set sampling_sigma_max=80"
@@ -223,7 +223,7 @@ done
 # 20,000 (item 20, the cosine schedule stretched with them: the longest that fits two hours),
 # then 15,000 with the named blocks' yaw in the instructed target (item 21). Each entry is
 # run:steps:extra options. Item 19 was trained again with the code that gave the sampler its
-# range (session 22; the first run's weights were lost with a machine), and samples over it.
+# range (sessions 21-22; the first run's weights were lost with a machine), and samples over it.
 for run in sdp_scratch_all:15000: sdp_scratch_all_20k:20000: sdp_scratch_yaw:15000:--target-yaw; do
   IFS=: read -r name steps extra <<< "$run"
   [ "$name" = sdp_scratch_all ] || extra="$extra $LEGACY_SAMPLER"
@@ -288,7 +288,7 @@ done
 [ -f results/scratch_all_20k_sigma_protocol/sdp/results.json ] || sdp-drake eval --sigma-range 0.05 2.5 \
   --checkpoint runs/sdp_scratch_all_20k/policy.safetensors --tasks all --episodes 7 --seeds $SEEDS --workers 2 \
   --no-progress --out results/scratch_all_20k_sigma_protocol/sdp
-# Item 19 trained again (session 22), over its config's range (today's default), on the
+# Item 19 trained again (sessions 21-22), over its config's range (today's default), on the
 # protocol's 189 episodes and on the 189 of seeds 103-105.
 for seeds in "$SEEDS": "103 104 105":_seeds103-105; do
   out="results/scratch_all_v2_protocol${seeds#*:}/sdp"
@@ -332,7 +332,7 @@ cp runs/dp/policy.safetensors models/checkpoints/dp_default.safetensors
 # without its 72-minute training.
 cp runs/lcdp_scratch/policy.safetensors models/checkpoints/lcdp_scratch.safetensors
 cp runs/lcdp_scratch/log.json models/checkpoints/lcdp_scratch.log.json
-# sdp's one-run from-scratch policy (training item 19, trained again in session 22), so that its
+# sdp's one-run from-scratch policy (training item 19, trained again in sessions 21-22), so that its
 # evaluations need neither its data nor its hour and three quarters of training.
 cp runs/sdp_scratch_all/policy.safetensors models/checkpoints/sdp_scratch.safetensors
 cp runs/sdp_scratch_all/log.json models/checkpoints/sdp_scratch.log.json
