@@ -4,6 +4,8 @@ The layout written (``i`` counts from 0, no zero padding, as in LIBERO)::
 
     data                        attrs env_name, problem_info (JSON, has language_instruction),
                                       env_args (JSON), num_demos, total (sum of num_samples)
+                                      + ours: block_columns (JSON: each task block's colour
+                                      and its xy / quaternion columns of states)
     data/demo_i                 attrs num_samples, init_state (S,),
                                       + ours: language_instruction, task, seed
         actions        (T, 7)
@@ -230,8 +232,10 @@ class DemoWriter:
         env_name: str,
         problem_info: dict[str, Any] | str,
         env_args: dict[str, Any] | str,
+        block_columns: list[dict[str, Any]] | None = None,
     ) -> None:
         self.path = Path(path)
+        self.block_columns = block_columns
         self.env_name = str(env_name)
         self.problem_info = _json_attr(problem_info, "problem_info")
         self.env_args = _json_attr(env_args, "env_args")
@@ -305,6 +309,8 @@ class DemoWriter:
         with h5py.File(tmp, "w") as f:
             data = f.create_group("data")
             _set_data_attrs(data, self.env_name, self.problem_info, self.env_args, self._num_samples)
+            if self.block_columns is not None:
+                data.attrs["block_columns"] = json.dumps(self.block_columns)
             for i in range(self.num_demos):
                 data[f"demo_{i}"] = h5py.ExternalLink(f"{self._parts.name}/{self._shard(i).name}", f"/data/demo_{i}")
         _fsync(tmp)
@@ -382,10 +388,10 @@ def num_demos(path: str | os.PathLike[str]) -> int:
 
 
 def data_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The ``data`` attrs, with ``problem_info`` and ``env_args`` decoded from JSON."""
+    """The ``data`` attrs, with ``problem_info``, ``env_args`` and ``block_columns`` decoded from JSON."""
     with h5py.File(path, "r") as f:
         attrs = {k: _py(v) for k, v in f["data"].attrs.items()}
-    for key in ("problem_info", "env_args"):
+    for key in ("problem_info", "env_args", "block_columns"):
         if isinstance(attrs.get(key), str):
             attrs[key] = json.loads(attrs[key])
     return attrs

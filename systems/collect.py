@@ -254,7 +254,15 @@ def collect_demos(
                                "grasp_offset": float(grasp_offset),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
-                               "block_region": region}}
+                               "block_region": region, "episodes": episodes,
+                               "scenario": str(scenario) if scenario else None}}
+
+    block_columns = None
+    if run_episode is None:  # the expert's station: record where its blocks sit in `states`
+        from sdp_drake.systems.scenario import load_scenario
+        from sdp_drake.systems.station import block_state_layout
+
+        block_columns = block_state_layout(load_scenario(scenario) if scenario else None)
 
     start = time.perf_counter()
     attempts = successes = errors = 0
@@ -264,7 +272,7 @@ def collect_demos(
     bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, dynamic_ncols=True)
     try:
         # closing(): the pool is terminated before the writer consolidates, on any exception too
-        with DemoWriter(out, task, problem_info, env_args) as writer, closing(_attempts(jobs, workers)) as results:
+        with DemoWriter(out, task, problem_info, env_args, block_columns) as writer, closing(_attempts(jobs, workers)) as results:
             for attempt in results:
                 attempts += 1
                 if attempt.error is not None:
@@ -317,9 +325,41 @@ def _check_task(task: str) -> None:
         raise CliError(exc.args[0] if exc.args else f"unknown task {task!r}") from None
 
 
+def _run_recipe_cli(args: argparse.Namespace) -> int:
+    from sdp_drake.cli import CliError
+    from sdp_drake.data_recipe import load_recipe, run_recipe
+    from sdp_drake.systems.tasks import task_names
+
+    given = [f"--{k.replace('_', '-')}" for k in ("task", "episodes", "scenario", "max_seconds", "from_skill",
+                                                  "block_region", "meshcat_html")
+             if getattr(args, k) is not None]
+    given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset") if getattr(args, k)]
+    if given:
+        raise CliError(f"--recipe sets every collection option itself; drop {', '.join(given)}")
+    if args.workers < 1:
+        raise CliError(f"--workers must be >= 1, got {args.workers}")
+    if args.out.exists() and not args.out.is_dir():
+        raise CliError(f"--out {args.out} is a file; a recipe collects into a folder")
+    if args.run_episode is None:
+        fn: RunEpisode | None = None
+        known: list[str] | None = task_names()
+    else:  # a custom episode function owns its task names
+        fn, known = resolve_run_episode(args.run_episode), None
+    recipe = load_recipe(args.recipe, known_tasks=known)
+    summaries = run_recipe(recipe, args.out, workers=args.workers, progress=not args.no_progress, run_episode=fn)
+    done = sum(s["skipped"] for s in summaries)
+    print(f"{recipe.path}: {len(summaries)} files in {args.out} ({done} already collected, "
+          f"{len(summaries) - done} collected now)")
+    return 0
+
+
 def _run_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
 
+    if args.recipe is not None:
+        return _run_recipe_cli(args)
+    if args.task is None or args.episodes is None:
+        raise CliError("give --recipe FILE, or --task and --episodes")
     if args.episodes < 1:
         raise CliError(f"--episodes must be >= 1, got {args.episodes}")
     if args.workers < 1:
@@ -392,9 +432,12 @@ def register(subparsers: Any) -> None:
         help="collect expert demonstrations into an HDF5 file (LIBERO layout)",
         description="Collect expert demonstrations into a LIBERO-layout HDF5 file.",
     )
-    p.add_argument("--task", required=True, help="task name (see `sdp-drake tasks`)")
-    p.add_argument("--episodes", type=int, required=True, help="number of attempts; failures are dropped")
-    p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist)")
+    p.add_argument("--recipe", type=Path, default=None, metavar="YAML",
+                   help="run a data recipe (configs/data/NAME.yaml) into the folder --out, skipping files "
+                   "already collected; sets every option below itself")
+    p.add_argument("--task", default=None, help="task name (see `sdp-drake tasks`)")
+    p.add_argument("--episodes", type=int, default=None, help="number of attempts; failures are dropped")
+    p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist), or with --recipe a folder")
     p.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     p.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the packaged default scene)")

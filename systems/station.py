@@ -29,6 +29,7 @@ Cameras sample (and so render) only at the policy rate, never at the plant rate;
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -302,24 +303,28 @@ def free_body_position_columns(plant: MultibodyPlant, bodies: list[str], offsets
     return columns
 
 
+def block_state_layout(scenario: Scenario | None = None) -> list[dict[str, Any]]:
+    """Each task block of the station built from ``scenario`` (default: the packaged one), in
+    tasks.yaml's block order: its body, colour word, and the columns of the plant's state holding
+    its world (x, y) and its quaternion (qw, qx, qy, qz). Collection writes this into each data
+    file (``block_columns``), so that training finds the columns without building a plant."""
+    scene = scenario_with(scenario if scenario is not None else load_scenario(), render_cameras=False)
+    plant = build_station(scene).plant
+    return [{"body": b, "colour": colour_of(b), "xy": free_body_position_columns(plant, [b], (4, 5)),
+             "quaternion": free_body_position_columns(plant, [b], (0, 1, 2, 3))}
+            for b in load_task_file().blocks]
+
+
 def block_xy_columns() -> list[int]:
-    """Every task block's (x, y) columns of the default station's state (``sdp-drake train
-    --aux-blocks``), in tasks.yaml's block order."""
-    return _task_block_columns((4, 5))
+    """Every task block's (x, y) columns of the default station's state, in tasks.yaml's block order."""
+    return [c for block in block_state_layout() for c in block["xy"]]
 
 
 def block_quaternion_columns() -> list[int]:
-    """Every task block's (qw, qx, qy, qz) columns of the default station's state (``sdp-drake
-    train --target-yaw``), in tasks.yaml's block order."""
-    return _task_block_columns((0, 1, 2, 3))
-
-
-def _task_block_columns(offsets: tuple[int, ...]) -> list[int]:
-    station = build_station(scenario_with(load_scenario(), render_cameras=False))
-    return free_body_position_columns(station.plant, list(load_task_file().blocks), offsets)
+    """Every task block's (qw, qx, qy, qz) columns of the default station's state, in tasks.yaml's block order."""
+    return [c for block in block_state_layout() for c in block["quaternion"]]
 
 
 def block_colours() -> list[str]:
-    """The colour word of each block of :func:`block_xy_columns`, in the same order (``sdp-drake
-    train --instructed-target``)."""
+    """The colour word of each block of :func:`block_xy_columns`, in the same order."""
     return [colour_of(b) for b in load_task_file().blocks]

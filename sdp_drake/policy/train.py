@@ -41,6 +41,7 @@ from .config import PRESETS, VARIANTS, PolicyConfig, make_config
 from .data import DemoDataset, Normalizer, augment_images, jitter_proprio
 from .diffusion import sample_training_sigmas
 from .model import SdpModel
+from .train_config import RUN_CONFIG_FILE, load_train_config, run_record
 
 POLICY_FILE = "policy.safetensors"
 STATE_FILE = "train_state.pt"
@@ -150,11 +151,13 @@ def train(
     overrides: dict[str, Any] | None = None,
     fp16_export: bool = False,
     progress: bool = True,
+    run_config: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary dict.
 
     ``seed`` (default 0) picks the batches, noise and augmentations of every step; a resumed run
-    keeps the seed it was started with (giving another one is an error)."""
+    keeps the seed it was started with (giving another one is an error). ``run_config`` (a
+    training config's record) is written to ``OUT/config.yaml`` once the data has loaded."""
     rank, world = _dist_info()
     out = Path(out)
     state_path = out / STATE_FILE
@@ -229,6 +232,10 @@ def train(
             log = json.loads((out / LOG_FILE).read_text())
             log["entries"] = [e for e in log["entries"] if e["step"] <= start]
     out.mkdir(parents=True, exist_ok=True)
+    if run_config is not None and not resume:
+        import yaml
+
+        atomic_write(out / RUN_CONFIG_FILE, lambda tmp: tmp.write_text(yaml.safe_dump(run_config, sort_keys=False)))
     net: nn.Module = model
     if world > 1:
         net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if use_cuda else None)
@@ -343,11 +350,15 @@ def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
         "train", help="train a policy on HDF5 demonstrations", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="HDF5 files (LIBERO layout)")
-    p.add_argument("--variant", choices=VARIANTS, default="sdp")
+    p.add_argument("--config", type=Path, default=None, metavar="YAML",
+                   help="a training config (configs/train/NAME.yaml): data, variant, preset, steps, seed and "
+                   "policy fields; KEY=VALUE arguments after it override its entries (steps=200, policy.lr=1e-4)")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="with --config: override a config entry")
+    p.add_argument("--data", nargs="+", default=None, metavar="FILE", help="HDF5 files (LIBERO layout)")
+    p.add_argument("--variant", choices=VARIANTS, default=None, help="default sdp")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--steps", type=int, help="total optimiser steps (default: the preset's)")
-    p.add_argument("--preset", choices=PRESETS, default="default")
+    p.add_argument("--preset", choices=PRESETS, default=None, help="default: default")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
     p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
                    "train_state.pt, or a policy .safetensors) with a fresh optimiser and schedule; --set may change loss weights")
@@ -369,9 +380,63 @@ def register(subparsers: Any) -> None:
     p.set_defaults(run=run)
 
 
+def _run_config(args: argparse.Namespace) -> int:
+    """``sdp-drake train --config FILE [KEY=VALUE ...] --out DIR [--resume]``."""
+    import yaml
+
+    from sdp_drake.cli import CliError
+
+    flags = {"--data": args.data, "--variant": args.variant, "--preset": args.preset, "--steps": args.steps,
+             "--seed": args.seed, "--batch-size": args.batch_size, "--init": args.init, "--threads": args.threads,
+             "--set": args.set or None, "--aux-blocks": args.aux_blocks or None,
+             "--instructed-target": args.instructed_target or None, "--target-yaw": args.target_yaw or None,
+             "--fp16-export": args.fp16_export or None}
+    given = [k for k, v in flags.items() if v is not None]
+    if given:
+        raise CliError(f"--config sets {', '.join(given)} itself: override its entries as KEY=VALUE instead")
+    cfg, raw = load_train_config(args.config, args.overrides)
+    out = Path(args.out)
+    record = out / RUN_CONFIG_FILE
+    if args.resume:
+        if not record.is_file():
+            raise CliError(f"--resume: {out} holds no {RUN_CONFIG_FILE} (not a run of a training config)")
+        stored = yaml.safe_load(record.read_text()).get("resolved", {})
+        if stored != raw:
+            key = _first_difference(stored, raw)
+            raise CliError(f"--resume: {key} differs from the run's config in {record}: a resumed run keeps its config")
+    elif record.exists() or (out / STATE_FILE).exists():
+        raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
+    files = cfg.data_files()
+    if cfg.threads is not None:
+        torch.set_num_threads(cfg.threads)
+    summary = train(files, out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
+                    resume=args.resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
+                    progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files))
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(json.dumps(summary))
+    return 0
+
+
+def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
+    """The dotted key of the first entry where nested mappings ``a`` and ``b`` differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b), key=str):
+            if a.get(k) != b.get(k):
+                return _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
+    return prefix.rstrip(".") or "the config"
+
+
 def run(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
 
+    if args.config is not None:
+        return _run_config(args)
+    if args.overrides:
+        raise CliError(f"KEY=VALUE overrides ({args.overrides[0]}) need --config; without one use --set KEY=VALUE")
+    if not args.data:
+        raise CliError("give --config FILE, or --data FILE...")
+    args.variant = args.variant or "sdp"
+    args.preset = args.preset or "default"
     for f in args.data:
         if not Path(f).is_file():
             raise FileNotFoundError(f"dataset file {f} does not exist")

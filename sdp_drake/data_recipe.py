@@ -1,0 +1,222 @@
+"""Data recipes: the collection jobs behind a training set, as a file.
+
+``configs/data/NAME.yaml`` lists groups of collection jobs; ``sdp-drake collect --recipe
+configs/data/NAME.yaml --out data/NAME`` runs them into ``data/NAME/GROUP/TASK.hdf5``::
+
+    description: what this data is for
+    jobs:
+      - group: demos                 # whole demonstrations
+        tasks: [pick_block, push_block]
+        episodes: 30                 # attempts per task (failures are dropped)
+        seed: 0
+      - group: noise                 # the arm pushed off the plan, the labels leading back
+        tasks: {pick_block: 60, open_drawer: 30}   # episodes per task
+        seed: 1
+        action_noise: 0.02
+
+Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_offset``,
+``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``). Re-running a
+recipe skips each file collected to the end with the same options, collects again one that was
+interrupted (its ``FILE.parts`` beside it), and refuses a finished file collected with other
+options, so that a folder never mixes two recipes.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+import typing
+from dataclasses import asdict, dataclass, field, fields, make_dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sdp_drake.demos import data_attrs, parts_dir
+from sdp_drake.skills import SKILL_INDEX
+from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping, unknown_key_message
+
+
+@dataclass(frozen=True)
+class CollectJob:
+    """One collection: ``episodes`` attempts of ``task`` into ``GROUP/TASK.hdf5``."""
+
+    group: str
+    task: str
+    episodes: int
+    seed: int = 0
+    action_noise: float = 0.0
+    grasp_offset: float = 0.0
+    max_seconds: float | None = None
+    from_skill: str | None = None
+    skill_onset: int = 1
+    block_region: tuple[float, float, float, float] | None = None
+    scenario: str | None = None
+
+    @property
+    def path(self) -> Path:
+        """The file this job writes, relative to the recipe's output folder."""
+        return Path(self.group) / f"{self.task}.hdf5"
+
+    def collect_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`sdp_drake.systems.collect.collect_demos` besides task/episodes/out."""
+        kwargs = asdict(self)
+        for key in ("group", "task", "episodes"):
+            kwargs.pop(key)
+        kwargs["block_region"] = None if self.block_region is None else list(self.block_region)
+        return kwargs
+
+    def recorded_options(self) -> dict[str, Any]:
+        """What a file collected by this job records in its ``env_args.env_kwargs``."""
+        return {"task": self.task, "seed": self.seed, "action_noise": self.action_noise,
+                "grasp_offset": self.grasp_offset, "max_seconds": self.max_seconds,
+                "from_skill": self.from_skill,
+                "skill_onset": self.skill_onset if self.from_skill is not None else None,
+                "block_region": None if self.block_region is None else list(self.block_region),
+                "episodes": self.episodes}
+
+
+# A recipe entry as written: one group, several tasks (a list, or {task: episodes}), and the
+# options of CollectJob shared by them.
+_JobGroup = make_dataclass("_JobGroup", [
+    ("group", str), ("tasks", list[str] | dict[str, int]), ("episodes", int | None, field(default=None)),
+    *[(f.name, typing.get_type_hints(CollectJob)[f.name], field(default=f.default))
+      for f in fields(CollectJob) if f.name not in ("group", "task", "episodes")],
+], frozen=True)
+
+
+@dataclass(frozen=True)
+class DataRecipe:
+    path: Path
+    description: str
+    jobs: tuple[CollectJob, ...]
+
+    @property
+    def name(self) -> str:
+        return self.path.stem
+
+    def files(self, out: str | Path) -> list[Path]:
+        """The data files this recipe collects into folder ``out``."""
+        return [Path(out) / job.path for job in self.jobs]
+
+
+def load_recipe(path: str | Path, known_tasks: list[str] | None = None) -> DataRecipe:
+    """Read and check a recipe; ConfigError (one line, naming the file) on any problem."""
+    path = Path(path)
+    raw = load_yaml_mapping(path)
+    for key in raw:
+        if key not in ("description", "jobs"):
+            raise ConfigError(f"{path}: {unknown_key_message(str(key), ['description', 'jobs'])}")
+    entries = raw.get("jobs")
+    if not isinstance(entries, list) or not entries:
+        raise ConfigError(f"{path}: 'jobs' must be a non-empty list of collection groups")
+    jobs: list[CollectJob] = []
+    seen: dict[Path, str] = {}
+    for n, entry in enumerate(entries, 1):
+        label = entry.get("group", "?") if isinstance(entry, dict) else "?"
+        where = f"{path}: job {n} ({label})"
+        spec = from_mapping(_JobGroup, entry, where)
+        jobs_here = _expand(spec, where, known_tasks)
+        for job in jobs_here:
+            if job.path in seen:
+                raise ConfigError(f"{where}: writes {job.path}, as {seen[job.path]} does")
+            seen[job.path] = where.split(": ", 1)[1]
+        jobs += jobs_here
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{path}: description: expected str, got {description!r}")
+    return DataRecipe(path, description, tuple(jobs))
+
+
+def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[CollectJob]:
+    if not spec.group or Path(spec.group).is_absolute() or ".." in Path(spec.group).parts:
+        raise ConfigError(f"{where}: group must be a relative folder name, got {spec.group!r}")
+    if isinstance(spec.tasks, dict):
+        if spec.episodes is not None:
+            raise ConfigError(f"{where}: give episodes per task in 'tasks' or once in 'episodes', not both")
+        counts = dict(spec.tasks)
+    else:
+        if spec.episodes is None:
+            raise ConfigError(f"{where}: missing required key 'episodes' (or give tasks as {{task: episodes}})")
+        counts = {t: spec.episodes for t in spec.tasks}
+    if not counts:
+        raise ConfigError(f"{where}: tasks is empty")
+    for task, episodes in counts.items():
+        if known_tasks is not None and task not in known_tasks:
+            raise ConfigError(f"{where}: unknown task {task!r}; one of {', '.join(known_tasks)}")
+        if episodes < 1:
+            raise ConfigError(f"{where}: {task}: episodes must be >= 1, got {episodes}")
+    if spec.seed < 0:
+        raise ConfigError(f"{where}: seed must be >= 0, got {spec.seed}")
+    if spec.action_noise < 0 or spec.grasp_offset < 0:
+        raise ConfigError(f"{where}: action_noise and grasp_offset must be >= 0")
+    if spec.max_seconds is not None and not spec.max_seconds > 0:
+        raise ConfigError(f"{where}: max_seconds must be > 0, got {spec.max_seconds}")
+    if spec.from_skill is not None:
+        if spec.from_skill not in SKILL_INDEX:
+            raise ConfigError(f"{where}: from_skill: unknown skill {spec.from_skill!r}; one of {', '.join(SKILL_INDEX)}")
+        if spec.max_seconds is None:
+            raise ConfigError(f"{where}: from_skill needs max_seconds: how long to record from the skill's onset")
+    if spec.skill_onset < 1:
+        raise ConfigError(f"{where}: skill_onset must be >= 1, got {spec.skill_onset}")
+    region = spec.block_region
+    if region is not None and not (region[0] < region[1] and region[2] < region[3]):
+        raise ConfigError(f"{where}: block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
+    shared = {k: v for k, v in asdict(spec).items() if k not in ("tasks", "episodes")}
+    shared["block_region"] = region
+    return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
+
+
+def job_state(job: CollectJob, out: Path) -> str:
+    """"done", "todo" or "interrupted" (a FILE.parts beside it); ConfigError for a finished
+    file collected with other options than the job's."""
+    target = out / job.path
+    if parts_dir(target).exists():
+        return "interrupted"
+    if not target.exists():
+        return "todo"
+    recorded = data_attrs(target).get("env_args", {}).get("env_kwargs", {})
+    wanted = job.recorded_options()
+    differ = [k for k, v in wanted.items() if recorded.get(k, v if k == "episodes" else None) != v]
+    if differ:
+        k = differ[0]
+        raise ConfigError(f"{target} exists but was collected with {k}={recorded.get(k)!r}, the recipe asks for "
+                          f"{wanted[k]!r}; move it away or use another --out")
+    return "done"
+
+
+def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: bool = True,
+               run_episode: Any = None) -> list[dict[str, Any]]:
+    """Collect every job of ``recipe`` not yet done into ``out`` (with ``run_episode``, default
+    the scripted expert: see ``collect_demos``); returns one summary per job."""
+    from sdp_drake.systems.collect import collect_demos
+
+    out = Path(out)
+    states = [job_state(job, out) for job in recipe.jobs]  # every mismatch refused before any work
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "recipe.yaml").write_text(yaml.safe_dump(
+        {"recipe": recipe.path.as_posix(), "description": recipe.description,
+         "jobs": [_job_dict(j) for j in recipe.jobs]}, sort_keys=False))
+    summaries = []
+    for job, state in zip(recipe.jobs, states):
+        target = out / job.path
+        if state == "done":
+            summaries.append({"file": str(job.path), "skipped": True})
+            continue
+        if state == "interrupted":
+            target.unlink(missing_ok=True)
+            shutil.rmtree(parts_dir(target))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
+                                run_episode=run_episode, **job.collect_kwargs())
+        print(f"{job.path}: {summary.line()}", flush=True)
+        summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
+                          "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})
+    return summaries
+
+
+def _job_dict(job: CollectJob) -> dict[str, Any]:
+    d = asdict(job)
+    d["block_region"] = None if job.block_region is None else list(job.block_region)
+    return d

@@ -1,0 +1,171 @@
+"""Training configs: one run as a file, ``configs/train/NAME.yaml``::
+
+    description: what this run is for
+    data:
+      recipe: configs/data/sdp.yaml   # the files this data recipe collects ...
+      dir: data/sdp                   # ... into this folder (default: data/<recipe name>)
+      aux_blocks: true                # regress every block's (x, y) from the image tokens
+      instructed_target: true         # ... and the named blocks', which condition the denoiser
+    variant: sdp
+    preset: default
+    steps: 15000
+    seed: 14
+    policy:                           # PolicyConfig fields that differ from the preset
+      keypoints: 8
+
+A config may start from another (``base: sdp.yaml``, relative to its folder) and name only
+what differs, as the ablation configs do. It is run by ``sdp-drake train --config configs/train/NAME.yaml [KEY=VALUE ...] --out runs/NAME``.
+``KEY=VALUE`` overrides any entry (``steps=200``, ``policy.lr=1e-4``, ``variant=lcdp``). The
+block columns that ``aux_blocks``, ``instructed_target`` and ``target_yaw`` need are read from
+the data files' own ``block_columns`` metadata (written at collection), so that training never
+builds a Drake plant. The run folder keeps ``config.yaml``: the resolved config, the overrides
+and the data files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+
+from sdp_drake.demos import data_attrs
+from sdp_drake.typed_config import (
+    ConfigError, apply_overrides, coerce, from_mapping, load_layered_yaml, unknown_key_message,
+)
+
+from .config import PRESETS, VARIANTS, PolicyConfig
+
+RUN_CONFIG_FILE = "config.yaml"
+
+
+@dataclass(frozen=True)
+class DataSection:
+    """Which demonstrations to train on, and which of their recorded columns to regress."""
+
+    recipe: str | None = None  # a data recipe: its files, under `dir`
+    dir: str | None = None  # the recipe's output folder (default data/<recipe name>)
+    files: list[str] = field(default_factory=list)  # HDF5 files or globs, besides the recipe's
+    aux_blocks: bool = False  # regress every block's (x, y) from the image tokens
+    instructed_target: bool = False  # also the named blocks' (x, y), conditioning the denoiser
+    target_yaw: bool = False  # each named block's target also carries its yaw (cos 4 yaw, sin 4 yaw)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training run: data, variant, preset, budget, seed and the non-default policy fields."""
+
+    data: DataSection
+    variant: str = "sdp"
+    preset: str = "default"
+    steps: int | None = None  # optimiser steps (default: the preset's)
+    seed: int = 0
+    threads: int | None = None  # torch threads (default: torch's)
+    fp16_export: bool = True  # policy.safetensors in float16 (half the size, same closed loop)
+    description: str = ""
+    policy: dict[str, Any] = field(default_factory=dict)  # PolicyConfig fields, checked against it
+
+    def data_files(self) -> list[Path]:
+        """The data files, recipe's first; ConfigError naming the first missing one."""
+        files: list[Path] = []
+        if self.data.recipe is not None:
+            from sdp_drake.data_recipe import load_recipe
+
+            recipe = load_recipe(self.data.recipe)
+            folder = Path(self.data.dir) if self.data.dir else Path("data") / recipe.name
+            for path in recipe.files(folder):
+                if not path.is_file():
+                    raise ConfigError(f"data file {path} is missing: run sdp-drake collect --recipe "
+                                      f"{self.data.recipe} --out {folder}")
+                files.append(path)
+        for pattern in self.data.files:
+            matches = sorted(Path(p) for p in glob.glob(pattern))
+            if not matches:
+                raise ConfigError(f"data file {pattern} does not exist")
+            files += matches
+        if not files:
+            raise ConfigError("data names no files: give data.recipe or data.files")
+        for path in files:
+            if not h5py.is_hdf5(path):
+                raise ConfigError(f"data file {path} is not an HDF5 file")
+        return files
+
+    def policy_overrides(self, files: list[Path]) -> dict[str, Any]:
+        """PolicyConfig fields: ``policy`` plus the block columns the data section asks for."""
+        values = dict(self.policy)
+        if self.data.aux_blocks:
+            blocks = block_columns(files)
+            values["aux_state_columns"] = tuple(c for b in blocks for c in b["xy"])
+            if self.data.instructed_target:
+                values["target_blocks"] = tuple(b["colour"] for b in blocks)
+            if self.data.target_yaw:
+                values["target_yaw_columns"] = tuple(c for b in blocks for c in b["quaternion"])
+        return values
+
+
+def block_columns(files: list[Path]) -> list[dict[str, Any]]:
+    """The ``block_columns`` metadata all ``files`` share; ConfigError if one lacks or differs."""
+    layout = None
+    for path in files:
+        here = data_attrs(path).get("block_columns")
+        if here is None:
+            raise ConfigError(f"{path} records no block_columns (collected before they were written): "
+                              "collect it again to train with aux_blocks")
+        if layout is None:
+            layout, first = here, path
+        elif here != layout:
+            raise ConfigError(f"{path} places the blocks in other state columns than {first}: "
+                              "one run cannot regress both")
+    assert layout is not None
+    return layout
+
+
+def _check(cfg: TrainConfig, where: str) -> TrainConfig:
+    if cfg.variant not in VARIANTS:
+        raise ConfigError(f"{where}: variant: unknown variant {cfg.variant!r}; one of {', '.join(VARIANTS)}")
+    if cfg.preset not in PRESETS:
+        raise ConfigError(f"{where}: preset: unknown preset {cfg.preset!r}; one of {', '.join(PRESETS)}")
+    if cfg.steps is not None and cfg.steps < 0:
+        raise ConfigError(f"{where}: steps must be >= 0, got {cfg.steps}")
+    if cfg.seed < 0:
+        raise ConfigError(f"{where}: seed must be >= 0, got {cfg.seed}")
+    if cfg.threads is not None and cfg.threads < 1:
+        raise ConfigError(f"{where}: threads must be >= 1, got {cfg.threads}")
+    if cfg.data.instructed_target and not cfg.data.aux_blocks:
+        raise ConfigError(f"{where}: data.instructed_target reads the positions that data.aux_blocks loads: set both")
+    if cfg.data.target_yaw and not cfg.data.instructed_target:
+        raise ConfigError(f"{where}: data.target_yaw adds the yaw to the instructed target: set instructed_target too")
+    fields = {f.name: f for f in dataclasses.fields(PolicyConfig)}
+    hints = typing.get_type_hints(PolicyConfig)
+    reserved = {"variant", "preset", "steps", "aux_state_columns", "target_blocks", "target_yaw_columns"}
+    checked = {}
+    for key, value in cfg.policy.items():
+        if key in reserved:
+            raise ConfigError(f"{where}: policy.{key} is set by the config's own "
+                              f"{'data section' if key not in ('variant', 'preset', 'steps') else key!r} entry")
+        if key not in fields:
+            raise ConfigError(f"{where}: policy: {unknown_key_message(key, [k for k in fields if k not in reserved])}")
+        checked[key] = coerce(value, hints[key], f"{where}: policy.{key}")
+    return dataclasses.replace(cfg, policy=checked)
+
+
+def parse_train_config(raw: dict[str, Any], where: str) -> TrainConfig:
+    """A TrainConfig from a mapping (a file's, overrides applied); ConfigError on any problem."""
+    return _check(from_mapping(TrainConfig, raw, where), where)
+
+
+def load_train_config(path: str | Path, overrides: list[str] | None = None) -> tuple[TrainConfig, dict[str, Any]]:
+    """The config of file ``path`` with ``KEY=VALUE`` overrides, and the resolved mapping to store."""
+    raw = apply_overrides(load_layered_yaml(path), list(overrides or []))
+    cfg = parse_train_config(raw, str(path))
+    return cfg, raw
+
+
+def run_record(path: str | Path, raw: dict[str, Any], overrides: list[str], files: list[Path]) -> dict[str, Any]:
+    """What a run folder keeps of its config: the file, the overrides, the resolved mapping, the data."""
+    return {"config_file": Path(path).as_posix(), "overrides": list(overrides), "resolved": raw,
+            "data_files": [p.as_posix() for p in files]}

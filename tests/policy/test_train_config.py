@@ -1,0 +1,153 @@
+"""Training configs (``sdp-drake train --config``): the same run as the flags, block columns
+from the data's metadata, the run record, resume, and bad input."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import h5py
+import pytest
+import torch
+import yaml
+from safetensors.torch import load_file
+
+from sdp_drake.cli import main
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.train_config import load_train_config
+
+from conftest import write_demo_file
+
+REPO = Path(__file__).resolve().parents[2]
+BLOCKS = [{"body": "red_block", "colour": "red", "xy": [0, 1], "quaternion": [0, 1, 2, 0]},
+          {"body": "blue_block", "colour": "blue", "xy": [2, 1], "quaternion": [2, 1, 0, 0]}]
+
+
+def _with_blocks(path: Path, blocks: list[dict] = BLOCKS) -> Path:
+    with h5py.File(path, "a") as f:
+        f["data"].attrs["block_columns"] = json.dumps(blocks)
+    return path
+
+
+def _config(tmp_path: Path, data: Path, policy: str = "") -> Path:
+    path = tmp_path / "train.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        data:
+          files: [{data}]
+        preset: tiny
+        steps: 3
+        seed: 2
+        fp16_export: false
+        policy:
+          batch_size: 4
+          log_every: 1
+        {policy}
+        """))
+    return path
+
+
+def _train(config: Path, out: Path, *extra: str) -> int:
+    return main(["train", "--config", str(config), "--out", str(out), "--no-progress", *extra])
+
+
+def test_config_trains_what_the_equivalent_flags_train(demo_file: Path, tmp_path: Path) -> None:
+    config = _config(tmp_path, demo_file, policy="  keypoints: 2")
+    assert _train(config, tmp_path / "a") == 0
+    assert main(["train", "--data", str(demo_file), "--out", str(tmp_path / "b"), "--preset", "tiny", "--steps", "3",
+                 "--seed", "2", "--batch-size", "4", "--set", "keypoints=2", "--set", "log_every=1",
+                 "--no-progress"]) == 0
+    a, b = load_file(tmp_path / "a" / "policy.safetensors"), load_file(tmp_path / "b" / "policy.safetensors")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    record = yaml.safe_load((tmp_path / "a" / "config.yaml").read_text())
+    assert record["config_file"] == str(config) and record["overrides"] == []
+    assert record["data_files"] == [str(demo_file)] and record["resolved"]["policy"]["keypoints"] == 2
+
+
+def test_overrides_change_the_run_and_are_recorded(demo_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert _train(_config(tmp_path, demo_file), out, "steps=2", "variant=lcdp", "policy.lr=0.001") == 0
+    log = json.loads((out / "log.json").read_text())
+    assert log["config"]["variant"] == "lcdp" and log["config"]["lr"] == 0.001
+    assert [e["step"] for e in log["entries"]] == [1, 2]
+    record = yaml.safe_load((out / "config.yaml").read_text())
+    assert record["overrides"] == ["steps=2", "variant=lcdp", "policy.lr=0.001"]
+
+
+def test_block_columns_come_from_the_data_files(demo_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    config = _config(tmp_path, _with_blocks(demo_file))
+    config.write_text(config.read_text().replace("data:\n", "data:\n  aux_blocks: true\n  instructed_target: true\n"
+                                                 "  target_yaw: true\n", 1))
+    assert _train(config, out) == 0
+    cfg = load_policy(out / "policy.safetensors").cfg
+    assert cfg.aux_state_columns == (0, 1, 2, 1)
+    assert cfg.target_blocks == ("red", "blue")
+    assert cfg.target_yaw_columns == (0, 1, 2, 0, 2, 1, 0, 0)
+
+
+def test_block_columns_must_be_recorded_and_agree(demo_file: Path, tmp_path: Path, capsys) -> None:
+    other = write_demo_file(tmp_path / "other.hdf5", seed=3)
+    config = tmp_path / "c.yaml"
+    config.write_text(f"data: {{files: [{demo_file}, {other}], aux_blocks: true}}\npreset: tiny\n")
+    assert _train(config, tmp_path / "r1") == 2
+    assert "records no block_columns" in capsys.readouterr().err
+    _with_blocks(demo_file)
+    _with_blocks(other, BLOCKS[::-1])
+    assert _train(config, tmp_path / "r2") == 2
+    assert "places the blocks in other state columns" in capsys.readouterr().err
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+
+
+def test_resume_continues_and_refuses_a_changed_config(demo_file: Path, tmp_path: Path, capsys) -> None:
+    config, out = _config(tmp_path, demo_file), tmp_path / "run"
+    assert _train(config, out, "steps=2") == 0
+    assert _train(config, out, "steps=3", "--resume") == 2
+    assert "--resume: steps differs from the run's config" in capsys.readouterr().err
+    assert _train(config, out, "steps=2") == 2
+    assert "already holds a training run" in capsys.readouterr().err
+    assert _train(config, out, "steps=2", "--resume") == 0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("data: {files: [DATA]}\nstep: 3\n", "unknown key 'step' (did you mean 'steps'?)"),
+    ("data: {files: [DATA]}\nsteps: many\n", "steps: expected int or null, got 'many'"),
+    ("data: {files: [DATA]}\npolicy: {keypoint: 2}\n", "policy: unknown key 'keypoint' (did you mean 'keypoints'?)"),
+    ("data: {files: [DATA]}\npolicy: {lr: fast}\n", "policy.lr: expected float, got 'fast'"),
+    ("data: {files: [DATA]}\npolicy: {aux_state_columns: [1]}\n", "policy.aux_state_columns is set by"),
+    ("data: {files: [DATA]}\nvariant: sdpp\n", "unknown variant 'sdpp'"),
+    ("data: {files: [DATA], instructed_target: true}\n", "set both"),
+    ("data: {files: [nowhere.hdf5]}\n", "data file nowhere.hdf5 does not exist"),
+    ("data: {files: [NOTHDF5]}\n", "is not an HDF5 file"),
+    ("data: {recipe: RECIPE}\n", "is missing: run sdp-drake collect --recipe"),
+    ("variant: sdp\n", "missing required key 'data'"),
+])
+def test_bad_configs_are_one_line_and_write_nothing(demo_file: Path, tmp_path: Path, capsys, text: str,
+                                                    message: str) -> None:
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text("jobs:\n  - {group: g, tasks: [pick_block], episodes: 1}\n")
+    (tmp_path / "not.hdf5").write_text("text")
+    config = tmp_path / "c.yaml"
+    config.write_text(text.replace("DATA", str(demo_file)).replace("RECIPE", str(recipe))
+                      .replace("NOTHDF5", str(tmp_path / "not.hdf5")))
+    out = tmp_path / "run"
+    assert _train(config, out) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not out.exists()
+
+
+def test_config_refuses_the_flags_it_sets(demo_file: Path, tmp_path: Path, capsys) -> None:
+    assert _train(_config(tmp_path, demo_file), tmp_path / "r", "--steps", "4") == 2
+    assert "--config sets --steps itself" in capsys.readouterr().err
+
+
+def test_shipped_configs_differ_from_sdp_only_where_they_say() -> None:
+    """lcdp and dp are the sdp config with the variant changed: same data, budget and fields."""
+    sdp, sdp_raw = load_train_config(REPO / "configs" / "train" / "sdp.yaml")
+    assert sdp.variant == "sdp" and sdp.data.recipe == "configs/data/sdp.yaml"
+    for name in ("lcdp", "dp"):
+        cfg, raw = load_train_config(REPO / "configs" / "train" / f"{name}.yaml")
+        assert cfg.variant == name
+        differ = {k for k in set(raw) | set(sdp_raw) if raw.get(k) != sdp_raw.get(k)}
+        assert differ == {"variant", "description"}
