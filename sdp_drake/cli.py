@@ -21,6 +21,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "sim": "sdp_drake.systems.sim_cli",
     "compare": "sdp_drake.comparison",
     "skill-report": "sdp_drake.systems.skill_report",
+    "diagnose": "sdp_drake.systems.diagnose",
 }
 
 

@@ -1,18 +1,17 @@
-"""scripts/trace_episode.py on an expert episode: the trace agrees with the physics of a grasp."""
+"""``sdp-drake diagnose trace`` on expert episodes: the trace agrees with the physics of a grasp."""
+
+import json
 
 import numpy as np
 import pytest
 
+from sdp_drake.cli import main
+from sdp_drake.systems.diagnose import trace
 from sdp_drake.systems.tasks import BLOCK_SIZE
 
 
-@pytest.fixture(scope="module")
-def script(load_script):
-    return load_script("trace_episode")
-
-
-def test_expert_pick_trace_shows_the_grasp_and_the_lift(script):
-    found = script.trace("expert", "pick_block", seed=100, index=0, threads=1)
+def test_expert_pick_trace_shows_the_grasp_and_the_lift():
+    found = trace("expert", "pick_block", seed=100, index=0, threads=1)
     assert found["success"] and found["roles"].keys() == {"block"}
     ticks = found["ticks"]
     assert np.allclose(np.diff([t["t"] for t in ticks]), 0.1)
@@ -30,8 +29,8 @@ def test_expert_pick_trace_shows_the_grasp_and_the_lift(script):
     assert np.linalg.norm(np.array(end["tcp"]) - lifted) < 0.03
 
 
-def test_trace_in_the_unseen_object_scene_follows_the_purple_block(script):
-    found = script.trace("expert", "pick_block", seed=100, index=0, threads=1, generalization="unseen")
+def test_trace_in_the_unseen_object_scene_follows_the_purple_block():
+    found = trace("expert", "pick_block", seed=100, index=0, threads=1, generalization="unseen")
     assert found["roles"] == {"block": "purple_block"} and "purple block" in found["instruction"]
     assert found["success"]
     # The named block is the purple one that the expert lifted, not a block left on the table.
@@ -42,24 +41,37 @@ def test_trace_in_the_unseen_object_scene_follows_the_purple_block(script):
     assert all(abs(found["ticks"][-1]["blocks"][n][2] - BLOCK_SIZE / 2) < 2e-3 for n in others)
 
 
-def test_trace_of_an_instruction_is_the_main_jobs_episode(script, tmp_path):
-    """With an instruction the trace runs the episode `sdp-drake sim --seed S` runs: the same
-    outcome, duration and skill sequence as sim's summary for that seed (not the evaluation
-    episode derived from it), with the instruction's block traced."""
-    import json
-
-    from sdp_drake.cli import main
+def test_trace_of_an_instruction_is_the_main_jobs_episode(tmp_path, capsys):
+    """With an instruction the trace (run through the CLI) is the episode `sdp-drake sim --seed S`
+    runs: the same outcome, duration and skill sequence as sim's summary for that seed (not the
+    evaluation episode derived from it), with the instruction's block traced."""
     from sdp_drake.skills import SKILLS
     from sdp_drake.systems.sim_cli import skill_segments
 
     said = "put the red block in the bin"
     assert main(["sim", "--instruction", said, "--checkpoint", "expert", "--seed", "2", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    found = script.trace("expert", None, seed=2, threads=1, instruction=said)
+    capsys.readouterr()
+    assert main(["diagnose", "trace", "--checkpoint", "expert", "--instruction", said, "--seed", "2",
+                 "--threads", "1", "--every", "10"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    found = json.loads(lines[-1])
     assert found["roles"] == {"block": "red_block"} and found["success"] and found["task"] == "block_in_bin"
     assert found["duration_s"] == pytest.approx(summary["duration_s"], abs=0.01)
+    # a header, one line per 10 ticks, the JSON
+    assert lines[0].startswith("block_in_bin seed 2 episode None") and len(lines) == 2 + -(-len(found["ticks"]) // 10)
     t = np.array([tick["t"] for tick in found["ticks"]])
     skills = np.array([SKILLS.index(tick["skill"]) for tick in found["ticks"]])
     assert [SKILLS[s] for *_, s in skill_segments(t, skills)] == [s["skill"] for s in summary["skills"]]
-    other = script.trace("expert", "block_in_bin", seed=2, threads=1)  # the evaluation episode of seed 2
+    other = trace("expert", "block_in_bin", seed=2, threads=1)  # the evaluation episode of seed 2
     assert other["ticks"][0]["blocks"]["block"] != found["ticks"][0]["blocks"]["block"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--instruction", "juggle the blocks"], "none of the tasks' instructions"),
+    (["--instruction", "put the red block in the bin", "--generalization", "unseen"], "default scene"),
+])
+def test_trace_refuses_what_it_cannot_run_in_one_line(capsys, extra, message):
+    assert main(["diagnose", "trace", "--checkpoint", "expert", "--seed", "0", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and err.startswith("sdp-drake diagnose: error:"), err

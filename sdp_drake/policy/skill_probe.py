@@ -3,10 +3,10 @@
 ``sdp`` routes a skill from the mean of its vision-language tokens and conditions the denoiser
 on it; ``lcdp`` has no router, but its denoiser cross-attends to the same kind of tokens. If
 ``lcdp``'s tokens carry the skill as well as ``sdp``'s router picks it, the skill pathway gives
-``sdp``'s denoiser no information ``lcdp``'s lacks. This script measures that on demonstration
-frames labelled with the expert's skills::
+``sdp``'s denoiser no information ``lcdp``'s lacks. :func:`probe_checkpoints` measures that on
+demonstration frames labelled with the expert's skills (``sdp-drake diagnose skill-probe``)::
 
-    python scripts/skill_probe.py --checkpoint models/checkpoints/sdp_default.safetensors \\
+    sdp-drake diagnose skill-probe --checkpoint models/checkpoints/sdp_default.safetensors \
         models/checkpoints/lcdp_scratch.safetensors
 
 Per checkpoint it fits a linear (multinomial logistic) probe from the mean VLM token to the
@@ -15,16 +15,13 @@ its accuracy on the frames of the last third (``probe``); for a policy with a ro
 router's top-1 skill against the expert's on the held-out frames, after the best one-to-one
 matching (``router``, :func:`sdp_drake.analysis.skill_agreement`). Two references without any
 policy: the same probe on the raw proprioception (``proprio_probe``: the gripper opening and the
-arm pose alone), and always answering the most frequent skill (``majority``). The last line is
-one JSON object.
+arm pose alone), and always answering the most frequent skill (``majority``).
 """
 
 from __future__ import annotations
 
-import argparse
-import glob
-import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -33,8 +30,6 @@ from sdp_drake.analysis import skill_agreement
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import Episode, load_episodes
 from sdp_drake.skills import NUM_SKILLS
-
-DEFAULT_DATA = "data/*.hdf5"
 
 
 def split_frames(episodes: Sequence[Episode], stride: int, holdout: float) -> tuple[list, list]:
@@ -105,28 +100,23 @@ def policy_features(model, frames: Sequence[tuple[Episode, int]], batch: int = 6
     return np.concatenate(pooled), (np.concatenate(chosen) if chosen else None)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--checkpoint", required=True, nargs="+")
-    p.add_argument("--data", nargs="+", default=sorted(glob.glob(DEFAULT_DATA)),
-                   help=f"labelled demonstrations (default: {DEFAULT_DATA})")
-    p.add_argument("--stride", type=int, default=5, help="probe every stride-th tick")
-    p.add_argument("--holdout", type=float, default=1 / 3, help="fraction of each file's demos held out")
-    p.add_argument("--threads", type=int, default=2)
-    args = p.parse_args()
-    if not args.data:
-        raise SystemExit(f"no demonstrations: {DEFAULT_DATA} matched nothing; pass --data")
-    torch.set_num_threads(args.threads)
-    classes = NUM_SKILLS
+def probe_checkpoints(checkpoints: Sequence[str | Path], data: Sequence[str | Path], stride: int = 5,
+                      holdout: float = 1 / 3,
+                      report: Callable[[str, dict], None] | None = None) -> dict[str, object]:
+    """The references (``frames``, ``majority``, ``proprio_probe``) and, under each checkpoint's
+    path, its ``variant``, ``probe`` accuracy and (with a router) ``router`` agreement on the
+    held-out frames of ``data``; ``report(checkpoint, entry)`` is called as each one is done."""
+    if not data:
+        raise ValueError("no demonstrations to probe: pass labelled HDF5 files")
     results: dict[str, object] = {}
     loaded: dict[tuple, list[Episode]] = {}  # the demos once per image size and observation layout
-    for checkpoint in args.checkpoint:
+    for checkpoint in map(str, checkpoints):
         model = load_policy(checkpoint).eval()
         c = model.cfg
         layout = (c.image_size, tuple(c.camera_keys), tuple(c.proprio_keys), c.action_dim, tuple(c.aux_state_columns))
         if layout not in loaded:
-            loaded[layout] = load_episodes(args.data, c)
-        fit, held = split_frames(loaded[layout], args.stride, args.holdout)
+            loaded[layout] = load_episodes(data, c)
+        fit, held = split_frames(loaded[layout], stride, holdout)
         y_fit = np.array([ep.skills[t] for ep, t in fit])
         y_held = np.array([ep.skills[t] for ep, t in held])
         if "majority" not in results:  # the references depend on the frames only, not the policy
@@ -134,16 +124,13 @@ def main() -> None:
             results["majority"] = round(float((y_held == np.bincount(y_fit).argmax()).mean()), 3)
             prop_fit = np.stack([ep.proprio[t] for ep, t in fit])
             prop_held = np.stack([ep.proprio[t] for ep, t in held])
-            results["proprio_probe"] = round(probe_accuracy(prop_fit, y_fit, prop_held, y_held, classes), 3)
+            results["proprio_probe"] = round(probe_accuracy(prop_fit, y_fit, prop_held, y_held, NUM_SKILLS), 3)
         x_fit, _ = policy_features(model, fit)
         x_held, routed = policy_features(model, held)
-        entry = {"variant": model.variant, "probe": round(probe_accuracy(x_fit, y_fit, x_held, y_held, classes), 3)}
+        entry = {"variant": model.variant, "probe": round(probe_accuracy(x_fit, y_fit, x_held, y_held, NUM_SKILLS), 3)}
         if routed is not None:
             entry["router"] = round(skill_agreement(routed, y_held)[0], 3)
         results[checkpoint] = entry
-        print(checkpoint, entry, flush=True)
-    print(json.dumps(results))
-
-
-if __name__ == "__main__":
-    main()
+        if report is not None:
+            report(checkpoint, entry)
+    return results

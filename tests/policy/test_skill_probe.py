@@ -1,16 +1,21 @@
-"""scripts/skill_probe.py: a linear probe reads a skill the features code and no more than chance
-of one they do not; the held-out frames are whole other demonstrations; the probed feature is the
-router's input."""
+"""``sdp-drake diagnose skill-probe`` (:mod:`sdp_drake.policy.skill_probe`): a linear probe reads a
+skill the features code and no more than chance of one they do not; the held-out frames are whole
+other demonstrations; the probed feature is the router's input."""
+
+import json
 
 import numpy as np
 import torch
 
+from sdp_drake.cli import main
+from sdp_drake.policy import skill_probe as probe
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import Episode
 
+from conftest import write_demo_file
 
-def test_probe_reads_a_linearly_coded_skill_and_no_more_than_chance_of_an_absent_one(load_script):
-    probe = load_script("skill_probe")
+
+def test_probe_reads_a_linearly_coded_skill_and_no_more_than_chance_of_an_absent_one():
     rng = np.random.default_rng(0)
     n, classes, dims = 2000, 8, 16
     y_fit, y_held = rng.integers(0, classes, n), rng.integers(0, classes, n)
@@ -36,8 +41,7 @@ def _episode(source: str, skills: list[int]) -> Episode:
                    np.array(skills), "pick up the red block", source)
 
 
-def test_split_holds_out_the_last_demos_of_each_file_and_skips_unlabelled_ticks(load_script):
-    probe = load_script("skill_probe")
+def test_split_holds_out_the_last_demos_of_each_file_and_skips_unlabelled_ticks():
     episodes = [_episode(f"{f}.hdf5:demo_{i}", [0, 1, -1, 3, 4, 5]) for f in ("a", "b") for i in range(3)]
     fit, held = probe.split_frames(episodes, stride=2, holdout=1 / 3)
     assert {ep.source for ep, _ in held} == {"a.hdf5:demo_2", "b.hdf5:demo_2"}
@@ -46,8 +50,7 @@ def test_split_holds_out_the_last_demos_of_each_file_and_skips_unlabelled_ticks(
     assert len(fit) == 2 * 2 * 2 and len(held) == 2 * 2
 
 
-def test_probed_feature_is_the_routers_input(tiny_checkpoint, load_script):
-    probe = load_script("skill_probe")
+def test_probed_feature_is_the_routers_input(tiny_checkpoint):
     model = load_policy(tiny_checkpoint).eval()
     rng = np.random.default_rng(1)
     ep = _episode("a.hdf5:demo_0", [0] * 5)
@@ -62,3 +65,20 @@ def test_probed_feature_is_the_routers_input(tiny_checkpoint, load_script):
         logits = model.router.mlp(torch.as_tensor(pooled, dtype=torch.float32))
     np.testing.assert_array_equal(routed, logits.argmax(1).numpy())
     assert len(set(map(tuple, pooled.round(4)))) == 5  # each frame its own feature
+
+
+def test_cli_reports_the_references_and_each_checkpoint(tiny_checkpoint, tmp_path, capsys, monkeypatch):
+    """Three demos of 12 ticks labelled ``t % 8``: stride 5 probes ticks 0, 5, 10 (skills 0, 5, 2)
+    of demos 0-1 and holds out demo 2's; every skill is equally frequent in fitting, so the
+    majority answer is the smallest, 0, right on one held-out frame of three."""
+    data = write_demo_file(tmp_path / "labelled.hdf5", n_demos=3, size=16)
+    assert main(["diagnose", "skill-probe", "--checkpoint", str(tiny_checkpoint), "--data", str(data),
+                 "--threads", "1"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["frames"] == {"fit": 6, "held_out": 3} and out["majority"] == round(1 / 3, 3)
+    entry = out[str(tiny_checkpoint)]
+    assert entry["variant"] == "sdp" and {"probe", "router"} <= entry.keys()
+    monkeypatch.chdir(tmp_path)  # no data/*.hdf5 here: the default finds nothing, and says so in one line
+    assert main(["diagnose", "skill-probe", "--checkpoint", str(tiny_checkpoint)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no demonstrations" in err and len(err.splitlines()) == 1, err
