@@ -63,8 +63,9 @@ def test_no_task_starts_solved(loop, task):
         assert not check_success(WorldView(plant, ctx), inst), f"{task} seed {seed}"
 
 
-@pytest.mark.parametrize("task", ["push_block", "open_drawer", "block_in_bin"])
+@pytest.mark.parametrize("task", task_names())
 def test_expert_solves_and_labels_its_skills(loop, task):
+    """Every task of the suite, long-horizon ones included (cameras off)."""
     inst = sample_instance(load_task(task), seed=3)
     result = run_episode(loop, inst)
     assert result.success, f"expert failed {task}: {inst.instruction}"
