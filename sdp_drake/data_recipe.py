@@ -15,7 +15,9 @@ configs/data/NAME.yaml --out data/NAME`` runs them into ``data/NAME/GROUP/TASK.h
         action_noise: 0.02
 
 Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_offset``,
-``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``). Re-running a
+``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``), and so is
+``randomize``: the per-episode scene randomisation of systems/randomize.py (``colours``,
+``distractors``, ``camera_jitter_m``, ``camera_jitter_deg``, ``lighting``, ``phrasings``). Re-running a
 recipe skips each file collected to the end with the same options, collects again one that was
 interrupted (its ``FILE.parts`` beside it), and refuses a finished file collected with other
 options, so that a folder never mixes two recipes.
@@ -38,6 +40,29 @@ from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping,
 
 
 @dataclass(frozen=True)
+class SceneRandomization:
+    """What collection draws per episode (systems/randomize.py; all off by default: the
+    evaluation's scene)."""
+
+    colours: bool = False
+    distractors: int = 0
+    camera_jitter_m: float = 0.0
+    camera_jitter_deg: float = 0.0
+    lighting: bool = False
+    phrasings: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.distractors <= 4:  # systems/randomize.py has 4 distractor shapes
+            raise ValueError(f"distractors must be in [0, 4], got {self.distractors}")
+        if self.camera_jitter_m < 0 or self.camera_jitter_deg < 0:
+            raise ValueError("camera_jitter_m and camera_jitter_deg must be >= 0")
+
+    @property
+    def active(self) -> bool:
+        return self != SceneRandomization()
+
+
+@dataclass(frozen=True)
 class CollectJob:
     """One collection: ``episodes`` attempts of ``task`` into ``GROUP/TASK.hdf5``."""
 
@@ -52,6 +77,7 @@ class CollectJob:
     skill_onset: int = 1
     block_region: tuple[float, float, float, float] | None = None
     scenario: str | None = None
+    randomize: SceneRandomization = SceneRandomization()
 
     @property
     def path(self) -> Path:
@@ -64,6 +90,7 @@ class CollectJob:
         for key in ("group", "task", "episodes"):
             kwargs.pop(key)
         kwargs["block_region"] = None if self.block_region is None else list(self.block_region)
+        kwargs["randomize"] = asdict(self.randomize) if self.randomize.active else None
         return kwargs
 
     def recorded_options(self) -> dict[str, Any]:
@@ -73,7 +100,8 @@ class CollectJob:
                 "from_skill": self.from_skill,
                 "skill_onset": self.skill_onset if self.from_skill is not None else None,
                 "block_region": None if self.block_region is None else list(self.block_region),
-                "episodes": self.episodes}
+                "episodes": self.episodes,
+                "randomize": asdict(self.randomize) if self.randomize.active else None}
 
 
 # A recipe entry as written: one group, several tasks (a list, or {task: episodes}), and the
@@ -164,6 +192,7 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
         raise ConfigError(f"{where}: block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
     shared = {k: v for k, v in asdict(spec).items() if k not in ("tasks", "episodes")}
     shared["block_region"] = region
+    shared["randomize"] = spec.randomize
     return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
 
 

@@ -7,7 +7,8 @@ The layout written (``i`` counts from 0, no zero padding, as in LIBERO)::
                                       + ours: block_columns (JSON: each task block's colour
                                       and its xy / quaternion columns of states)
     data/demo_i                 attrs num_samples, init_state (S,),
-                                      + ours: language_instruction, task, seed
+                                      + ours: language_instruction, task, seed,
+                                      named_blocks (JSON, when the instruction names blocks)
         actions        (T, 7)
         states         (T, S)   full simulator state
         robot_states   (T, 8)   concat(gripper_states, ee_pos, ee_ori)
@@ -53,7 +54,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -111,8 +112,12 @@ class Episode:
     rewards: np.ndarray  # (T,)
     dones: np.ndarray  # (T,)
     init_state: np.ndarray  # (S,)
+    # the task blocks the instruction names, in the order it names them (bodies); written so that
+    # training need not parse colour words, which randomised scenes change
+    named_blocks: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        self.named_blocks = tuple(str(b) for b in self.named_blocks)
         for name in ("task", "instruction"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise TypeError(f"Episode.{name} must be a non-empty string")
@@ -169,6 +174,7 @@ class Episode:
 
 
 EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode))
+REQUIRED_EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode) if f.default is MISSING)
 
 
 def _write_demo(group: h5py.Group, ep: Episode) -> None:
@@ -195,6 +201,8 @@ def _write_demo(group: h5py.Group, ep: Episode) -> None:
     group.attrs["language_instruction"] = ep.instruction
     group.attrs["task"] = ep.task
     group.attrs["seed"] = ep.seed
+    if ep.named_blocks:
+        group.attrs["named_blocks"] = json.dumps(list(ep.named_blocks))
 
 
 def _fsync(path: Path) -> None:
@@ -433,6 +441,7 @@ def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> d
             out["instruction"] = instruction
         if "seed" in attrs:
             out["seed"] = int(attrs["seed"])
+        out["named_blocks"] = tuple(json.loads(attrs["named_blocks"])) if "named_blocks" in attrs else ()
         for name in ("actions", "skills", "states", "rewards", "dones"):
             if name in g:
                 out[name] = g[name][()]
@@ -452,7 +461,7 @@ def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> d
 def load_episode(path: str | os.PathLike[str], i: int) -> Episode:
     """Demo ``i`` as a validated :class:`Episode` (needs a file with our additions)."""
     d = read_episode(path, i)
-    missing = [name for name in EPISODE_FIELDS if name not in d]
+    missing = [name for name in REQUIRED_EPISODE_FIELDS if name not in d]
     if missing:
         raise KeyError(f"{path} demo_{i} lacks {', '.join(missing)} (not written by sdp-drake?)")
-    return Episode(**{name: d[name] for name in EPISODE_FIELDS})
+    return Episode(**{name: d[name] for name in EPISODE_FIELDS if name in d})

@@ -14,6 +14,7 @@ before the command exits.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import multiprocessing
 import os
@@ -95,7 +96,7 @@ def _as_episode(result: Any) -> Episode | None:
     if inner is not None:
         return _as_episode(inner)
     if isinstance(result, dict):
-        return Episode(**{k: result[k] for k in EPISODE_FIELDS})
+        return Episode(**{k: result[k] for k in EPISODE_FIELDS if k in result})
     raise TypeError(f"episode function returned {type(result).__name__}, expected Episode or None")
 
 
@@ -189,6 +190,7 @@ def collect_demos(
     from_skill: str | None = None,
     skill_onset: int = 1,
     block_region: list[float] | None = None,
+    randomize: dict[str, Any] | None = None,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -201,8 +203,10 @@ def collect_demos(
     gave up; ``from_skill`` (only when given, with ``max_seconds``) as ``from_skill=`` and
     ``skill_onset=``: record those seconds from the ``skill_onset``-th start of that skill
     instead (mid-task scenes); ``block_region`` (only when given) as ``block_region=``: draw the
-    blocks from this [x_min, x_max, y_min, y_max] instead of the task file's region. ``out``
-    must not exist; its folder must.
+    blocks from this [x_min, x_max, y_min, y_max] instead of the task file's region;
+    ``randomize`` (only when given: the fields of ``SceneRandomization``) as ``randomize=``: each
+    episode's scene drawn from its seed (systems/randomize.py). ``out`` must not exist; its
+    folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -244,6 +248,10 @@ def collect_demos(
         common.update(from_skill=from_skill, skill_onset=int(skill_onset))
     if region is not None:
         common["block_region"] = region
+    if randomize:
+        from sdp_drake.data_recipe import SceneRandomization
+
+        common["randomize"] = dataclasses.asdict(SceneRandomization(**randomize))  # checked here, not per worker
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(episodes)
@@ -254,7 +262,7 @@ def collect_demos(
                                "grasp_offset": float(grasp_offset),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
-                               "block_region": region, "episodes": episodes,
+                               "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
                                "scenario": str(scenario) if scenario else None}}
 
     block_columns = None

@@ -91,8 +91,11 @@ def _swap_colours(text: str, a: str, b: str) -> str:
     return re.sub(rf"\b({re.escape(ca)}|{re.escape(cb)})\b", lambda m: cb if m.group(1) == ca else ca, text)
 
 
-def place_distractors(inst, names: Sequence[str], seed: int) -> dict:
-    """Random poses for ``names``, away from every block of ``inst`` and from a pushed block's path."""
+def place_distractors(inst, names: Sequence[str], seed: int, keep_clear: Sequence[tuple[float, float, float]] = (),
+                      rest_z: dict[str, float] | None = None) -> dict:
+    """Random poses for ``names``, away from every block of ``inst``, from a pushed block's path
+    and from the discs ``keep_clear`` ((x, y, radius): fixed objects); each at its ``rest_z``
+    height (default: REST_Z's, else a block's)."""
     from pydrake.math import RigidTransform, RotationMatrix
 
     from sdp_drake.systems.tasks import BLOCK_SIZE
@@ -110,11 +113,13 @@ def place_distractors(inst, names: Sequence[str], seed: int) -> dict:
                 continue
             if lane is not None and abs(p[0] - lane[0]) < 0.08 and abs(p[1] - lane[1]) < 0.22:
                 continue
+            if any(math.hypot(p[0] - cx, p[1] - cy) < r for cx, cy, r in keep_clear):
+                continue
             break
         else:
             raise RuntimeError(f"no room for distractor {name!r} on the table")
         taken.append(p)
-        z = REST_Z.get(name, BLOCK_SIZE / 2 + 1e-4)
+        z = (rest_z or REST_Z).get(name, BLOCK_SIZE / 2 + 1e-4)
         out[name] = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-math.pi, math.pi)), [p[0], p[1], z])
     return out
 

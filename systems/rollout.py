@@ -20,6 +20,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
+from sdp_drake.data_recipe import SceneRandomization
+from sdp_drake.systems.randomize import DISTRACTOR_KEEP_CLEAR, DISTRACTOR_SHAPES, randomize_scene
 from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
@@ -149,6 +151,8 @@ class EpisodeResult:
     rows: list[dict[str, np.ndarray]] = field(default_factory=list)
     init_state: np.ndarray | None = None
     period: float = 0.1  # seconds between rows
+    finished: bool = True  # False: recorded only in part (a start or mid-task scene)
+    colour_words: dict[str, str] | None = None  # block -> the word its instruction uses (randomised scenes)
 
     def series(self, key: str) -> np.ndarray:
         """The recorded ``key`` (e.g. ``"ee_pose"``, ``"skill_scores"``) stacked over ticks."""
@@ -231,6 +235,15 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt)
 
 
+def named_blocks(instance: TaskInstance, colour_words: dict[str, str] | None = None) -> tuple[str, ...]:
+    """The blocks bound to the instance's roles, in the order its instruction names them."""
+    from sdp_drake.systems.tasks import colour_of
+
+    words = instance.instruction.lower().replace(",", " ").replace(".", " ").split()
+    said = {b: (colour_words or {}).get(b, colour_of(b)) for b in instance.roles.values()}
+    return tuple(sorted(said, key=lambda b: words.index(said[b]) if said[b] in words else len(words)))
+
+
 def episode_from_result(result: EpisodeResult, finished: bool = True):
     """The recorded rows of a rollout as a :class:`sdp_drake.demos.Episode`.
 
@@ -255,6 +268,7 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
         agentview_rgb=stack("static_rgb"), eye_in_hand_rgb=stack("wrist_rgb"),
         joint_states=proprio[:, :6], gripper_states=proprio[:, 6:8], ee_pos=ee[:, :3], ee_ori=ee[:, 3:6],
         states=stack("plant_state"), rewards=rewards, dones=dones, init_state=result.init_state,
+        named_blocks=named_blocks(result.instance, result.colour_words),
     )
 
 
@@ -264,7 +278,7 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
                        action_noise: float = 0.0, grasp_offset: float = 0.0,
                        max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
-                       block_region: list[float] | None = None, **_ignored):
+                       block_region: list[float] | None = None, randomize: dict | None = None, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
     recorded actions are not (:meth:`ScriptedExpert.set_task`).
@@ -274,16 +288,57 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
     the ``skill_onset``-th time the expert starts that skill (a mid-task scene: e.g. ``"move
     up"``, 1 in stack_blocks is the lift after the grasp, before the move to the base), kept
     when the expert got there and recorded them all. ``block_region`` replaces the task file's
-    region the blocks are drawn from (see :func:`sample_instance`).
+    region the blocks are drawn from (see :func:`sample_instance`). ``randomize`` (the fields of
+    :class:`~sdp_drake.systems.randomize.SceneRandomization`) draws the episode's colours,
+    distractors, camera pose, light and phrasing from ``seed``.
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
-    collection worker builds its own)."""
-    key = f"{scenario}|{meshcat_html is not None}"
-    if key not in _WORKER_LOOPS:
-        meshcat = Meshcat() if meshcat_html else None
-        _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
-    loop = _WORKER_LOOPS[key]
-    instance = sample_instance(load_task(task), seed, block_region=block_region)
+    collection worker builds its own); a randomised scene builds its own for each episode."""
+    options = SceneRandomization(**(randomize or {}))
+    if options.active:
+        loop, instance, colour_words = _randomized_loop(task, seed, scenario, options, block_region, meshcat_html)
+    else:
+        key = f"{scenario}|{meshcat_html is not None}"
+        if key not in _WORKER_LOOPS:
+            meshcat = Meshcat() if meshcat_html else None
+            _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
+        loop, colour_words = _WORKER_LOOPS[key], None
+        instance = sample_instance(load_task(task), seed, block_region=block_region)
+    result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
+                             skill_onset)
+    if result is not None:
+        result.colour_words = colour_words
+    return None if result is None else episode_from_result(result, finished=result.finished)
+
+
+def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneRandomization,
+                     block_region: list[float] | None, meshcat_html: str | None):
+    """A closed loop over episode ``seed``'s randomised scene, its task instance and colour words."""
+    from dataclasses import replace
+
+    from sdp_drake.systems.evaluate import place_distractors
+    from sdp_drake.systems.tasks import load_task_file
+
+    spec = load_task(task)
+    scene = randomize_scene(load_scenario(scenario) if scenario else load_scenario(), list(load_task_file().blocks),
+                            task, spec.instructions, options, seed)
+    loop = build_closed_loop(scene.scenario, meshcat=Meshcat() if meshcat_html else None)
+    instance = sample_instance(spec, seed, block_region=block_region, colour_words=scene.colour_words,
+                               templates=scene.templates)
+    if scene.distractors:
+        heights = {name: z + 1e-4 for name, z in DISTRACTOR_SHAPES.items()}
+        clear = [(*o.pose.xyz[:2], DISTRACTOR_KEEP_CLEAR[o.name]) for o in scene.scenario.objects
+                 if o.name in DISTRACTOR_KEEP_CLEAR]
+        poses = place_distractors(instance, scene.distractors, seed, keep_clear=clear, rest_z=heights)
+        instance = replace(instance, block_poses={**instance.block_poses, **poses})
+    return loop, instance, scene.colour_words
+
+
+def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str | None, action_noise: float,
+                    grasp_offset: float, max_seconds: float | None, from_skill: str | None,
+                    skill_onset: int) -> EpisodeResult | None:
+    """The expert's rollout of ``instance`` as :func:`run_expert_episode` records it, or None
+    when it is not kept; ``finished`` set on the result."""
     if from_skill is not None:
         if max_seconds is None:
             raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
@@ -294,10 +349,12 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
                              grasp_offset=grasp_offset, stop_on_success=False,
                              from_skill=(SKILL_INDEX[from_skill], skill_onset), max_rows=rows)
         kept = len(result.rows) == rows and not loop.policy.failed
-        return episode_from_result(result, finished=False) if kept else None
+        result.finished = False
+        return result if kept else None
     cut_short = max_seconds is not None
     result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
                          grasp_offset=grasp_offset, time_limit=max_seconds, stop_on_success=not cut_short)
     if cut_short:
-        return None if loop.policy.failed else episode_from_result(result, finished=False)
-    return episode_from_result(result) if result.success else None
+        result.finished = False
+        return None if loop.policy.failed else result
+    return result if result.success else None

@@ -75,6 +75,9 @@ class ObjectConfig:
     file: str = ""
     fixed: bool = False
     pose: Pose = field(default_factory=Pose)
+    # Every visual's diffuse colour replaced by this [r, g, b] or [r, g, b, a] (0-1): one model
+    # file serves many colours (randomised scenes). None: the file's own colours.
+    rgba: list[float] | None = None
 
 
 @dataclass
@@ -94,6 +97,11 @@ class Scenario:
     cameras: list[CameraConfig] = field(default_factory=list)
     objects: list[ObjectConfig] = field(default_factory=list)
     render_cameras: bool = True
+    table_rgba: list[float] | None = None  # the table's colour instead of its file's
+    # The renderer's light: a white headlight along each camera's view, as Drake's default, of
+    # this intensity and [r, g, b] tint (randomised scenes vary both).
+    light_intensity: float = 1.0
+    light_rgb: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
 
 
 DEFAULT_SCENARIO: Path = MODELS_DIR / "scenarios" / "default.yaml"
@@ -132,7 +140,17 @@ def check_scenario(scenario: Scenario, origin: str = "scenario") -> None:
             raise ScenarioError(f"{origin}: object {obj.name!r} appears twice")
         seen.add(obj.name)
         resolve_model_url(obj.file, origin=f"{origin}: object {obj.name!r}")
+        _check_colour(obj.rgba, f"{origin}: object {obj.name!r}: rgba")
     resolve_model_url(scenario.table, origin=f"{origin}: table")
+    _check_colour(scenario.table_rgba, f"{origin}: table_rgba")
+    _check_colour(scenario.light_rgb, f"{origin}: light_rgb")
+    if not scenario.light_intensity > 0:
+        raise ScenarioError(f"{origin}: light_intensity must be > 0, got {scenario.light_intensity}")
+
+
+def _check_colour(rgba: list[float] | None, origin: str) -> None:
+    if rgba is not None and (len(rgba) not in (3, 4) or not all(0.0 <= c <= 1.0 for c in rgba)):
+        raise ScenarioError(f"{origin}: expected [r, g, b] or [r, g, b, a] in 0-1, got {list(rgba)}")
 
 
 def resolve_model_url(url: str, origin: str = "") -> Path:

@@ -28,6 +28,8 @@ Cameras sample (and so render) only at the policy rate, never at the plant rate;
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,12 +40,14 @@ from pydrake.geometry import (
     ColorRenderCamera,
     DepthRange,
     DepthRenderCamera,
+    LightParameter,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     RenderCameraCore,
     RenderEngineVtkParams,
+    Rgba,
     Role,
     SceneGraph,
 )
@@ -60,7 +64,9 @@ from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
-from sdp_drake.systems.scenario import CameraConfig, Scenario, executed_steps, load_scenario, scenario_with
+from sdp_drake.systems.scenario import (
+    CameraConfig, Scenario, executed_steps, load_scenario, resolve_model_url, scenario_with,
+)
 from sdp_drake.systems.tasks import colour_of, load_task_file
 
 RENDERER = "vtk"
@@ -129,6 +135,27 @@ def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: Sce
     return ports
 
 
+def _add_model(parser: Parser, url: str, rgba: list[float] | None) -> ModelInstanceIndex:
+    """One model from ``url``; with ``rgba``, every visual's diffuse colour replaced by it."""
+    if rgba is None:
+        (instance,) = parser.AddModels(url=url)
+        return instance
+    path = resolve_model_url(url)
+    colour = " ".join(f"{c:g}" for c in (*rgba, 1.0)[:4])
+    text = re.sub(r"<diffuse>[^<]*</diffuse>", f"<diffuse>{colour}</diffuse>", path.read_text())
+    (instance,) = parser.AddModelsFromString(text, path.suffix.lstrip("."))
+    return instance
+
+
+def _render_params(scenario: Scenario) -> RenderEngineVtkParams:
+    """Drake's default lighting (one white headlight per camera) unless the scenario varies it."""
+    if scenario.light_intensity == 1.0 and list(scenario.light_rgb) == [1.0, 1.0, 1.0]:
+        return RenderEngineVtkParams()
+    light = LightParameter(type="directional", frame="camera", intensity=scenario.light_intensity,
+                           color=Rgba(*scenario.light_rgb, 1.0), direction=[0.0, 0.0, 1.0])
+    return RenderEngineVtkParams(lights=[light])
+
+
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     """Build the station diagram for ``scenario``; add Meshcat visualisation when given."""
     builder = DiagramBuilder()
@@ -144,11 +171,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     parser.package_map().Add(PACKAGE_NAME, str(MODELS_DIR))
     arm = add_arm(plant, parser, scenario.arm_base.transform())
 
-    (table,) = parser.AddModels(url=scenario.table)
+    table = _add_model(parser, scenario.table, scenario.table_rgba)
     plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("table_top", table).body_frame())
     objects: dict[str, ModelInstanceIndex] = {}
     for obj in scenario.objects:
-        (instance,) = parser.AddModels(url=obj.file)
+        instance = _add_model(parser, obj.file, obj.rgba)
         if plant.GetModelInstanceName(instance) != obj.name:
             raise ValueError(f"object {obj.name!r}: its model file names the model "
                              f"{plant.GetModelInstanceName(instance)!r}; use that name")
@@ -208,7 +235,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
 
     if scenario.render_cameras:
-        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(_render_params(scenario)))
         for cam in scenario.cameras:
             for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
                 builder.ExportOutput(port, name)

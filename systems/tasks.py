@@ -124,13 +124,18 @@ def match_instruction(text: str, blocks: list[str] | None = None) -> tuple[TaskS
 
 def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
                     roles: dict[str, str] | None = None, choices: dict[str, str] | None = None,
-                    instruction: str | None = None, block_region: list[float] | None = None) -> TaskInstance:
+                    instruction: str | None = None, block_region: list[float] | None = None,
+                    colour_words: dict[str, str] | None = None,
+                    templates: tuple[str, ...] | None = None) -> TaskInstance:
     """Draw roles, choices, the instruction and a collision-free block layout from ``seed``.
 
     ``roles``, ``choices`` and ``instruction``, when given, are kept as they are (an instruction
     typed by a user, parsed by :func:`match_instruction`); the rest is drawn. ``block_region``
     ([x_min, x_max, y_min, y_max]) replaces the task file's region, for collecting
-    demonstrations over a wider area than the evaluation draws from."""
+    demonstrations over a wider area than the evaluation draws from. ``colour_words`` (block ->
+    the word the instruction uses; default its name's colour) and ``templates`` (drawn from
+    instead of the task's phrasings, by a stream of their own so that the layout stays the
+    seed's) serve randomised scenes (systems/randomize.py)."""
     tf = load_task_file()
     blocks = list(tf.blocks if blocks is None else blocks)
     rng = np.random.default_rng(seed)
@@ -142,8 +147,12 @@ def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
     template = spec.instructions[rng.integers(len(spec.instructions))]
     roles = drawn_roles if roles is None else dict(roles)
     choices = drawn_choices if choices is None else dict(choices)
+    if templates is not None:
+        pick = np.random.default_rng(np.random.SeedSequence([seed, 0x7E47]))
+        template = templates[pick.integers(len(templates))]
+    words = colour_words or {}
     if instruction is None:
-        instruction = template.format(**{r: colour_of(o) for r, o in roles.items()}, **choices)
+        instruction = template.format(**{r: words.get(o, colour_of(o)) for r, o in roles.items()}, **choices)
     region = tf.block_region if block_region is None else list(block_region)
     poses = _sample_layout(rng, blocks, region, roles, choices, spec)
     lo, hi = spec.drawer

@@ -99,6 +99,7 @@ class Episode:
     aux: np.ndarray | None = None  # (T, K) float32: the cfg.aux_state_columns of `states`
     finished: bool = True  # False: cut short (dones end in 0); chunks must not be padded
     yaw4: np.ndarray | None = None  # (T, 2 blocks) float32: (cos 4 yaw, sin 4 yaw) of cfg.target_yaw_columns' blocks
+    named_blocks: tuple[str, ...] | None = None  # bodies the instruction names, as recorded (None: not recorded)
 
 
 def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
@@ -146,9 +147,11 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                     np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
                 )
                 finished = "dones" not in demo or bool(np.asarray(demo["dones"])[-1])
+                where = f"{path}:{name}"
+                named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
                 episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
-                                        f"{path}:{name}", _state_columns(demo, cfg.aux_state_columns, f"{path}:{name}"),
-                                        finished, block_yaw_features(_state_columns(demo, cfg.target_yaw_columns, f"{path}:{name}"))))
+                                        where, _state_columns(demo, cfg.aux_state_columns, where), finished,
+                                        block_yaw_features(_state_columns(demo, cfg.target_yaw_columns, where)), named))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
@@ -184,16 +187,25 @@ def named_blocks(instruction: str, colours: Sequence[str]) -> list[int]:
     return [i for _, i in order][:TARGET_SLOTS]
 
 
+def recorded_named_blocks(bodies: Sequence[str], colours: Sequence[str]) -> list[int]:
+    """Indices into ``colours`` of recorded named bodies: a task block's body is named after the
+    colour of its model file (red_block), whatever colour a randomised scene painted it."""
+    return [colours.index(b.split("_")[0]) for b in bodies][:TARGET_SLOTS]
+
+
 def instructed_targets(aux: np.ndarray, instruction: str, colours: Sequence[str],
-                       yaw4: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       yaw4: np.ndarray | None = None,
+                       bodies: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(T, d TARGET_SLOTS) raw targets of the named blocks, zeros in the slots not named, and
     the (d TARGET_SLOTS,) mask of the slots named. ``aux`` holds the (x, y) of every block of
     ``colours``, pair by pair; a slot is its block's (x, y) (d = 2), followed by its (cos 4 yaw,
-    sin 4 yaw) from ``yaw4`` (same layout) when given (d = 4)."""
+    sin 4 yaw) from ``yaw4`` (same layout) when given (d = 4). The named blocks are the
+    recorded ``bodies`` when given, else the colour words of the instruction."""
     d = 2 if yaw4 is None else 4
     target = np.zeros((len(aux), d * TARGET_SLOTS), dtype=np.float32)
     mask = np.zeros(d * TARGET_SLOTS, dtype=np.float32)
-    for slot, block in enumerate(named_blocks(instruction, colours)):
+    named = named_blocks(instruction, colours) if bodies is None else recorded_named_blocks(bodies, colours)
+    for slot, block in enumerate(named):
         target[:, d * slot : d * slot + 2] = aux[:, 2 * block : 2 * block + 2]
         if yaw4 is not None:
             target[:, d * slot + 2 : d * slot + 4] = yaw4[:, 2 * block : 2 * block + 2]
@@ -248,7 +260,7 @@ class DemoDataset:
             self._target = []
             for e in episodes:
                 assert e.aux is not None  # validate(): target_blocks needs aux_state_columns
-                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks, e.yaw4)
+                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks, e.yaw4, e.named_blocks)
                 self._target.append((self.normalizers["target"].normalize(target) * mask, mask))
         self.instructions = sorted({e.instruction for e in episodes})
 
