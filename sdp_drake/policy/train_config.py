@@ -2,7 +2,7 @@
 
     description: what this run is for
     data:
-      recipe: configs/data/sdp.yaml   # the files this data recipe collects ...
+      recipe: configs/data/sdp.yaml   # the files this data recipe (or a list of them) collects ...
       dir: data/sdp                   # ... into this folder (default: data/<recipe name>)
       aux_blocks: true                # regress every block's (x, y) from the image tokens
       instructed_target: true         # ... and the named blocks', which condition the denoiser
@@ -47,8 +47,8 @@ RUN_CONFIG_FILE = "config.yaml"
 class DataSection:
     """Which demonstrations to train on, and which of their recorded columns to regress."""
 
-    recipe: str | None = None  # a data recipe: its files, under `dir`
-    dir: str | None = None  # the recipe's output folder (default data/<recipe name>)
+    recipe: str | list[str] | None = None  # data recipes: their files, each under data/<recipe name>
+    dir: str | None = None  # with one recipe: its output folder instead of data/<recipe name>
     files: list[str] = field(default_factory=list)  # HDF5 files or globs, besides the recipe's
     aux_blocks: bool = False  # regress every block's (x, y) from the image tokens
     instructed_target: bool = False  # also the named blocks' (x, y), conditioning the denoiser
@@ -71,16 +71,15 @@ class TrainConfig:
 
     def data_files(self) -> list[Path]:
         """The data files, recipe's first; ConfigError naming the first missing one."""
-        files: list[Path] = []
-        if self.data.recipe is not None:
-            from sdp_drake.data_recipe import load_recipe
+        from sdp_drake.data_recipe import load_recipe
 
-            recipe = load_recipe(self.data.recipe)
+        files: list[Path] = []
+        for name in self.recipes:
+            recipe = load_recipe(name)
             folder = Path(self.data.dir) if self.data.dir else Path("data") / recipe.name
             for path in recipe.files(folder):
                 if not path.is_file():
-                    raise ConfigError(f"data file {path} is missing: run sdp-drake collect --recipe "
-                                      f"{self.data.recipe} --out {folder}")
+                    raise ConfigError(f"data file {path} is missing: run sdp-drake collect --recipe {name} --out {folder}")
                 files.append(path)
         for pattern in self.data.files:
             matches = sorted(Path(p) for p in glob.glob(pattern))
@@ -93,6 +92,12 @@ class TrainConfig:
             if not h5py.is_hdf5(path):
                 raise ConfigError(f"data file {path} is not an HDF5 file")
         return files
+
+    @property
+    def recipes(self) -> list[str]:
+        """The data recipes named, in order."""
+        recipe = self.data.recipe
+        return [] if recipe is None else [recipe] if isinstance(recipe, str) else list(recipe)
 
     def policy_overrides(self, files: list[Path]) -> dict[str, Any]:
         """PolicyConfig fields: ``policy`` plus the block columns the data section asks for."""
@@ -135,6 +140,9 @@ def _check(cfg: TrainConfig, where: str) -> TrainConfig:
         raise ConfigError(f"{where}: seed must be >= 0, got {cfg.seed}")
     if cfg.threads is not None and cfg.threads < 1:
         raise ConfigError(f"{where}: threads must be >= 1, got {cfg.threads}")
+    if cfg.data.dir is not None and len(cfg.recipes) != 1:
+        raise ConfigError(f"{where}: data.dir is the folder of one recipe; with {len(cfg.recipes)} each goes to "
+                          "data/<recipe name>")
     if cfg.data.instructed_target and not cfg.data.aux_blocks:
         raise ConfigError(f"{where}: data.instructed_target reads the positions that data.aux_blocks loads: set both")
     if cfg.data.target_yaw and not cfg.data.instructed_target:

@@ -151,3 +151,33 @@ def test_shipped_configs_differ_from_sdp_only_where_they_say() -> None:
         assert cfg.variant == name
         differ = {k for k in set(raw) | set(sdp_raw) if raw.get(k) != sdp_raw.get(k)}
         assert differ == {"variant", "description"}
+
+
+def test_several_recipes_feed_their_files_in_order(tmp_path: Path, demo_file: Path, capsys) -> None:
+    import shutil
+
+    for name in ("one", "two"):
+        (tmp_path / f"{name}.yaml").write_text(f"jobs:\n  - {{group: g, tasks: [t{name}], episodes: 1}}\n")
+        folder = tmp_path / "data" / name / "g"
+        folder.mkdir(parents=True)
+        shutil.copy(demo_file, folder / f"t{name}.hdf5")
+    config = tmp_path / "c.yaml"
+    config.write_text(f"data: {{recipe: [{tmp_path / 'one.yaml'}, {tmp_path / 'two.yaml'}]}}\npreset: tiny\n")
+    import os
+
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        cfg, _ = load_train_config(config)
+        assert [p.as_posix() for p in cfg.data_files()] == ["data/one/g/tone.hdf5", "data/two/g/ttwo.hdf5"]
+        config.write_text(config.read_text().replace("]}", "], dir: elsewhere}"))
+        assert main(["train", "--config", str(config), "--out", "run"]) == 2
+        assert "data.dir is the folder of one recipe" in capsys.readouterr().err
+    finally:
+        os.chdir(cwd)
+
+
+def test_shipped_training_configs_parse_and_name_shipped_recipes() -> None:
+    for path in sorted((REPO / "configs" / "train").glob("*.yaml")):
+        cfg, _ = load_train_config(path)
+        assert cfg.recipes and all((REPO / r).is_file() for r in cfg.recipes), path
