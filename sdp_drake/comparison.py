@@ -18,6 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from sdp_drake.analysis import format_mean_std, markdown_table
+from sdp_drake.stats import mcnemar_exact_p, rate_with_interval
 
 
 def load_results(folder: str | Path) -> dict[str, Any]:
@@ -86,22 +87,30 @@ def comparison_markdown(results: dict[str, dict[str, Any]]) -> str:
             per_seed = group_rates(r, group)
             cells.append(f"**{format_mean_std(list(per_seed.values()))}**" if per_seed else "-")
         rows.append([f"**{label}**", *cells])
+    for label, group in (("single-step episodes", False), ("long-horizon episodes", True), ("all episodes", None)):
+        cells = [rate_with_interval(*group_counts(r, group, c["episodes"])) for r, c in zip(results.values(), configs)]
+        rows.append([f"{label}: successes, 95% interval", *cells])
     c = configs[0]
     head = (f"Success rate (%), mean ± std over seeds {c['seeds']}, {c['episodes']} episodes per task and seed "
-            f"({c['episodes'] * len(c['seeds'])} per task).")
+            f"({c['episodes'] * len(c['seeds'])} per task); the last rows pool the episodes, with 95% Wilson "
+            "intervals.")
     return head + "\n\n" + markdown_table(["Task", *names], rows) + paired_markdown(results)
+
+
+def group_counts(res: dict[str, Any], long_horizon: bool | None, episodes: int) -> tuple[int, int]:
+    """(successes, episodes) pooled over the tasks of a group (None: all tasks)."""
+    k = n = 0
+    for e in res["tasks"].values():
+        if long_horizon is None or e["long_horizon"] == long_horizon:
+            for rate in e["success_rate"]["per_seed"].values():
+                k += round(rate * episodes)
+                n += episodes
+    return k, n
 
 
 def episode_outcomes(res: dict[str, Any]) -> dict[tuple[str, int, int], bool]:
     """Success per (task, seed, episode index), from the per-episode records (empty if none)."""
     return {(t, e["seed"], e["index"]): bool(e["success"]) for t, v in res["tasks"].items() for e in v.get("episodes", [])}
-
-
-def mcnemar_exact_p(only_a: int, only_b: int) -> float:
-    """Two-sided exact McNemar test: under equal policies each episode that only one of them
-    solves is that one's with probability 1/2, so the smaller count is Binomial(n, 1/2)'s tail."""
-    n, k = only_a + only_b, min(only_a, only_b)
-    return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n) if n else 1.0
 
 
 def paired_markdown(results: dict[str, dict[str, Any]]) -> str:

@@ -1,0 +1,65 @@
+"""The written per-skill definitions of steerability, on constructed motions with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.steer import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
+
+STILL_OPEN = dict(opening_before=0.03, opening_after=0.03)
+
+
+def motion(dp=(0.0, 0.0, 0.0), yaw=0.0, tilt=0.0, before=0.03, after=0.03) -> Motion:
+    return Motion(tuple(dp), yaw, tilt, before, after)
+
+
+CASES = {  # motion -> the skills it is, by the definitions
+    "rise": (motion(dp=(0.004, 0.0, 0.03)), {"move up"}),
+    "rise while sliding": (motion(dp=(0.02, 0.0, 0.03)), set()),
+    "descend": (motion(dp=(0.0, 0.003, -0.025)), {"move down"}),
+    "slide": (motion(dp=(0.03, -0.02, 0.002)), {"translate"}),
+    "turn": (motion(yaw=25.0), {"yaw", "rotate"}),
+    "tilt": (motion(tilt=15.0), {"roll"}),
+    "close": (motion(before=0.07, after=0.0), {"close the gripper"}),
+    "close on a block": (motion(before=0.05, after=0.046), {"close the gripper"}),
+    "open": (motion(before=0.0, after=0.07), {"open the gripper"}),
+    "stay open": (motion(before=0.07, after=0.07), {"open the gripper"}),
+    "stay closed": (motion(before=0.002, after=0.001), {"close the gripper"}),
+    "nothing": (motion(), set()),
+}
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_definitions_on_constructed_motions(name: str) -> None:
+    m, want = CASES[name]
+    assert {s for s in SKILLS if steered(s, m)} == want
+
+
+def test_every_skill_has_a_definition_in_words() -> None:
+    assert list(SKILL_DEFINITIONS) == list(SKILLS) and all(text for text, _ in SKILL_DEFINITIONS.values())
+
+
+def test_turn_angles_against_scipy_rotations() -> None:
+    down = Rotation.from_euler("x", 180, degrees=True)  # approach axis pointing down
+    for yaw, tilt in ((30.0, 0.0), (-50.0, 0.0), (0.0, 12.0), (170.0, 0.0)):
+        after = Rotation.from_euler("z", yaw, degrees=True) * down * Rotation.from_euler("y", tilt, degrees=True)
+        y, t = turn_angles(down.as_matrix(), after.as_matrix())
+        assert t == pytest.approx(tilt, abs=1e-6)
+        if tilt == 0.0:
+            assert y == pytest.approx(yaw, abs=1e-6)
+
+
+def test_steerability_counts_and_intervals() -> None:
+    rows = [{"forced_name": "move up", "steered": s} for s in (True, True, False)] + \
+           [{"forced_name": "yaw", "steered": True}]
+    out = steerability(rows)
+    assert out["per_skill"]["move up"]["steered"] == 2 and out["per_skill"]["move up"]["branches"] == 3
+    assert out["overall"]["rate"] == pytest.approx(0.75)
+    lo, hi = out["per_skill"]["move up"]["ci95"]
+    assert lo < 2 / 3 < hi
+    assert math.isnan(out["per_skill"]["roll"]["rate"])
