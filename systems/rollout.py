@@ -172,7 +172,7 @@ class EpisodeResult:
 
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
-                stop_on_success: bool = True, override: tuple[float, int] | None = None,
+                stop_on_success: bool = True, override: tuple[float, int] | list[tuple[float, int]] | None = None,
                 action_noise: float = 0.0, grasp_offset: float = 0.0,
                 from_skill: tuple[int, int] | None = None, max_rows: int | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
@@ -180,7 +180,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
 
     ``override = (t, skill)`` forces ``skill`` (an index into ``SKILLS``) through the loop's
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
-    is conditioned on it (a learned policy with a router; the expert ignores it).
+    is conditioned on it (a learned policy with a router; the expert ignores it). A list of
+    such pairs, in time order, is a schedule (a skill plan); skill -1 hands back to the router.
     ``action_noise`` and ``grasp_offset`` (m) perturb the expert's executed chunks
     (:meth:`ScriptedExpert.set_task`).
     ``from_skill`` is passed to :meth:`StepRecorder.reset`; the rollout then stops once
@@ -206,13 +207,12 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     limit = instance.spec.time_limit if time_limit is None else time_limit
     dt = station.scenario.policy_period
     t, success_since = 0.0, None
-    pending_override = override
+    pending = [] if override is None else [override] if isinstance(override, tuple) else list(override)
+    source = loop.diagram.GetSubsystemByName("skill_override")
     while t < limit - 1e-9:
-        if pending_override is not None and t >= pending_override[0] - 1e-9:
-            source = loop.diagram.GetSubsystemByName("skill_override")
+        while pending and t >= pending[0][0] - 1e-9:  # each set once; it holds until the next change or reset
             source.get_mutable_source_value(source.GetMyMutableContextFromRoot(context)).SetFromVector(
-                [float(pending_override[1])])
-            pending_override = None  # set once; it holds until the next reset
+                [float(pending.pop(0)[1])])
         t = min(limit, t + dt)
         sim.AdvanceTo(t)
         if max_rows is not None and len(loop.recorder.rows) >= max_rows:
