@@ -2,6 +2,7 @@
 tiny randomly initialised policy for the paths that need a learned model."""
 
 import base64
+import importlib.util
 import json
 import re
 
@@ -12,6 +13,7 @@ import torch
 from sdp_drake.cli import main
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.systems import evaluate as ev
+from sdp_drake.systems.expert import PLANS, plan_skills
 from sdp_drake.systems.scenario import load_scenario
 from sdp_drake.systems.tasks import load_task
 
@@ -39,9 +41,12 @@ def test_cli_expert_tables_timeline_html(tmp_path, capsys):
     assert task["success_rate"]["mean"] == pytest.approx(np.mean(list(per_seed.values())))
     assert res["average"]["mean"] == pytest.approx(task["success_rate"]["mean"])
     assert task["success_rate"]["mean"] == 1.0  # the expert solves pick_block
-    # The expert's own labels are its ground truth: perfect agreement.
+    # The expert is its own ground truth (its agreement is 1 by construction; the agreement code is
+    # tested on constructed labels below): every tick of both episodes is labelled, and the
+    # matching pairs each skill of the task's plan with itself.
     sa = task["skill_analysis"]
-    assert sa["agreement"] == 1.0 and sa["nmi"] == pytest.approx(1.0) and sa["ticks"] > 20
+    assert sa["ticks"] == sum(e["ticks"] for e in task["episodes"])
+    assert sa["mapping"] == {s: s for s in plan_skills(load_task("pick_block").expert)}
     md = (out / "results.md").read_text()
     assert "| pick_block | 100.0 ± 0.0 | 100.0 | 100.0 |" in md and "Agreement" in md
     assert md in capsys.readouterr().out
@@ -53,6 +58,77 @@ def test_cli_expert_tables_timeline_html(tmp_path, capsys):
     payload = _html_payload(out / "episodes" / "pick_block_s0_e0.html")
     for name in (b"red_block", b"drawer_cabinet", b"animation"):
         assert name in payload
+
+
+def _runs(labels) -> list[int]:
+    """The labels with repeats collapsed: [4, 4, 1, 1, 4] -> [4, 1, 4]."""
+    return [int(s) for i, s in enumerate(labels) if i == 0 or s != labels[i - 1]]
+
+
+def test_expert_labels_follow_the_plan_tick_by_tick_and_end_with_the_expert():
+    """Ground truth for a learned policy's n ticks: the expert's skill at each tick, in its plan's
+    order; -1 for ticks after the expert's episode ended; a prefix for a shorter episode."""
+    instance = ev.make_instance(load_task("pick_block"), 3, ev.scene_of(load_scenario()))
+    spec = ev.PolicySpec("expert", time_limit=5.0)  # the expert's episode: 50 ticks of 0.1 s
+    labels = ev.expert_labels(spec, instance, 56)
+    assert labels.dtype == np.int64 and labels.shape == (56,)
+    assert (labels[:50] >= 0).all() and (labels[50:] == -1).all(), labels
+    plan = _runs([SKILLS.index(seg.skill) for seg in PLANS[instance.spec.expert](instance)])
+    runs = _runs(labels[:50].tolist())
+    assert len(runs) >= 3 and runs == plan[: len(runs)], (runs, plan)
+    np.testing.assert_array_equal(ev.expert_labels(spec, instance, 7), labels[:7])
+
+
+# Constructed (router, expert) labels per seed, with the skill analysis they must give: an exact
+# relabelling (the expert's labels ending early, the policy once with no skill); labels that are
+# exactly independent (each pair once); a relabelling with one tick wrong.
+_RELABEL = {4: 0, 1: 7, 2: 3, 6: 5}  # expert skill -> router skill
+_CASES = {
+    "relabelled": ({0: ([0, 0, 0, 7, 7, 3, 3, 5, 5, -1], [4, 4, 4, 1, 1, 2, 2, 6, 6, 6]),
+                    1: ([0, 7, 7, 3, 3, 3], [4, 1, 1, -1, -1, -1])}, 1.0, 1.0, 12),
+    "independent": ({0: ([0, 3], [4, 4]), 1: ([0, 3], [1, 1])}, 0.5, 0.0, 4),
+    "one_wrong": ({0: ([0, 0, 0, 7, 7, 3, 3, 5, 5, 5], [4, 4, 4, 1, 1, 2, 2, 6, 6, 6]),
+                   1: ([0, 0, 7, 3], [4, 4, 1, 1])}, 13 / 14, None, 14),
+}
+
+
+def _nmi_from_entropies(a, b) -> float:
+    """NMI = 2 (H(a) + H(b) - H(a, b)) / (H(a) + H(b)), from label counts."""
+    def entropy(labels) -> float:
+        _, counts = np.unique(labels, axis=0, return_counts=True)
+        p = counts / counts.sum()
+        return float(-(p * np.log(p)).sum())
+
+    ha, hb, hab = entropy(a), entropy(b), entropy(np.stack([a, b], 1))
+    return 2 * (ha + hb - hab) / (ha + hb)
+
+
+@pytest.mark.parametrize("case", sorted(_CASES))
+def test_skill_analysis_of_constructed_labels(case, tmp_path, monkeypatch):
+    """evaluate's skill analysis pools the episodes' ticks, drops the unlabelled ones, and gives
+    the agreement after the best one-to-one matching and the NMI that each case was built with."""
+    episodes, agreement, nmi, ticks = _CASES[case]
+
+    def constructed(spec, task, seed, index, **kw):
+        pred, gt = episodes[seed]
+        return {"task": task, "seed": seed, "index": index, "success": False, "duration_s": 0.1 * len(pred),
+                "wall_s": 0.0, "ticks": len(pred), "skills": pred, "gt_skills": gt, "artefacts": {}}
+
+    monkeypatch.setattr(ev, "run_eval_episode", constructed)
+    sa = ev.evaluate("expert", ["pick_block"], 1, [0, 1], tmp_path, skill_analysis=True,
+                     progress=False)["tasks"]["pick_block"]["skill_analysis"]
+    assert sa["ticks"] == ticks and sa["agreement"] == pytest.approx(agreement)
+    pred, gt = (np.concatenate([episodes[s][i] for s in (0, 1)]) for i in (0, 1))
+    keep = (pred >= 0) & (gt >= 0)
+    if nmi is None:  # no round number: a second formula, and scikit-learn where it is installed
+        nmi = _nmi_from_entropies(pred[keep], gt[keep])
+        if importlib.util.find_spec("sklearn") is not None:
+            from sklearn.metrics import normalized_mutual_info_score
+
+            assert normalized_mutual_info_score(gt[keep], pred[keep]) == pytest.approx(nmi)
+    assert sa["nmi"] == pytest.approx(nmi, abs=1e-12)
+    if agreement == 1.0:  # the matching undoes the relabelling
+        assert sa["mapping"] == {SKILLS[r]: SKILLS[e] for e, r in _RELABEL.items()}
 
 
 def test_chain_mode_expert(tmp_path):
@@ -127,7 +203,9 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
     cap = cv2.VideoCapture(episode["artefacts"]["video"])
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 15
     cap.release()
-    assert 0.0 <= res["tasks"]["pick_block"]["skill_analysis"]["agreement"] <= 1.0
+    # the expert labels all 15 ticks (it runs as long as the policy did); agreement counts whole ticks
+    sa = res["tasks"]["pick_block"]["skill_analysis"]
+    assert sa["ticks"] == 15 and (15 * sa["agreement"]) == pytest.approx(round(15 * sa["agreement"]))
     (forced,) = res["forced_skill"]
     branches = forced["branches"]
     assert [b["forced"] for b in branches] == list(range(NUM_SKILLS))
@@ -150,7 +228,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["--checkpoint", str(tmp_path / "nope.safetensors"), "--tasks", "pick_block"], "does not exist"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--out", str(full)], "not an empty directory"),
         (["--checkpoint", "expert", "--chains", "1", "--chain-tasks", "pick_block"], "cannot be chained"),
-        (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "learned policy"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "--force-skill-at needs a"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--execute-steps", "11"], "execute_steps must be in"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--denoise-steps", "0"], "denoise_steps must be >= 1"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--sigma-range", "2.5", "0.05"], "0 < sigma_min < sigma_max"),
