@@ -1,8 +1,40 @@
-"""Fixtures shared by the Drake-side tests."""
+"""Fixtures shared by the Drake-side tests, and the CI rule: under ``CI`` a skip is a failure."""
+
+import os
 
 import numpy as np
 import pytest
 import torch
+
+pytest_plugins = ["pytester"]  # tests/test_ci_skips.py runs pytest on files of its own
+
+
+def _under_ci() -> bool:
+    """``CI`` set to anything but empty, 0, false or no (CI services set CI=true; so does .ci/run)."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def _as_ci_failure(report: pytest.TestReport | pytest.CollectReport) -> None:
+    """Turn a skipped report into a failed one that says what was skipped: a tool the tests need
+    (diffusers, Graphviz's dot, Chromium) missing on CI must fail the run, not pass it unseen."""
+    if not (_under_ci() and report.skipped) or hasattr(report, "wasxfail"):
+        return
+    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    report.outcome = "failed"
+    report.longrepr = (f"skipped under CI={os.environ['CI']}: {reason}\n"
+                       "CI must provide what the tests need (bash scripts/install.sh --test)")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    outcome = yield
+    _as_ci_failure(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector):
+    outcome = yield  # a module that skips itself (pytest.importorskip at import)
+    _as_ci_failure(outcome.get_result())
 
 
 @pytest.fixture(scope="session")
