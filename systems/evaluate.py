@@ -5,7 +5,8 @@
   ``(s, i)`` (collection uses the same derivation: keep evaluation seeds apart from the seeds
   the training data was collected with) and the policy's sampler is seeded from it too, so
   results do not depend on the number of workers.
-* ``checkpoint="expert"`` runs the scripted expert through the same pipeline.
+* ``checkpoint="expert"`` runs the scripted expert through the same pipeline, and
+  ``policy="MODULE:FUNCTION"`` any Python callable ``obs -> chunk`` (docs/gym.md).
 * Chain mode (CALVIN-style): chains of 5 instructions in one scene without reset.
 * Visual generalisation: an unseen object as the task's block, or distractor objects.
 * Per-episode artefacts: skill timeline PNG (with the expert's ground truth), camera video
@@ -147,13 +148,14 @@ def make_instance(spec, seed: int, scene: Scene):
 class PolicySpec:
     """What every worker needs to build its closed loops (pickles)."""
 
-    checkpoint: str                 # "expert" or a policy checkpoint path
+    checkpoint: str                 # "expert", a policy checkpoint path, or the reference of `policy`
     scenario: str | None = None     # scenario YAML; None: the default scene
     time_limit: float | None = None  # overrides every task's limit
     threads: int = 1                # torch threads per worker
     execute_steps: int | None = None  # actions executed per chunk; None: the scenario's
     denoise_steps: int | None = None  # diffusion sampling steps per chunk; None: the checkpoint's
     sigma_range: tuple[float, float] | None = None  # the sampler's (sigma_min, sigma_max); None: the checkpoint's
+    policy: str | None = None       # "MODULE:FUNCTION" of a callable policy (then checkpoint is the same text)
 
     @property
     def is_expert(self) -> bool:
@@ -179,29 +181,32 @@ def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool =
     a learned policy, and for the expert only when asked (videos)."""
     from pydrake.geometry import Meshcat
 
+    from sdp_drake.systems.policy_system import callable_policy_factory, resolve_policy
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory
     from sdp_drake.systems.scenario import scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
 
     use_expert = spec.is_expert if expert is None else expert
     cameras = cameras or not use_expert
-    key = (use_expert, spec.checkpoint, spec.scenario, spec.execute_steps, spec.denoise_steps, spec.sigma_range,
-           cameras, html)
+    key = (use_expert, spec.checkpoint, spec.policy, spec.scenario, spec.execute_steps, spec.denoise_steps,
+           spec.sigma_range, cameras, html)
     if key not in _LOOPS:
         scenario = run_scenario(spec.scenario, spec.execute_steps)
         if not cameras:
             scenario = scenario_with(scenario, render_cameras=False)
         factory = (expert_factory if use_expert
+                   else callable_policy_factory(resolve_policy(spec.policy)) if spec.policy
                    else sdp_policy_factory(spec.checkpoint, 0, spec.threads, spec.denoise_steps, spec.sigma_range))
         _LOOPS[key] = build_closed_loop(scenario, factory, meshcat=Meshcat() if html else None)
     return _LOOPS[key]
 
 
 def prepare_policy(loop, policy_seed: int) -> None:
-    """Reseed a learned policy's sampler for one episode (the expert needs nothing)."""
+    """Reseed a learned policy's sampler (or a callable's ``reset``) for one episode (the expert needs nothing)."""
+    from sdp_drake.systems.policy_system import CallablePolicy
     from sdp_drake.systems.sdp_policy import SdpPolicy
 
-    if isinstance(loop.policy, SdpPolicy):
+    if isinstance(loop.policy, (SdpPolicy, CallablePolicy)):
         loop.policy.reseed(policy_seed)
 
 
@@ -560,15 +565,19 @@ def _check_checkpoint(checkpoint: str) -> str:
     return str(path.resolve())
 
 
-def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds: Sequence[int], out: str | Path, *,
+def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int, seeds: Sequence[int],
+             out: str | Path, *,
              workers: int = 1, generalization: str = "none", scenario: str | Path | None = None, chains: int = 0,
              chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
              video: str | None = None, html: bool = False, artifact_episodes: int = 1,
              skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
              execute_steps: int | None = None, denoise_steps: int | None = None,
-             sigma_range: tuple[float, float] | None = None, progress: bool = True) -> dict:
-    """Evaluate ``checkpoint`` (a policy file or ``"expert"``); write ``out/results.json`` and
-    ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
+             sigma_range: tuple[float, float] | None = None, progress: bool = True,
+             policy: str | None = None) -> dict:
+    """Evaluate ``checkpoint`` (a policy file or ``"expert"``), or instead ``policy``, a callable
+    ``obs -> chunk`` named ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (docs/gym.md); write
+    ``out/results.json`` and ``out/results.md`` (and artefacts under ``out/episodes/``); return
+    the results dict.
 
     ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
@@ -605,12 +614,18 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
         raise ValueError(f"tasks {bad} cannot be chained; chainable: {', '.join(CHAIN_TASKS)}")
     if chains:
         sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
-    ckpt = _check_checkpoint(str(checkpoint))
+    if (checkpoint is None) == (policy is None):
+        raise ValueError("give a checkpoint or a policy (MODULE:FUNCTION), one of them")
+    if policy is not None:
+        from sdp_drake.systems.policy_system import resolve_policy
+
+        resolve_policy(policy)  # a bad reference fails here, in one line
+    ckpt = policy if policy is not None else _check_checkpoint(str(checkpoint))
     scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
     scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
-    if force_skill_at is not None and ckpt == EXPERT:
-        raise ValueError("--force-skill-at needs a learned policy (the scripted expert ignores skill_override)")
-    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range)
+    if force_skill_at is not None and (ckpt == EXPERT or policy is not None):
+        raise ValueError("--force-skill-at needs a learned policy checkpoint (the expert and callables ignore skill_override)")
+    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range, policy)
 
     out.mkdir(parents=True, exist_ok=True)
     art_dir = out / "episodes"
@@ -641,7 +656,8 @@ def evaluate(checkpoint: str | Path, tasks: Sequence[str], episodes: int, seeds:
     records = {i: rec for i, rec, _ in done if rec is not None}
     results = _summarise(jobs, records, errors, task_list, list(seeds), episodes, chains, skill_analysis)
     results["config"] = {
-        "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else _variant(ckpt), "tasks": task_list,
+        "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else "callable" if policy else _variant(ckpt),
+        "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
         "force_skill_at": force_skill_at, "execute_steps": executed_steps(scenario_run),
@@ -789,7 +805,7 @@ def _run_cli(args: argparse.Namespace) -> int:
                        artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
                        denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, policy=args.policy)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -803,7 +819,11 @@ def register(subparsers: Any) -> None:
         "eval", help="evaluate a policy checkpoint (or the expert) in closed loop",
         description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
                     "mean ± std over seeds, as results.json and results.md in --out.")
-    p.add_argument("--checkpoint", required=True, help="policy .safetensors file, or 'expert'")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--checkpoint", help="policy .safetensors file, or 'expert'")
+    which.add_argument("--policy", metavar="MODULE:FUNCTION",
+                       help="a Python callable obs -> chunk (or FILE.py:FUNCTION), scored on the same protocol "
+                            "(docs/gym.md)")
     p.add_argument("--tasks", nargs="+", default=None, help="task names, 'all' or 'long_horizon'")
     p.add_argument("--episodes", type=int, default=None, help="episodes per task and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default 0)")

@@ -1,4 +1,5 @@
-"""The base of every policy-shaped LeafSystem (scripted expert, SDP policy, baselines).
+"""The base of every policy-shaped LeafSystem (scripted expert, SDP policy, baselines), and
+:class:`CallablePolicy`, which makes any Python function ``obs -> chunk`` one.
 
 All of them share one set of ports, so any of them plugs into the station unchanged:
 
@@ -20,6 +21,13 @@ so there is no algebraic loop and exactly one inference per chunk.
 """
 
 from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -91,6 +99,17 @@ class ChunkedPolicySystem(LeafSystem):
     def read_instruction(self, context: Context) -> str:
         return str(self.instruction_port.Eval(context))
 
+    def replace_chunk(self, context: Context, chunk: np.ndarray) -> None:
+        """Replace the chunk emitted at the last tick, before the controller consumes it (within
+        one controller period): for a caller that has the chunk only after that tick asked for it
+        (the gym environment's ``step``). ``context`` is this system's own context."""
+        state = context.get_mutable_discrete_state(self._state)
+        x = state.value().copy()
+        chunk = as_chunk(chunk, self.chunk_size)
+        x[self._layout["label"]] = chunk.ravel()
+        x[self._layout["chunk"]] = np.asarray(self.executed_chunk(chunk, x[self._layout["skills"]]), float).ravel()
+        state.set_value(x)
+
     # -- internals ------------------------------------------------------------------------
     def _out(self, name: str):
         sl = self._layout[name]
@@ -134,3 +153,94 @@ class ChunkedPolicySystem(LeafSystem):
             x[L["emit_tick"]] = tick
         discrete_state.set_value(self._state, x)
         return EventStatus.Succeeded()
+
+
+# ===================================================================== plain callables as policies
+
+Observation = dict[str, Any]
+PolicyFunction = Callable[[Observation], np.ndarray]
+
+
+def as_chunk(value: Any, chunk_size: int) -> np.ndarray:
+    """``value`` as a ``(chunk_size, 7)`` float chunk (given so or flat); else a one-line error."""
+    try:
+        chunk = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"an action chunk is an array of numbers, got {type(value).__name__}") from None
+    if chunk.shape not in ((chunk_size, ACTION_DIM), (chunk_size * ACTION_DIM,)):
+        raise ValueError(f"an action chunk for this station has shape ({chunk_size}, {ACTION_DIM}) "
+                         f"(or {chunk_size * ACTION_DIM} entries flat), got {chunk.shape}")
+    return chunk.reshape(chunk_size, ACTION_DIM)
+
+
+class CallablePolicy(ChunkedPolicySystem):
+    """Any Python callable ``fn(observation) -> chunk`` as a policy-shaped system, called once
+    per chunk, so that a policy trained elsewhere runs (and is evaluated) in the station.
+
+    The observation is :meth:`observation`'s dict, the gym environment's observation too. When
+    ``fn`` has a ``reset(seed)`` method, it is called before each rollout with the seed of
+    :meth:`reseed` (evaluation passes each episode's, as :class:`SdpPolicy` reseeds its sampler).
+    It reports no skill (-1)."""
+
+    def __init__(self, fn: PolicyFunction, chunk_size: int, period: float, image_size: tuple[int, int] = (128, 128)):
+        super().__init__(chunk_size, period, image_size)
+        self.fn = fn
+        self.seed = 0
+
+    def observation(self, context: Context) -> Observation:
+        """The two RGB images (H, W, 3) uint8, proprioception (8,) and the instruction, as copies."""
+        return {"static_rgb": self.read_image(self.static_rgb_port, context),
+                "wrist_rgb": self.read_image(self.wrist_rgb_port, context),
+                "proprioception": np.array(self.proprio_port.Eval(context), dtype=np.float64),
+                "instruction": self.read_instruction(context)}
+
+    def reseed(self, seed: int) -> None:
+        self.seed = int(seed)
+
+    def on_initialize(self, context: Context) -> None:
+        reset = getattr(self.fn, "reset", None)
+        if callable(reset):
+            reset(self.seed)
+
+    def compute_chunk(self, context: Context):
+        chunk = as_chunk(self.fn(self.observation(context)), self.chunk_size)
+        return chunk, np.full(self.chunk_size, -1.0), np.zeros(NUM_SKILLS)
+
+
+def callable_policy_factory(fn: PolicyFunction):
+    """A ``policy_factory`` for :func:`sdp_drake.systems.rollout.build_closed_loop`."""
+    def factory(station) -> CallablePolicy:
+        sc = station.scenario
+        static = next(c for c in sc.cameras if c.name == "static")
+        return CallablePolicy(fn, sc.chunk_size, sc.policy_period, (static.width, static.height))
+    return factory
+
+
+def resolve_policy(reference: str) -> PolicyFunction:
+    """The callable that ``MODULE:NAME`` or ``FILE.py:NAME`` names; ``MODULE`` is imported from
+    ``sys.path`` or else the working directory (appended to ``sys.path``, as a CLI user expects)."""
+    module_name, sep, name = str(reference).rpartition(":")
+    if not sep or not module_name or not name:
+        raise ValueError(f"a policy is given as MODULE:FUNCTION or FILE.py:FUNCTION, got {reference!r}")
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            if not path.is_file():
+                raise ValueError(f"policy file {path} does not exist")
+            spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        else:
+            if os.getcwd() not in sys.path:
+                sys.path.append(os.getcwd())
+            module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"cannot import the policy's module {module_name!r}: {exc}") from None
+    fn: Any = module
+    for part in name.split("."):
+        if not hasattr(fn, part):
+            raise ValueError(f"module {module_name!r} has no {name!r} (from the policy {reference!r})")
+        fn = getattr(fn, part)
+    if not callable(fn):
+        raise ValueError(f"{reference!r} is a {type(fn).__name__}, not a callable obs -> chunk")
+    return fn
