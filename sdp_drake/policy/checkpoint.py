@@ -8,7 +8,8 @@ statistics), ``proprio_dim``, ``step`` and ``dtype``. The frozen text encoder is
 ``config.text_encoder`` names it ("minilm" = the bundled all-MiniLM-L6-v2).
 
 Training state (``train_state.pt``, only for ``--resume``): a torch file with the raw and EMA
-weights, optimiser state, step and the same metadata. Both are written atomically
+weights, optimiser state, step and the same metadata, as tensors and plain dicts, lists and
+numbers only, so that it loads with ``weights_only=True``. Both are written atomically
 (temporary file + ``os.replace``).
 """
 
@@ -16,12 +17,15 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from sdp_drake.checkpoint_names import resolve_checkpoint
 
 from .config import PolicyConfig
 from .data import Normalizer
@@ -98,12 +102,10 @@ def save_policy(
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
-    """The metadata of a policy checkpoint; CheckpointError if ``path`` is not one."""
+    """The metadata of a policy checkpoint (a file or a shipped name); CheckpointError if ``path`` is not one."""
     from safetensors import safe_open
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {path} does not exist")
+    path = resolve_checkpoint(path)
     try:
         with safe_open(str(path), framework="pt") as f:
             meta = f.metadata() or {}
@@ -124,10 +126,11 @@ def _check_variant(path: Path, found: str, expected: str | None) -> None:
 
 
 def load_policy(path: str | Path, variant: str | None = None, device: str | torch.device = "cpu") -> SdpModel:
-    """Rebuild the policy stored in ``path`` (eval mode). ``variant`` checks what it holds."""
+    """Rebuild the policy stored in ``path`` (a file or a shipped name; eval mode). ``variant``
+    checks what it holds."""
     from safetensors.torch import load_file
 
-    path = Path(path)
+    path = resolve_checkpoint(path)
     meta = read_metadata(path)
     _check_variant(path, meta["variant"], variant)
     cfg = PolicyConfig.from_dict(json.loads(meta["config"]))
@@ -141,7 +144,7 @@ def load_weights_into(model: SdpModel, path: str | Path) -> None:
     """Load the weights of ``path`` into an existing model of the same variant and shape."""
     from safetensors.torch import load_file
 
-    path = Path(path)
+    path = resolve_checkpoint(path)
     meta = read_metadata(path)
     _check_variant(path, meta["variant"], model.variant)
     _load_state(model, load_file(str(path)), path)
@@ -171,7 +174,7 @@ def train_state_from_policy(path: str | Path, variant: str | None = None) -> dic
     and the EMA weights of the new run."""
     from safetensors.torch import load_file
 
-    path = Path(path)
+    path = resolve_checkpoint(path)
     meta = read_metadata(path)
     _check_variant(path, meta["variant"], variant)
     weights = {k: v.float() if v.is_floating_point() else v for k, v in load_file(str(path)).items()}
@@ -189,9 +192,13 @@ def load_train_state(path: str | Path, variant: str | None = None) -> dict[str, 
     if not path.is_file():
         raise FileNotFoundError(f"no training state at {path} to resume from")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        # Tensors and plain containers only: a file that would run code when unpickled is refused.
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        raise CheckpointError(f"{path} holds objects other than tensors and plain containers: not an sdp-drake "
+                              "training state (refused unread, as loading it could run code)") from None
     except Exception as exc:
-        raise CheckpointError(f"{path} is not an sdp-drake training state ({exc})") from None
+        raise CheckpointError(f"{path} is not an sdp-drake training state ({str(exc).splitlines()[0]})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT + "-train":
         raise CheckpointError(f"{path} is not an sdp-drake training state")
     _check_variant(path, state["variant"], variant)

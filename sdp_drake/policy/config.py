@@ -162,6 +162,15 @@ class PolicyConfig:
     betas: tuple[float, float] = (0.9, 0.95)
     weight_decay: float = 0.05
     ema_decay: float = 0.999
+    # Warm the EMA up: the decay of update t (0-based) is min(ema_decay, (1 + t) / (10 + t)), so
+    # after n updates the random initial weights keep 1 / C(n + 9, 9) of the average (2e-19 after
+    # 500) where a constant 0.999 keeps 0.999^n (61% after 500, the first default checkpoint).
+    # False: the constant decay, as runs before this field trained.
+    ema_warmup: bool = True
+    # Fraction of the demonstrations (whole episodes, a draw seeded by the run's seed) held out of
+    # training; every log interval the EMA weights' loss on a fixed batch of their samples is
+    # logged as val_loss. 0: off, every episode trains.
+    val_fraction: float = 0.0
     batch_size: int = 32  # global batch (split across DDP ranks)
     steps: int = 8000
     checkpoint_every: int = 500
@@ -234,6 +243,8 @@ class PolicyConfig:
             raise ValueError(f"target_blocks has repeated colours: {self.target_blocks}")
         if not self.aux_weight >= 0:
             raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if len(self.camera_keys) != 2:
             raise ValueError("camera_keys must name exactly two cameras: static, wrist")
         check_sigma_range(self.sampling_sigma_min, self.sampling_sigma_max)
@@ -262,7 +273,8 @@ class PolicyConfig:
 # field -> the value that reproduces what the code did before the field was added
 _FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
                                       "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False,
-                                      "target_blocks": (), "target_yaw_columns": ()}
+                                      "target_blocks": (), "target_yaw_columns": (), "ema_warmup": False,
+                                      "val_fraction": 0.0}
 
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.

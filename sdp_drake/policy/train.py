@@ -5,13 +5,16 @@ Output directory layout::
     OUT/policy.safetensors   EMA weights + metadata (what inference loads)
     OUT/train_state.pt       raw + EMA weights, optimiser, step (for --resume)
     OUT/log.json             config, and per log interval: losses, router skill usage, samples/s
+                             (and val_loss with a held-out split, ``val_fraction``)
+    OUT/tensorboard/         the same per-interval numbers as TensorBoard events (``--tensorboard``)
 
 ``--init RUN`` starts a new run from the raw and EMA weights (and normalisation statistics)
 of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
 warm restart, e.g. to train longer or with a changed loss weight (``--set``). ``--init
-FILE.safetensors`` starts both from a policy checkpoint's EMA weights (the shipped one, say). A field that
-adds parameters (``keypoints``) may be set: the new ones start from their initialisation and
-are listed in the log; one that changes or removes parameters is an error.
+FILE.safetensors`` (or a shipped name, ``--init sdp_default``) starts both from a policy
+checkpoint's EMA weights. A field that adds parameters (``keypoints``) may be set: the new
+ones start from their initialisation and are listed in the log; one that changes or removes
+parameters is an error.
 
 All randomness of step s (batch indices, noise levels, noise, augmentation) is drawn from
 generators seeded by (seed, s), so a resumed run repeats exactly what an uninterrupted run
@@ -23,22 +26,28 @@ CPU and nccl on GPU.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
 import time
+import typing
 from pathlib import Path
 from typing import Any, Sequence
 
+import h5py
 import torch
 from torch import nn
+
+from sdp_drake.checkpoint_names import shipped_checkpoints
+from sdp_drake.typed_config import ConfigError, coerce, unknown_key_message
 
 from .checkpoint import (
     CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
     train_state_from_policy,
 )
 from .config import PRESETS, VARIANTS, PolicyConfig, make_config
-from .data import DemoDataset, Normalizer, augment_images, jitter_proprio
+from .data import DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes
 from .diffusion import sample_training_sigmas
 from .model import SdpModel
 from .train_config import RUN_CONFIG_FILE, load_train_config, run_record
@@ -57,27 +66,45 @@ def _parse_value(text: str) -> Any:
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items (JSON values) checked against PolicyConfig's fields and their
+    types; ConfigError, one line naming the item, for an unknown key or a value of the wrong type."""
+    hints = typing.get_type_hints(PolicyConfig)
+    settable = [k for k in hints if k not in ("variant", "preset")]  # their own flags set them
     out: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
-            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = _parse_value(v)
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = (part.strip() for part in item.split("=", 1))
+        if k in ("variant", "preset"):
+            raise ConfigError(f"--set {k}: use --{k}")
+        if k not in settable:
+            raise ConfigError(f"--set {item}: {unknown_key_message(k, settable)}")
+        out[k] = coerce(_parse_value(v), hints[k], f"--set {item}")
     return out
 
 
 class Ema:
-    """Exponential moving average of all floating-point parameters and buffers."""
+    """Exponential moving average of all floating-point parameters and buffers. With ``warmup``
+    the decay of update t (0-based; ``updates`` counts them, a resumed run sets it) is
+    min(decay, (1 + t) / (10 + t)) (PolicyConfig.ema_warmup), without it ``decay`` from the first."""
 
-    def __init__(self, model: nn.Module, decay: float) -> None:
+    def __init__(self, model: nn.Module, decay: float, warmup: bool = False) -> None:
         self.decay = decay
+        self.warmup = warmup
+        self.updates = 0
         self.shadow = {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+    def decay_at(self, t: int) -> float:
+        """The decay of update ``t`` (0-based)."""
+        return min(self.decay, (1 + t) / (10 + t)) if self.warmup else self.decay
 
     @torch.no_grad()
     def update(self, model: nn.Module) -> None:
+        decay = self.decay_at(self.updates)
+        self.updates += 1
         for k, v in model.state_dict().items():
             if v.is_floating_point():
-                self.shadow[k].lerp_(v.detach(), 1.0 - self.decay)
+                self.shadow[k].lerp_(v.detach(), 1.0 - decay)
             else:
                 self.shadow[k].copy_(v)
 
@@ -129,6 +156,65 @@ def sample_indices(n: int, batch_size: int, generator: torch.Generator,
     return torch.multinomial(weights, batch_size, replacement=batch_size > n, generator=generator)
 
 
+def held_out_episodes(n: int, fraction: float, seed: int) -> list[int]:
+    """The indices (sorted) of the episodes a run with ``seed`` holds out for validation:
+    round(fraction * n) of ``n``, at least 1 and at most n - 1, drawn by a generator of that seed."""
+    if fraction <= 0:
+        return []
+    if n < 2:
+        raise ValueError(f"val_fraction {fraction} holds out whole episodes: the data has {n}, at least 2 are needed")
+    count = min(max(1, round(fraction * n)), n - 1)
+    order = torch.randperm(n, generator=_step_generator(seed, -1, 0))  # "step -1": drawn before training
+    return sorted(order[:count].tolist())
+
+
+def validation_batch(dataset: DemoDataset, cfg: PolicyConfig,
+                     seed: int) -> tuple[dict[str, Any], torch.Tensor, torch.Tensor]:
+    """The fixed batch the held-out loss is measured on: up to ``cfg.batch_size`` of ``dataset``'s
+    samples, their noise levels and noise, drawn once by a generator of ``seed``; no augmentation."""
+    g = _step_generator(seed, -1, 1)
+    idx = torch.randperm(len(dataset), generator=g)[: cfg.batch_size]
+    sigma = training_sigmas(cfg, len(idx), g)
+    noise = torch.randn(len(idx), cfg.chunk_size, cfg.action_dim, generator=g)
+    return dataset.batch(idx.tolist()), sigma, noise
+
+
+@torch.no_grad()
+def validation_losses(model: SdpModel, batch: dict[str, Any], sigma: torch.Tensor,
+                      noise: torch.Tensor) -> dict[str, float]:
+    """``val_loss`` (the training objective) and ``val_sm`` (its diffusion part) of ``model``
+    in eval mode on a :func:`validation_batch`."""
+    device = next(model.parameters()).device
+    batch = {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+    losses = model.eval()(batch, sigma.to(device), noise.to(device))
+    return {"val_loss": float(losses["loss"]), "val_sm": float(losses["sm"])}
+
+
+def _check_tensorboard() -> None:
+    """A one-line error now, before anything is written, if TensorBoard logging cannot work."""
+    from sdp_drake.cli import CliError
+
+    message = "--tensorboard needs the tensorboard package: pip install 'sdp-drake[tensorboard]'"
+    if importlib.util.find_spec("tensorboard") is None:
+        raise CliError(message)
+    try:
+        from torch.utils.tensorboard import SummaryWriter  # noqa: F401
+    except ImportError as exc:
+        raise CliError(f"{message} ({str(exc).splitlines()[0]})") from None
+
+
+def _tensorboard_scalars(entry: dict[str, Any]) -> dict[str, float]:
+    """A log entry as TensorBoard scalars: each number under its key, the router's usage as the
+    fraction of samples per skill (``skill_usage/NAME``)."""
+    from sdp_drake.skills import SKILLS
+
+    out = {k: float(v) for k, v in entry.items() if k not in ("step", "skill_usage")}
+    usage = entry.get("skill_usage")
+    if usage:
+        out |= {f"skill_usage/{name}": n / max(sum(usage), 1) for name, n in zip(SKILLS, usage)}
+    return out
+
+
 def initial_model(cfg: PolicyConfig, proprio_dim: int, seed: int = 0,
                   normalizers: dict[str, Normalizer] | None = None) -> SdpModel:
     """The untrained model a run with ``seed`` starts from (e.g. to compare the skill prompts
@@ -152,13 +238,18 @@ def train(
     fp16_export: bool = False,
     progress: bool = True,
     run_config: dict[str, Any] | None = None,
+    tensorboard: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary dict.
 
-    ``seed`` (default 0) picks the batches, noise and augmentations of every step; a resumed run
-    keeps the seed it was started with (giving another one is an error). ``run_config`` (a
-    training config's record) is written to ``OUT/config.yaml`` once the data has loaded."""
+    ``seed`` (default 0) picks the batches, noise and augmentations of every step, and the
+    episodes ``val_fraction`` holds out; a resumed run keeps the seed it was started with (giving
+    another one is an error). ``run_config`` (a training config's record) is written to
+    ``OUT/config.yaml`` once the data has loaded. ``tensorboard`` also writes the log's entries
+    to ``OUT/tensorboard``."""
     rank, world = _dist_info()
+    if tensorboard:
+        _check_tensorboard()
     out = Path(out)
     state_path = out / STATE_FILE
     if resume and init is not None:
@@ -188,7 +279,7 @@ def train(
         state = None
         if init is not None:
             init = Path(init)
-            if init.suffix == ".safetensors":
+            if init.suffix == ".safetensors" or (not init.exists() and str(init) in shipped_checkpoints()):
                 base = train_state_from_policy(init, variant)
             else:
                 base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
@@ -205,10 +296,18 @@ def train(
         torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
 
-    dataset = DemoDataset.from_files(data, cfg, normalizers)
+    episodes = load_episodes(data, cfg)
+    held = held_out_episodes(len(episodes), cfg.val_fraction, seed)
+    dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, normalizers)
     model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
     opt = make_optimizer(model, cfg)
-    ema = Ema(model, cfg.ema_decay)
+    ema = Ema(model, cfg.ema_decay, cfg.ema_warmup)
+    val_model, val_inputs = None, None
+    if held and rank == 0:
+        # statistics of the training episodes only: the held-out ones are unseen data
+        val_inputs = validation_batch(DemoDataset([episodes[i] for i in held], cfg, dataset.normalizers), cfg, seed)
+        with torch.random.fork_rng(devices=[]):  # leave the global generator as a run without the split has it
+            val_model = SdpModel(cfg, dataset.proprio_dim, dataset.normalizers).to(device)
     start = 0
     log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
     if base is not None:
@@ -228,10 +327,19 @@ def train(
         opt.load_state_dict(state["optimizer"])
         ema.shadow = {k: v.to(device) for k, v in state["ema"].items()}
         start = int(state["step"])
+        ema.updates = start  # one update per optimiser step: the warm-up goes on where it was
         if (out / LOG_FILE).is_file():
             log = json.loads((out / LOG_FILE).read_text())
             log["entries"] = [e for e in log["entries"] if e["step"] <= start]
+    if held:
+        log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.val_fraction}
     out.mkdir(parents=True, exist_ok=True)
+    writer = None
+    if tensorboard and rank == 0:
+        from torch.utils.tensorboard import SummaryWriter
+
+        # purge_step: a resumed run hides the events logged after the checkpoint it resumes from
+        writer = SummaryWriter(str(out / "tensorboard"), purge_step=start + 1 if resume else None)
     if run_config is not None and not resume:
         import yaml
 
@@ -332,13 +440,22 @@ def train(
                     entry[k] = stats[i].item() / count
             if "orth" in sums:
                 entry["skill_usage"] = [int(x) for x in stats[len(LOGGED_LOSSES):].tolist()]
+            if val_model is not None and val_inputs is not None:
+                val_model.load_state_dict(ema.shadow)
+                entry |= validation_losses(val_model, *val_inputs)
             log["entries"].append(entry)
+            if writer is not None:
+                for tag, value in _tensorboard_scalars(entry).items():
+                    writer.add_scalar(tag, value, done)
+                writer.flush()
             sums, count, t_last = {}, 0, now
             usage.zero_()
         if done % cfg.checkpoint_every == 0 or done == cfg.steps:
             save(done)
     if bar is not None:
         bar.close()
+    if writer is not None:
+        writer.close()
     if start >= cfg.steps and rank == 0:
         save(start)  # nothing left to do; make sure the outputs exist
     if world > 1:
@@ -361,7 +478,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--preset", choices=PRESETS, default=None, help="default: default")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
     p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
-                   "train_state.pt, or a policy .safetensors) with a fresh optimiser and schedule; --set may change loss weights")
+                   "train_state.pt, or a policy .safetensors or shipped name such as sdp_default) with a fresh "
+                   "optimiser and schedule; --set may change loss weights")
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
     p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
@@ -374,6 +492,9 @@ def register(subparsers: Any) -> None:
                    help="with --instructed-target: each named block's target also carries its yaw as "
                    "(cos 4 yaw, sin 4 yaw) (target_yaw_columns)")
     p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
+    p.add_argument("--tensorboard", action="store_true",
+                   help="also log to OUT/tensorboard (pip install 'sdp-drake[tensorboard]'; with --config: or "
+                   "its tensorboard: true)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: torch's; use 1 per run when runs share the cores)")
     p.add_argument("--no-progress", action="store_true")
@@ -411,7 +532,8 @@ def _run_config(args: argparse.Namespace) -> int:
         torch.set_num_threads(cfg.threads)
     summary = train(files, out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
                     resume=args.resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
-                    progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files))
+                    progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
+                    tensorboard=cfg.tensorboard or args.tensorboard)
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))
     return 0
@@ -440,6 +562,8 @@ def run(args: argparse.Namespace) -> int:
     for f in args.data:
         if not Path(f).is_file():
             raise FileNotFoundError(f"dataset file {f} does not exist")
+        if not h5py.is_hdf5(f):
+            raise CliError(f"dataset file {f} is not an HDF5 file")
     if args.steps is not None and args.steps < 0:
         raise CliError("--steps must be >= 0")
     if args.resume and (args.set or args.aux_blocks or args.instructed_target or args.target_yaw):
@@ -476,6 +600,7 @@ def run(args: argparse.Namespace) -> int:
         overrides=overrides,
         fp16_export=args.fp16_export,
         progress=not args.no_progress,
+        tensorboard=args.tensorboard,
     )
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))

@@ -66,6 +66,7 @@ class TrainConfig:
     seed: int = 0
     threads: int | None = None  # torch threads (default: torch's)
     fp16_export: bool = True  # policy.safetensors in float16 (half the size, same closed loop)
+    tensorboard: bool = False  # also log to OUT/tensorboard (the tensorboard extra); like --tensorboard
     description: str = ""
     policy: dict[str, Any] = field(default_factory=dict)  # PolicyConfig fields, checked against it
 
