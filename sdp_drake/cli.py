@@ -17,6 +17,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "tasks": "sdp_drake.systems.tasks_cli",
     "collect": "sdp_drake.systems.collect",
     "train": "sdp_drake.policy.train",
+    "plot-log": "sdp_drake.policy.plot_log",
     "eval": "sdp_drake.systems.evaluate",
     "sim": "sdp_drake.systems.sim_cli",
     "compare": "sdp_drake.comparison",
