@@ -556,11 +556,13 @@ def _check_out(out: Path) -> None:
 def _check_checkpoint(checkpoint: str) -> str:
     if checkpoint == EXPERT:
         return EXPERT
+    from sdp_drake.checkpoint_names import resolve_checkpoint
     from sdp_drake.policy.checkpoint import read_metadata
 
-    path = Path(checkpoint)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {path} does not exist (use a policy .safetensors file or 'expert')")
+    try:
+        path = resolve_checkpoint(checkpoint)  # a file, or a shipped name (sdp_default, ...)
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"{exc}, or 'expert'") from None
     read_metadata(path)  # a file that is not a checkpoint fails here, in one line
     return str(path.resolve())
 
@@ -664,6 +666,9 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
         "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
+    from sdp_drake.provenance import provenance
+
+    results["provenance"] = provenance(ckpt)  # sha256 and step of the weights, command, versions
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     (out / "results.md").write_text(results_markdown(results))
     return results
@@ -820,7 +825,8 @@ def register(subparsers: Any) -> None:
         description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
                     "mean ± std over seeds, as results.json and results.md in --out.")
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--checkpoint", help="policy .safetensors file, or 'expert'")
+    which.add_argument("--checkpoint", help="policy .safetensors file or shipped name (sdp_default, sdp_scratch, "
+                       "lcdp_scratch, dp_default), or 'expert'")
     which.add_argument("--policy", metavar="MODULE:FUNCTION",
                        help="a Python callable obs -> chunk (or FILE.py:FUNCTION), scored on the same protocol "
                             "(docs/gym.md)")

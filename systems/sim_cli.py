@@ -34,6 +34,8 @@ def _run(args: argparse.Namespace) -> int:
     checkpoint = resolve_checkpoint(args.checkpoint)
     if not args.instruction.strip():
         raise CliError("--instruction is empty")
+    if args.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {args.seed}")
     if args.denoise_steps is not None and args.denoise_steps < 1:
         raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
     if args.sigma_range is not None:
@@ -44,6 +46,7 @@ def _run(args: argparse.Namespace) -> int:
     from pydrake.geometry import Meshcat
 
     from sdp_drake.analysis import plot_skill_timeline
+    from sdp_drake.provenance import provenance
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
     from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
@@ -89,7 +92,8 @@ def _run(args: argparse.Namespace) -> int:
                "execute_steps": executed_steps(scenario), "denoise_steps": args.denoise_steps,
                "sigma_range": args.sigma_range,
                "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
-                          for a, b, s in segments]}
+                          for a, b, s in segments],
+               "provenance": provenance(checkpoint)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {timeline}, {html}, {out / 'summary.json'}")
     if args.meshcat:
@@ -113,16 +117,17 @@ def main_job_instance(instruction: str, seed: int, time_limit: float | None = No
 
 
 def resolve_checkpoint(value: str | None) -> Path | str:
-    """The checkpoint a `--checkpoint` value names: "expert", a file, or (None) the shipped one."""
+    """The checkpoint a `--checkpoint` value names: "expert", a file, a shipped name
+    (sdp_default, ...), or (None) the shipped default."""
+    from sdp_drake.checkpoint_names import resolve_checkpoint as resolve_name
     from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
 
     if value == "expert":
         return "expert"
-    path = SHIPPED_CHECKPOINT if value is None else Path(value)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}" + (
-            " (the shipped default is missing: train one with `sdp-drake train`)" if value is None else ""))
-    return path
+    if value is None and not SHIPPED_CHECKPOINT.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {SHIPPED_CHECKPOINT} "
+                                "(the shipped default is missing: train one with `sdp-drake train`)")
+    return SHIPPED_CHECKPOINT if value is None else resolve_name(value)
 
 
 def register(subparsers: Any) -> None:
@@ -132,7 +137,8 @@ def register(subparsers: Any) -> None:
                               description="Simulate one instruction in closed loop and report what the policy did.")
     p.add_argument("--instruction", required=True, help='e.g. "put the red block in the bin"')
     p.add_argument("--checkpoint", default=None,
-                   help="policy checkpoint (default: the shipped SDP policy); 'expert' runs the scripted expert")
+                   help="policy checkpoint file or shipped name (sdp_default, sdp_scratch, lcdp_scratch, dp_default; "
+                        "default: sdp_default); 'expert' runs the scripted expert")
     p.add_argument("--meshcat", action="store_true", help="serve the scene live in Meshcat, in real time")
     p.add_argument("--seed", type=int, default=0, help="scene layout and sampler seed (default 0)")
     p.add_argument("--time-limit", type=float, default=None,

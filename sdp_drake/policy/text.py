@@ -13,7 +13,6 @@ weights never enter a checkpoint, an optimiser or DDP.
 from __future__ import annotations
 
 import functools
-import os
 from pathlib import Path
 
 import torch
@@ -37,8 +36,8 @@ class FrozenTextEncoder:
     """Tokenizer + frozen transformer; caches its outputs per string."""
 
     def __init__(self, spec: str) -> None:
-        os.environ.setdefault("HF_HUB_OFFLINE", "1")
-        os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+        # local_files_only on every call keeps the loading offline without switching the whole
+        # process's Hugging Face hub offline (HF_HUB_OFFLINE), which other libraries would feel
         from transformers import AutoConfig, AutoModel, AutoTokenizer, CLIPTextModel
 
         self.spec = spec

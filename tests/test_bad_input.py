@@ -1,0 +1,35 @@
+"""Bad input to `sdp-drake sim` is one line naming the flag, and the package leaves the process's
+Hugging Face hub settings alone."""
+
+from __future__ import annotations
+
+import os
+import socket
+
+from sdp_drake.cli import main
+
+
+def test_sim_negative_seed_names_the_flag_and_writes_nothing(tmp_path, capsys) -> None:
+    out = tmp_path / "sim"
+    assert main(["sim", "--instruction", "open the drawer", "--checkpoint", "expert", "--seed", "-1",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--seed must be >= 0, got -1" in err, err
+    assert not out.exists()
+
+
+def test_loading_the_text_encoder_stays_offline_without_switching_the_process_offline(monkeypatch) -> None:
+    for name in ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE"):
+        monkeypatch.delenv(name, raising=False)
+
+    def no_network(*args, **kwargs):
+        raise AssertionError(f"the text encoder reached for the network: {args}")
+
+    monkeypatch.setattr(socket.socket, "connect", no_network)
+    monkeypatch.setattr(socket, "getaddrinfo", no_network)
+    import sdp_drake.policy.model  # noqa: F401  (the package and the policy, imported)
+    from sdp_drake.policy.text import FrozenTextEncoder
+
+    encoder = FrozenTextEncoder("minilm")  # not the cached instance: this loads it now
+    assert encoder.sentence_embeddings(["pick up the red block"]).shape == (1, encoder.dim)
+    assert "HF_HUB_OFFLINE" not in os.environ and "TRANSFORMERS_OFFLINE" not in os.environ
