@@ -7,12 +7,14 @@
   results do not depend on the number of workers.
 * ``checkpoint="expert"`` runs the scripted expert through the same pipeline, and
   ``policy="MODULE:FUNCTION"`` any Python callable ``obs -> chunk`` (docs/gym.md).
-* Chain mode (CALVIN-style): chains of 5 instructions in one scene without reset.
+* Chain mode (CALVIN-style): chains of 5 instructions in one scene without reset
+  (:mod:`.chains`).
 * Visual generalisation: an unseen object as the task's block, or distractor objects.
 * Per-episode artefacts: skill timeline PNG (with the expert's ground truth), camera video
   with the skill overlaid, Meshcat HTML recording.
 * Skill analysis: agreement (after the best one-to-one matching) and NMI between the router's
-  skills and the expert's; forced-skill experiments through the ``skill_override`` input.
+  skills and the expert's; forced-skill experiments through the ``skill_override`` input
+  (:mod:`.steer`).
 
 Workers (``spawn`` processes) each build their own diagrams, as in :mod:`.collect`.
 """
@@ -39,18 +41,18 @@ from sdp_drake.analysis import (
 )
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.skills import NUM_SKILLS, SKILLS
+from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
 
 EXPERT = "expert"
 GENERALIZATIONS: dict[str, str | None] = {
     "none": None,
     "unseen": str(MODELS_DIR / "scenarios" / "unseen_object.yaml"),
     "distractors": str(MODELS_DIR / "scenarios" / "distractors.yaml"),
+    "camera": str(MODELS_DIR / "scenarios" / "moved_camera.yaml"),
+    "phrasing": None,  # the default scene, instructions from HELD_OUT_PHRASINGS
 }
-CHAIN_LENGTH = 5
-# Tasks that can follow each other in one scene (pick_block leaves the block in the hand and
-# block_in_drawer / two_blocks_in_bin are chains of their own).
-CHAIN_TASKS: tuple[str, ...] = ("open_drawer", "close_drawer", "push_block", "rotate_block", "block_in_bin",
-                                "stack_blocks")
+# generalization -> the phrasing bank its instructions are drawn from instead of the tasks' own
+HELD_OUT_PHRASINGS: dict[str, str] = {"phrasing": str(MODELS_DIR / "tasks" / "phrasings_heldout.yaml")}
 # Distractors: sampled in this table region (x0, x1, y0, y1), this far from blocks and each other.
 DISTRACTOR_REGION = (0.32, 0.66, -0.17, 0.20)
 DISTRACTOR_SPACING = 0.09
@@ -72,9 +74,10 @@ class Scene:
     blocks: tuple[str, ...]
     unseen: tuple[str, ...] = ()
     distractors: tuple[str, ...] = ()
+    phrasings: str | None = None  # a phrasing bank (YAML) the instructions come from instead of the task's
 
 
-def scene_of(scenario) -> Scene:
+def scene_of(scenario, phrasings: str | None = None) -> Scene:
     from sdp_drake.systems.tasks import load_task_file
 
     known_blocks = load_task_file().blocks
@@ -82,7 +85,7 @@ def scene_of(scenario) -> Scene:
     known = [b for b in known_blocks if b in free]
     novel = [n for n in free if n not in known_blocks]
     missing = len(known_blocks) - len(known)
-    return Scene(tuple(known + novel[:missing]), tuple(novel[:missing]), tuple(novel[missing:]))
+    return Scene(tuple(known + novel[:missing]), tuple(novel[:missing]), tuple(novel[missing:]), phrasings)
 
 
 def _swap_colours(text: str, a: str, b: str) -> str:
@@ -127,10 +130,13 @@ def place_distractors(inst, names: Sequence[str], seed: int, keep_clear: Sequenc
 
 def make_instance(spec, seed: int, scene: Scene):
     """The task instance of ``seed`` in ``scene``: roles drawn from the scene's blocks, the unseen
-    object (if any) as the task's block, distractors placed."""
+    object (if any) as the task's block, distractors placed, the instruction from the scene's
+    phrasing bank if it has one (the same roles and layout as without)."""
+    from sdp_drake.systems.randomize import phrasing_bank
     from sdp_drake.systems.tasks import sample_instance
 
-    inst = sample_instance(spec, seed, list(scene.blocks))
+    templates = phrasing_bank(scene.phrasings)[spec.name] if scene.phrasings else None
+    inst = sample_instance(spec, seed, list(scene.blocks), templates=templates)
     if scene.unseen and "block" in inst.roles and inst.roles["block"] != scene.unseen[0]:
         u, old = scene.unseen[0], inst.roles["block"]
         roles = {r: (u if o == old else old if o == u else o) for r, o in inst.roles.items()}
@@ -156,6 +162,8 @@ class PolicySpec:
     denoise_steps: int | None = None  # diffusion sampling steps per chunk; None: the checkpoint's
     sigma_range: tuple[float, float] | None = None  # the sampler's (sigma_min, sigma_max); None: the checkpoint's
     policy: str | None = None       # "MODULE:FUNCTION" of a callable policy (then checkpoint is the same text)
+    phrasings: str | None = None    # a phrasing bank for the instructions (generalization "phrasing")
+    skill_plan: str | None = None   # "skill:seconds, ..." executed instead of the router's choices
 
     @property
     def is_expert(self) -> bool:
@@ -225,14 +233,15 @@ def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
 
 # ===================================================================== single episodes
 
-def episode_instance(loop, task: str, seed: int, index: int):
-    """Episode ``index`` of evaluation ``seed``: its task instance in the loop's scene, with the
-    policy's sampler reseeded for it (what makes an evaluation episode reproducible)."""
+def episode_instance(loop, task: str, seed: int, index: int, phrasings: str | None = None):
+    """Episode ``index`` of evaluation ``seed``: its task instance in the loop's scene (its
+    instruction from the bank ``phrasings`` if given), with the policy's sampler reseeded for it
+    (what makes an evaluation episode reproducible)."""
     from sdp_drake.systems.collect import episode_seed
     from sdp_drake.systems.tasks import load_task
 
     inst_seed = episode_seed(seed, index)
-    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
+    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario, phrasings))
     prepare_policy(loop, inst_seed)
     return instance
 
@@ -243,9 +252,14 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     from sdp_drake.systems.rollout import run_episode
 
     loop = closed_loop(spec, cameras=video is not None, html=html is not None)
-    instance = episode_instance(loop, task, seed, index)
+    instance = episode_instance(loop, task, seed, index, spec.phrasings)
     start = time.perf_counter()
-    result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
+    if spec.skill_plan is not None:
+        from sdp_drake.systems.skill_plan import parse_plan, run_skill_plan
+
+        result = run_skill_plan(loop, instance, parse_plan(spec.skill_plan), meshcat_html=html)
+    else:
+        result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
     wall = time.perf_counter() - start
     skills = result.skills
     record: dict[str, Any] = {
@@ -271,224 +285,6 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     return record
 
 
-# ===================================================================== chains (CALVIN-style)
-
-@dataclass(frozen=True)
-class ChainStep:
-    task: str
-    roles: dict[str, str]
-
-
-def sample_chain(rng: np.random.Generator, blocks: Sequence[str], allowed: Sequence[str] = CHAIN_TASKS,
-                 length: int = CHAIN_LENGTH, drawer_open: bool = False) -> list[ChainStep]:
-    """``length`` tasks that one scene can do one after the other: the drawer toggles, a block
-    put in the bin or stacked (top and base) is used no more; no task twice in a row unless it
-    is the only one possible."""
-    from sdp_drake.systems.tasks import load_task
-
-    free = list(blocks)
-    steps: list[ChainStep] = []
-    for _ in range(length):
-        cands = []
-        for name in allowed:
-            roles = load_task(name).roles
-            if name == "open_drawer" and drawer_open or name == "close_drawer" and not drawer_open:
-                continue
-            if len(roles) <= len(free):
-                cands.append(name)
-        if not cands:
-            raise ValueError(f"tasks {list(allowed)} cannot form a chain of {length} in one scene")
-        fresh = [c for c in cands if not steps or c != steps[-1].task]
-        name = str((fresh or cands)[rng.integers(len(fresh or cands))])
-        spec_roles = load_task(name).roles
-        chosen = rng.choice(len(free), size=len(spec_roles), replace=False) if spec_roles else []
-        roles = {r: free[i] for r, i in zip(spec_roles, chosen)}
-        if name in ("block_in_bin", "stack_blocks"):
-            free = [b for b in free if b not in roles.values()]
-        drawer_open = {"open_drawer": True, "close_drawer": False}.get(name, drawer_open)
-        steps.append(ChainStep(name, roles))
-    return steps
-
-
-def chain_seed(seed: int, index: int) -> int:
-    """The seed of chain ``index`` of evaluation seed ``seed`` (apart from episode seeds)."""
-    return int(np.random.SeedSequence([seed, index, 0xC4A1]).generate_state(1, dtype=np.uint32)[0])
-
-
-def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.random.Generator, seed: int):
-    """The instance of a chain step with the world as it is now: predicates that compare to an
-    initial pose (push, rotate) compare to the pose at the start of this subtask."""
-    from sdp_drake.systems.tasks import TaskInstance, colour_of, load_task
-
-    spec = load_task(step.task)
-    poses = {b: world.body_pose(b) for b in blocks}
-    choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
-    if "side" in choices:  # push towards the side with room (the region's y bounds, no block in the way)
-        p = poses[step.roles["block"]].translation()
-        def clear(side: str) -> bool:
-            sign = 1.0 if side == "left" else -1.0
-            if not -0.2 < p[1] + sign * 0.16 < 0.22:
-                return False
-            return not any(abs(q.translation()[0] - p[0]) < 0.07 and 0 < sign * (q.translation()[1] - p[1]) < 0.2
-                           for n, q in poses.items() if n != step.roles["block"])
-        options = [s for s in spec.choices["side"] if clear(s)] or list(spec.choices["side"])
-        choices["side"] = choices["side"] if choices["side"] in options else options[0]
-    template = spec.instructions[rng.integers(len(spec.instructions))]
-    text = template.format(**{r: colour_of(o) for r, o in step.roles.items()}, **choices)
-    return TaskInstance(spec, dict(step.roles), choices, text, poses, world.drawer_opening(), seed)
-
-
-def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None,
-              length: int = CHAIN_LENGTH) -> dict:
-    """Roll out one chain of ``length`` instructions without resetting the world.
-
-    The scene is reset once (layout of ``seed``); then for each subtask the instruction source's
-    text changes (the expert gets the new task and replans from where it is), and the subtask
-    runs until its predicate holds for :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time
-    limit. The chain stops at the first failure. Returns the chain's JSON record."""
-    from sdp_drake.systems.expert import ScriptedExpert
-    from sdp_drake.systems.rollout import SETTLE_TIME
-    from sdp_drake.systems.tasks import WorldView, check_success, load_task, set_initial_state
-
-    station, sim = loop.station, loop.simulator
-    scene = scene_of(station.scenario)
-    rng = np.random.default_rng(seed)
-    steps = sample_chain(rng, scene.blocks, allowed, length)
-    layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
-    context = sim.get_mutable_context()
-    loop.diagram.SetDefaultContext(context)
-    context.SetTime(0.0)
-    plant_context = station.plant.GetMyMutableContextFromRoot(context)
-    set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
-    world = WorldView(station.plant, plant_context)
-    loop.recorder.reset(enabled=False)
-    prepare_policy(loop, seed)
-    dt = station.scenario.policy_period
-    record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}
-    t = 0.0
-    for j, step in enumerate(steps):
-        inst = _subtask_instance(step, world, scene.blocks, rng, seed)
-        loop.instruction.text = inst.instruction
-        if isinstance(loop.policy, ScriptedExpert):
-            loop.policy.set_task(inst)
-            if j > 0:  # the first subtask initialises at its first chunk, as in run_episode
-                loop.policy.on_initialize(loop.policy.GetMyContextFromRoot(context))
-        if j == 0:
-            sim.Initialize()
-        t_start = t
-        limit = inst.spec.time_limit if time_limit is None else time_limit
-        success_since = None
-        while t < t_start + limit - 1e-9:
-            t = min(t_start + limit, t + dt)
-            sim.AdvanceTo(t)
-            if check_success(world, inst):
-                success_since = t if success_since is None else success_since
-                if t - success_since >= SETTLE_TIME - 1e-9:
-                    break
-            else:
-                success_since = None
-        ok = success_since is not None
-        record["subtasks"].append({"task": step.task, "instruction": inst.instruction, "roles": step.roles,
-                                   "success": ok, "duration_s": round(t - t_start, 3)})
-        if not ok:
-            break
-        record["completed"] += 1
-    record["planned"] = [s.task for s in steps]
-    return record
-
-
-def chain_summary(completed: Sequence[int], length: int = CHAIN_LENGTH) -> dict:
-    """Success rate for 1..length tasks in a row and the average length, of one set of chains."""
-    c = np.asarray(completed, int)
-    return {"in_a_row": [float((c >= k).mean()) for k in range(1, length + 1)], "average_length": float(c.mean())}
-
-
-# ===================================================================== forced skills
-
-def forced_skill_experiment(loop, instance, t_force: float, skills: Sequence[int] = range(NUM_SKILLS),
-                            seed: int = 0) -> list[dict]:
-    """From the state the policy reaches at ``t_force``, force each skill through the
-    ``skill_override`` input and measure the motion of the first chunk computed under it.
-
-    Every branch restarts from the same saved context (and sampler seed). Per skill: the skill
-    the policy reports, the commanded TCP displacement over the chunk, and the executed TCP
-    displacement, rotation and gripper change over the chunk's duration."""
-    from pydrake.systems.analysis import InitializeParams
-    from scipy.spatial.transform import Rotation
-
-    from sdp_drake.actions import R_DOWN
-    from sdp_drake.systems.rollout import run_episode
-    from sdp_drake.systems.sdp_policy import SdpPolicy
-
-    if not isinstance(loop.policy, SdpPolicy):
-        raise ValueError("forced skills need a learned policy (the scripted expert ignores skill_override)")
-    if loop.policy.model.router is None:
-        raise ValueError(f"variant {loop.policy.variant!r} has no router: no skill to force")
-    loop.policy.reseed(seed)
-    run_episode(loop, instance, record=False, time_limit=t_force, stop_on_success=False)
-    sim, station = loop.simulator, loop.station
-    context = sim.get_mutable_context()
-    saved = context.Clone()
-    override = loop.diagram.GetSubsystemByName("skill_override")
-    policy, sd = loop.policy, station.diagram
-    k, dt = policy.chunk_size, station.scenario.policy_period
-
-    def read(ctx) -> tuple[float, np.ndarray, float, np.ndarray]:
-        pctx, sctx = policy.GetMyContextFromRoot(ctx), sd.GetMyContextFromRoot(ctx)
-        return (float(policy.GetOutputPort("chunk_id").Eval(pctx)[0]), sd.GetOutputPort("ee_pose").Eval(sctx).copy(),
-                float(sd.GetOutputPort("gripper_state").Eval(sctx)[0]), policy.GetOutputPort("skill").Eval(pctx).copy())
-
-    def rotation(ee: np.ndarray) -> Rotation:
-        return Rotation.from_rotvec(ee[3:6]) * Rotation.from_matrix(R_DOWN)
-
-    out = []
-    for s in skills:
-        context.SetTimeStateAndParametersFrom(saved)
-        override.get_mutable_source_value(override.GetMyMutableContextFromRoot(context)).SetFromVector([float(s)])
-        policy.on_initialize(policy.GetMyContextFromRoot(context))  # same sampler seed in every branch
-        sim.Initialize(InitializeParams(suppress_initialization_events=True))
-        t = context.get_time()
-        chunk0, _, _, _ = read(context)
-        emitted = None
-        for _ in range(5 * k):  # the next chunk starts when the controller is done with this one
-            t += dt
-            sim.AdvanceTo(t)
-            cid, ee, grip, reported = read(context)
-            if cid != chunk0:
-                chunk = policy.GetOutputPort("action_chunk").Eval(policy.GetMyContextFromRoot(context)).reshape(k, 7)
-                emitted = (t, ee, grip, int(round(reported[0])), chunk)
-                break
-        if emitted is None:
-            raise RuntimeError(f"no new chunk within {5 * k} ticks of t={t_force}")
-        t_e, ee0, g0, reported, chunk = emitted
-        sim.AdvanceTo(t_e + k * dt)
-        _, ee1, g1, _ = read(context)
-        dp = ee1[:3] - ee0[:3]
-        angle = float(np.degrees((rotation(ee1) * rotation(ee0).inv()).magnitude()))
-        norm = float(np.linalg.norm(dp))
-        out.append({
-            "forced": int(s), "forced_name": SKILLS[int(s)], "reported": reported,
-            "emitted_at_s": round(t_e, 3),
-            "commanded_dp": (chunk[-1, :3] - ee0[:3]).round(5).tolist(),
-            "executed_dp": dp.round(5).tolist(),
-            "direction": (dp / norm).round(4).tolist() if norm > 1e-6 else [0.0, 0.0, 0.0],
-            "distance_m": round(norm, 5), "rotation_deg": round(angle, 3), "gripper_change_m": round(g1 - g0, 5),
-        })
-    return out
-
-
-def run_forced_job(spec: PolicySpec, task: str, seed: int, t_force: float) -> dict:
-    from sdp_drake.systems.collect import episode_seed
-    from sdp_drake.systems.tasks import load_task
-
-    loop = closed_loop(spec)
-    inst_seed = episode_seed(seed, 0)
-    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
-    rows = forced_skill_experiment(loop, instance, t_force, seed=inst_seed)
-    return {"task": task, "seed": seed, "instance_seed": instance.seed, "instruction": instance.instruction,
-            "t_force": t_force, "branches": rows}
-
-
 # ===================================================================== the pool
 
 def _job(job: tuple) -> tuple[int, dict | None, str | None]:
@@ -497,7 +293,9 @@ def _job(job: tuple) -> tuple[int, dict | None, str | None]:
 
     index, kind, args, kwargs = job
     try:
-        fn = {"episode": run_eval_episode, "chain": _chain_job, "forced": run_forced_job}[kind]
+        from sdp_drake.systems.steer import run_forced_job, run_steer_job
+
+        fn = {"episode": run_eval_episode, "chain": _chain_job, "forced": run_forced_job, "steer": run_steer_job}[kind]
         return index, fn(*args, **kwargs), None
     except Exception:
         return index, None, traceback.format_exc()
@@ -575,7 +373,8 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
              skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
              execute_steps: int | None = None, denoise_steps: int | None = None,
              sigma_range: tuple[float, float] | None = None, progress: bool = True,
-             policy: str | None = None) -> dict:
+             policy: str | None = None, steer: int = 0, steer_episodes: int = 1,
+             skill_plan: str | None = None) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``), or instead ``policy``, a callable
     ``obs -> chunk`` named ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (docs/gym.md); write
     ``out/results.json`` and ``out/results.md`` (and artefacts under ``out/episodes/``); return
@@ -585,7 +384,10 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
     executes the first n actions of every chunk before the policy predicts again;
     ``denoise_steps`` samples each chunk in that many diffusion steps and ``sigma_range``
-    ((sigma_min, sigma_max)) over that noise range (None: the checkpoint's).
+    ((sigma_min, sigma_max)) over that noise range (None: the checkpoint's). ``steer`` K > 0
+    forces every skill at K moments of each of the first ``steer_episodes`` episodes of each
+    task and seed and scores the motion (:mod:`.steer`); ``skill_plan`` (``"skill:seconds,
+    ..."``) runs every episode as that plan instead of the router's choices.
     """
     from sdp_drake.systems.scenario import executed_steps
 
@@ -625,9 +427,19 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     ckpt = policy if policy is not None else _check_checkpoint(str(checkpoint))
     scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
     scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
-    if force_skill_at is not None and (ckpt == EXPERT or policy is not None):
-        raise ValueError("--force-skill-at needs a learned policy checkpoint (the expert and callables ignore skill_override)")
-    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range, policy)
+    forcing = [flag for flag, on in (("--force-skill-at", force_skill_at is not None), ("--steer", steer),
+                                     ("--skill-plan", skill_plan is not None)) if on]
+    if forcing and (ckpt == EXPERT or policy is not None):
+        raise ValueError(f"{forcing[0]} needs a learned policy checkpoint (the expert and callables ignore "
+                         "skill_override)")
+    if steer < 0 or steer_episodes < 1:
+        raise ValueError(f"steer must be >= 0 and steer_episodes >= 1, got {steer} and {steer_episodes}")
+    if skill_plan is not None:
+        from sdp_drake.systems.skill_plan import parse_plan
+
+        parse_plan(skill_plan)  # a bad plan fails here, in one line
+    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range, policy,
+                      HELD_OUT_PHRASINGS.get(generalization), skill_plan)
 
     out.mkdir(parents=True, exist_ok=True)
     art_dir = out / "episodes"
@@ -648,6 +460,11 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if force_skill_at is not None:
         for task in task_list:
             jobs.append((len(jobs), "forced", (spec, task, seeds[0], float(force_skill_at)), {}))
+    if steer:
+        for task in task_list:
+            for seed in seeds:
+                for i in range(min(steer_episodes, max(episodes, 1))):
+                    jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
 
     start = time.perf_counter()
     done = _run_jobs(jobs, workers, progress)
@@ -662,7 +479,8 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
         "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
         "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
-        "force_skill_at": force_skill_at, "execute_steps": executed_steps(scenario_run),
+        "force_skill_at": force_skill_at, "steer": steer, "steer_episodes": steer_episodes if steer else None,
+        "skill_plan": skill_plan, "phrasings": spec.phrasings, "execute_steps": executed_steps(scenario_run),
         "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
@@ -736,6 +554,11 @@ def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_
     forced = [records[j[0]] for j in jobs if j[1] == "forced" and j[0] in records]
     if forced:
         res["forced_skill"] = forced
+    steered_eps = [records[j[0]] for j in jobs if j[1] == "steer" and j[0] in records]
+    if steered_eps:
+        from sdp_drake.systems.steer import steer_summary
+
+        res["steer"] = {**steer_summary(steered_eps), "episodes": steered_eps}
     return res
 
 
@@ -786,6 +609,10 @@ def results_markdown(res: dict) -> str:
                  f"{1000 * b['gripper_change_m']:+.1f}"] for b in f["branches"]]
         lines += [markdown_table(["Forced", "Reported", "dx (cm)", "dy (cm)", "dz (cm)", "Rotation (deg)",
                                   "Gripper (mm)"], rows)]
+    if "steer" in res:
+        from sdp_drake.systems.steer import steer_markdown
+
+        lines += steer_markdown(res["steer"])
     if res.get("errors"):
         lines += [f"{len(res['errors'])} job(s) raised (counted as failures); see results.json.", ""]
     return "\n".join(lines)
@@ -810,7 +637,8 @@ def _run_cli(args: argparse.Namespace) -> int:
                        artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
                        denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
-                       progress=not args.no_progress, policy=args.policy)
+                       progress=not args.no_progress, policy=args.policy, steer=args.steer,
+                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -839,7 +667,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--chain-tasks", nargs="+", default=None,
                    help=f"tasks chains draw from (default: {' '.join(CHAIN_TASKS)})")
     p.add_argument("--generalization", choices=list(GENERALIZATIONS), default="none",
-                   help="none, unseen (purple block as the task's block) or distractors")
+                   help="none, unseen (purple block as the task's block), distractors, camera (the static "
+                        "camera moved 4 cm and turned 5 degrees) or phrasing (held-out instruction wordings)")
     p.add_argument("--scenario", type=Path, default=None, help="a scenario YAML instead of --generalization")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per episode/subtask (default: the task's)")
     p.add_argument("--timeline", action="store_true", help="skill timeline PNG per artefact episode")
@@ -851,6 +680,13 @@ def register(subparsers: Any) -> None:
                    help="agreement and NMI of the router's skills with the expert's (runs the expert per episode)")
     p.add_argument("--force-skill-at", type=float, default=None, metavar="T",
                    help="force each skill at time T (s) in episode 0 of each task and measure the motion")
+    p.add_argument("--steer", type=int, default=0, metavar="K",
+                   help="force every skill at K moments of the first --steer-episodes episodes of each task and "
+                        "seed, and score whether the arm does that skill (docs/skills.md)")
+    p.add_argument("--steer-episodes", type=int, default=1, metavar="N", help="episodes per task and seed --steer "
+                   "forks (default 1)")
+    p.add_argument("--skill-plan", default=None, metavar="PLAN",
+                   help="run every episode as this plan, 'skill:seconds, ...', forced through skill_override")
     p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
     p.add_argument("--execute-steps", type=int, default=None, metavar="N",
                    help="execute the first N actions of each chunk, then predict again (default: all)")

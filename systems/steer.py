@@ -16,13 +16,13 @@ staying closed, open and staying open) counts: the motion is what the skill asks
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from sdp_drake.skills import SKILLS
+from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.stats import wilson_interval
 
 MIN_MOVE = 0.02  # m: a move or translation at least this long
@@ -127,3 +127,190 @@ def turn_angles(r_before: np.ndarray, r_after: np.ndarray) -> tuple[float, float
         return math.atan2(r[1, 0], r[0, 0])
     yaw = math.degrees((heading(r_after) - heading(r_before) + math.pi) % (2 * math.pi) - math.pi)
     return yaw, tilt
+
+
+# ------------------------------------------------------------------ forcing a skill in closed loop
+
+def forced_skill_experiment(loop, instance, t_force: float, skills: Sequence[int] = range(NUM_SKILLS),
+                            seed: int = 0) -> list[dict]:
+    """From the state the policy reaches at ``t_force``, force each skill through the
+    ``skill_override`` input and measure the motion of the first chunk computed under it.
+
+    Every branch restarts from the same saved context (and sampler seed). Per skill: the skill
+    the policy reports, the commanded TCP displacement over the chunk, the executed TCP
+    displacement, rotation, turn about the vertical, tilt and gripper opening over the chunk's
+    duration, and whether that motion is the skill by :data:`SKILL_DEFINITIONS`."""
+    from sdp_drake.systems.rollout import run_episode
+
+    _check_forceable(loop)
+    loop.policy.reseed(seed)
+    run_episode(loop, instance, record=False, time_limit=t_force, stop_on_success=False)
+    return _fork_skills(loop, skills)
+
+
+def steer_experiment(loop, instance, times: Sequence[float], skills: Sequence[int] = range(NUM_SKILLS),
+                     seed: int = 0) -> list[dict]:
+    """One free rollout of ``instance``, forking every skill at each of ``times`` (ascending):
+    the branches of :func:`forced_skill_experiment` at every moment, each row with its ``t``
+    and the skill the router itself chose at the last chunk before it (``router_skill``)."""
+    from pydrake.systems.analysis import InitializeParams
+
+    from sdp_drake.systems.rollout import run_episode
+
+    _check_forceable(loop)
+    loop.policy.reseed(seed)
+    times = sorted(float(t) for t in times)
+    run_episode(loop, instance, record=False, time_limit=times[0], stop_on_success=False)
+    sim, policy = loop.simulator, loop.policy
+    context = sim.get_mutable_context()
+    override = loop.diagram.GetSubsystemByName("skill_override")
+    rows = []
+    for t in times:
+        if context.get_time() < t - 1e-9:
+            sim.AdvanceTo(t)
+        own = int(round(policy.GetOutputPort("skill").Eval(policy.GetMyContextFromRoot(context))[0]))
+        free = context.Clone()
+        rows += [{**r, "t": round(t, 3), "router_skill": own} for r in _fork_skills(loop, skills)]
+        context.SetTimeStateAndParametersFrom(free)  # the free rollout goes on, the router in charge
+        override.get_mutable_source_value(override.GetMyMutableContextFromRoot(context)).SetFromVector([-1.0])
+        sim.Initialize(InitializeParams(suppress_initialization_events=True))
+    return rows
+
+
+def _check_forceable(loop) -> None:
+    from sdp_drake.systems.sdp_policy import SdpPolicy
+
+    if not isinstance(loop.policy, SdpPolicy):
+        raise ValueError("forced skills need a learned policy (the scripted expert ignores skill_override)")
+    if loop.policy.model.router is None:
+        raise ValueError(f"variant {loop.policy.variant!r} has no router: no skill to force")
+
+
+def _fork_skills(loop, skills: Sequence[int]) -> list[dict]:
+    """From the loop's current context, one branch per skill forced for one chunk; the context
+    is left at the last branch's end (callers restore what they need)."""
+    from pydrake.systems.analysis import InitializeParams
+    from scipy.spatial.transform import Rotation
+
+    from sdp_drake.actions import R_DOWN
+
+    sim, station, policy = loop.simulator, loop.station, loop.policy
+    context = sim.get_mutable_context()
+    saved = context.Clone()
+    t_start = context.get_time()
+    override = loop.diagram.GetSubsystemByName("skill_override")
+    sd = station.diagram
+    k, dt = policy.chunk_size, station.scenario.policy_period
+
+    def read(ctx) -> tuple[float, np.ndarray, float, np.ndarray]:
+        pctx, sctx = policy.GetMyContextFromRoot(ctx), sd.GetMyContextFromRoot(ctx)
+        return (float(policy.GetOutputPort("chunk_id").Eval(pctx)[0]), sd.GetOutputPort("ee_pose").Eval(sctx).copy(),
+                float(sd.GetOutputPort("gripper_state").Eval(sctx)[0]), policy.GetOutputPort("skill").Eval(pctx).copy())
+
+    def rotation(ee: np.ndarray) -> Rotation:
+        return Rotation.from_rotvec(ee[3:6]) * Rotation.from_matrix(R_DOWN)
+
+    out = []
+    for s in skills:
+        context.SetTimeStateAndParametersFrom(saved)
+        override.get_mutable_source_value(override.GetMyMutableContextFromRoot(context)).SetFromVector([float(s)])
+        policy.on_initialize(policy.GetMyContextFromRoot(context))  # same sampler seed in every branch
+        sim.Initialize(InitializeParams(suppress_initialization_events=True))
+        t = context.get_time()
+        chunk0, _, _, _ = read(context)
+        emitted = None
+        for _ in range(5 * k):  # the next chunk starts when the controller is done with this one
+            t += dt
+            sim.AdvanceTo(t)
+            cid, ee, grip, reported = read(context)
+            if cid != chunk0:
+                chunk = policy.GetOutputPort("action_chunk").Eval(policy.GetMyContextFromRoot(context)).reshape(k, 7)
+                emitted = (t, ee, grip, int(round(reported[0])), chunk)
+                break
+        if emitted is None:
+            raise RuntimeError(f"no new chunk within {5 * k} ticks of t={t_start}")
+        t_e, ee0, g0, reported, chunk = emitted
+        sim.AdvanceTo(t_e + k * dt)
+        _, ee1, g1, _ = read(context)
+        dp = ee1[:3] - ee0[:3]
+        r0, r1 = rotation(ee0), rotation(ee1)
+        yaw, tilt = turn_angles(r0.as_matrix(), r1.as_matrix())
+        norm = float(np.linalg.norm(dp))
+        row = {
+            "forced": int(s), "forced_name": SKILLS[int(s)], "reported": reported,
+            "emitted_at_s": round(t_e, 3),
+            "commanded_dp": (chunk[-1, :3] - ee0[:3]).round(5).tolist(),
+            "executed_dp": dp.round(5).tolist(),
+            "direction": (dp / norm).round(4).tolist() if norm > 1e-6 else [0.0, 0.0, 0.0],
+            "distance_m": round(norm, 5), "rotation_deg": round(float(np.degrees((r1 * r0.inv()).magnitude())), 3),
+            "yaw_deg": round(yaw, 3), "tilt_deg": round(tilt, 3),
+            "opening_before_m": round(g0, 5), "opening_after_m": round(g1, 5), "gripper_change_m": round(g1 - g0, 5),
+        }
+        row["steered"] = steered(SKILLS[int(s)], Motion.from_record(row))
+        out.append(row)
+    return out
+
+
+def run_forced_job(spec, task: str, seed: int, t_force: float) -> dict:
+    """Episode 0 of ``seed``: every skill forced at ``t_force`` (``sdp-drake eval --force-skill-at``)."""
+    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.evaluate import closed_loop, make_instance, scene_of
+    from sdp_drake.systems.tasks import load_task
+
+    loop = closed_loop(spec)
+    inst_seed = episode_seed(seed, 0)
+    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario))
+    rows = forced_skill_experiment(loop, instance, t_force, seed=inst_seed)
+    return {"task": task, "seed": seed, "instance_seed": instance.seed, "instruction": instance.instruction,
+            "t_force": t_force, "branches": rows}
+
+
+def steer_times(rng: np.random.Generator, duration: float, k: int, period: float = 0.1) -> list[float]:
+    """``k`` moments drawn uniformly from the whole of an episode of ``duration`` seconds, on the
+    policy's tick grid, at least one chunk before its end (a fork needs a chunk to run)."""
+    last = max(period, duration - 1.0)
+    return sorted(round(float(t) / period) * period for t in rng.uniform(period, last, size=k))
+
+
+def run_steer_job(spec, task: str, seed: int, index: int, k: int) -> dict:
+    """Episode ``index`` of evaluation ``seed``: its free rollout's duration, then every skill
+    forced at ``k`` moments drawn over it (``sdp-drake eval --steer K``)."""
+    from sdp_drake.systems.evaluate import closed_loop, episode_instance
+    from sdp_drake.systems.rollout import run_episode
+
+    loop = closed_loop(spec)
+    instance = episode_instance(loop, task, seed, index, spec.phrasings)
+    free = run_episode(loop, instance, record=False, time_limit=spec.time_limit)
+    rng = np.random.default_rng(np.random.SeedSequence([instance.seed, 0x57EE]))
+    times = steer_times(rng, free.duration, k, loop.station.scenario.policy_period)
+    instance = episode_instance(loop, task, seed, index, spec.phrasings)  # reseeds the sampler as for the free run
+    rows = steer_experiment(loop, instance, times, seed=instance.seed)
+    return {"task": task, "seed": seed, "index": index, "instance_seed": instance.seed,
+            "instruction": instance.instruction, "free_success": bool(free.success),
+            "free_duration_s": round(free.duration, 3), "times": times, "branches": rows}
+
+
+def steer_summary(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Steerability of ``run_steer_job`` records, and beside it how often the router itself chose
+    each skill at the same moments."""
+    branches = [b for e in episodes for b in e["branches"]]
+    moments = {(e["task"], e["seed"], e["index"], b["t"]): b["router_skill"] for e in episodes for b in e["branches"]}
+    chosen = list(moments.values())
+    share = {s: (chosen.count(i) / len(chosen) if chosen else float("nan")) for i, s in enumerate(SKILLS)}
+    return {**steerability(branches), "moments": len(moments), "router_share": share,
+            "definitions": {s: text for s, (text, _) in SKILL_DEFINITIONS.items()}}
+
+
+def steer_markdown(summary: Mapping[str, Any]) -> list[str]:
+    """The steerability table of an evaluation report, as Markdown lines."""
+    from sdp_drake.analysis import markdown_table
+    from sdp_drake.stats import rate_with_interval
+
+    lines = [f"## Steering: every skill forced for one chunk at {summary['moments']} moments", "",
+             "A branch counts when the executed motion is the forced skill by its definition; 95% Wilson "
+             "intervals. *Router's own choice*: how often the router picked the skill at those moments.", ""]
+    rows = [[s, summary["definitions"][s], rate_with_interval(r["steered"], r["branches"]),
+             f"{100 * summary['router_share'][s]:.0f}%"] for s, r in summary["per_skill"].items()]
+    o = summary["overall"]
+    rows.append(["**all skills**", "", f"**{rate_with_interval(o['steered'], o['branches'])}**", ""])
+    return lines + [markdown_table(["Forced skill", "Counts when", "Steered", "Router's own choice"], rows), ""]

@@ -229,6 +229,10 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["--checkpoint", "expert", "--tasks", "pick_block", "--out", str(full)], "not an empty directory"),
         (["--checkpoint", "expert", "--chains", "1", "--chain-tasks", "pick_block"], "cannot be chained"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--force-skill-at", "1"], "--force-skill-at needs a"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--steer", "2"], "--steer needs a learned policy"),
+        (["--checkpoint", "expert", "--tasks", "pick_block", "--skill-plan", "yaw:1"], "--skill-plan needs a"),
+        (["--checkpoint", "sdp_default", "--tasks", "pick_block", "--skill-plan", "jump:1"], "unknown skill 'jump'"),
+        (["--checkpoint", "sdp_default", "--tasks", "pick_block", "--steer", "-1"], "steer must be >= 0"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--execute-steps", "11"], "execute_steps must be in"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--denoise-steps", "0"], "denoise_steps must be >= 1"),
         (["--checkpoint", "expert", "--tasks", "pick_block", "--sigma-range", "2.5", "0.05"], "0 < sigma_min < sigma_max"),
@@ -241,3 +245,52 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoint, tmp_path):
+    from sdp_drake.systems.steer import Motion, steered
+
+    res = ev.evaluate(tiny_checkpoint, ["pick_block"], 1, [3], tmp_path / "steer", time_limit=3.0, steer=2,
+                      progress=False)
+    (episode,) = res["steer"]["episodes"]
+    assert len(episode["times"]) == 2 and all(0 < t <= episode["free_duration_s"] - 1.0 + 1e-9 for t in episode["times"])
+    branches = episode["branches"]
+    assert len(branches) == 2 * NUM_SKILLS
+    assert [b["reported"] for b in branches] == 2 * list(range(NUM_SKILLS))  # the override reaches the router
+    for b in branches:  # the verdict is the written definition applied to the recorded motion
+        assert b["steered"] == steered(b["forced_name"], Motion.from_record(b))
+        assert b["opening_after_m"] - b["opening_before_m"] == pytest.approx(b["gripper_change_m"], abs=2e-5)
+    per = res["steer"]["per_skill"]
+    assert sum(r["branches"] for r in per.values()) == 2 * NUM_SKILLS
+    assert res["steer"]["moments"] == 2 and sum(res["steer"]["router_share"].values()) == pytest.approx(1.0)
+    assert "Steering" in (tmp_path / "steer" / "results.md").read_text()
+
+
+def test_held_out_phrasings_keep_the_protocol_instances():
+    """--generalization phrasing: the same roles and layout as the protocol's episode, the words
+    from the held-out bank."""
+    import yaml
+
+    from sdp_drake.systems.collect import episode_seed
+
+    scenario = load_scenario()
+    bank = yaml.safe_load(open(ev.HELD_OUT_PHRASINGS["phrasing"]))
+    for task in ("stack_blocks", "push_block", "open_drawer"):
+        seed = episode_seed(100, 2)
+        plain = ev.make_instance(load_task(task), seed, ev.scene_of(scenario))
+        worded = ev.make_instance(load_task(task), seed, ev.scene_of(scenario, ev.HELD_OUT_PHRASINGS["phrasing"]))
+        assert worded.roles == plain.roles and worded.choices == plain.choices
+        assert all(np.allclose(worded.block_poses[b].GetAsMatrix4(), plain.block_poses[b].GetAsMatrix4())
+                   for b in plain.block_poses)
+        patterns = [re.escape(t).replace(r"\{block\}", r"\w+").replace(r"\{base\}", r"\w+")
+                    .replace(r"\{side\}", r"\w+") for t in bank[task]]
+        assert any(re.fullmatch(p, worded.instruction) for p in patterns), worded.instruction
+
+
+def test_moved_camera_scene_is_moved_and_turned_as_documented():
+    base, moved = load_scenario(), load_scenario(ev.GENERALIZATIONS["camera"])
+    a, b = ([c for c in s.cameras if c.name == "static"][0].pose for s in (base, moved))
+    va, vb = np.subtract(a.look_at, a.xyz), np.subtract(b.look_at, b.xyz)
+    turn = np.degrees(np.arccos(va @ vb / np.linalg.norm(va) / np.linalg.norm(vb)))
+    assert np.linalg.norm(np.subtract(b.xyz, a.xyz)) == pytest.approx(0.041, abs=1e-3) and turn == pytest.approx(5.0, abs=0.1)
+    assert [o.name for o in moved.objects] == [o.name for o in base.objects]

@@ -1,0 +1,151 @@
+"""Chains of instructions in one scene without reset (CALVIN-style): ``sdp-drake eval --chains``.
+
+A chain is ``CHAIN_LENGTH`` tasks that one scene can do one after the other; the world is
+reset once, and each subtask's success predicate is checked against the world as the last one
+left it. The average number of tasks completed in a row is the chain's score.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+CHAIN_LENGTH = 5
+# Tasks that can follow each other in one scene (pick_block leaves the block in the hand and
+# block_in_drawer / two_blocks_in_bin are chains of their own).
+CHAIN_TASKS: tuple[str, ...] = ("open_drawer", "close_drawer", "push_block", "rotate_block", "block_in_bin",
+                                "stack_blocks")
+
+
+@dataclass(frozen=True)
+class ChainStep:
+    task: str
+    roles: dict[str, str]
+
+
+def sample_chain(rng: np.random.Generator, blocks: Sequence[str], allowed: Sequence[str] = CHAIN_TASKS,
+                 length: int = CHAIN_LENGTH, drawer_open: bool = False) -> list[ChainStep]:
+    """``length`` tasks that one scene can do one after the other: the drawer toggles, a block
+    put in the bin or stacked (top and base) is used no more; no task twice in a row unless it
+    is the only one possible."""
+    from sdp_drake.systems.tasks import load_task
+
+    free = list(blocks)
+    steps: list[ChainStep] = []
+    for _ in range(length):
+        cands = []
+        for name in allowed:
+            roles = load_task(name).roles
+            if name == "open_drawer" and drawer_open or name == "close_drawer" and not drawer_open:
+                continue
+            if len(roles) <= len(free):
+                cands.append(name)
+        if not cands:
+            raise ValueError(f"tasks {list(allowed)} cannot form a chain of {length} in one scene")
+        fresh = [c for c in cands if not steps or c != steps[-1].task]
+        name = str((fresh or cands)[rng.integers(len(fresh or cands))])
+        spec_roles = load_task(name).roles
+        chosen = rng.choice(len(free), size=len(spec_roles), replace=False) if spec_roles else []
+        roles = {r: free[i] for r, i in zip(spec_roles, chosen)}
+        if name in ("block_in_bin", "stack_blocks"):
+            free = [b for b in free if b not in roles.values()]
+        drawer_open = {"open_drawer": True, "close_drawer": False}.get(name, drawer_open)
+        steps.append(ChainStep(name, roles))
+    return steps
+
+
+def chain_seed(seed: int, index: int) -> int:
+    """The seed of chain ``index`` of evaluation seed ``seed`` (apart from episode seeds)."""
+    return int(np.random.SeedSequence([seed, index, 0xC4A1]).generate_state(1, dtype=np.uint32)[0])
+
+
+def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.random.Generator, seed: int):
+    """The instance of a chain step with the world as it is now: predicates that compare to an
+    initial pose (push, rotate) compare to the pose at the start of this subtask."""
+    from sdp_drake.systems.tasks import TaskInstance, colour_of, load_task
+
+    spec = load_task(step.task)
+    poses = {b: world.body_pose(b) for b in blocks}
+    choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
+    if "side" in choices:  # push towards the side with room (the region's y bounds, no block in the way)
+        p = poses[step.roles["block"]].translation()
+        def clear(side: str) -> bool:
+            sign = 1.0 if side == "left" else -1.0
+            if not -0.2 < p[1] + sign * 0.16 < 0.22:
+                return False
+            return not any(abs(q.translation()[0] - p[0]) < 0.07 and 0 < sign * (q.translation()[1] - p[1]) < 0.2
+                           for n, q in poses.items() if n != step.roles["block"])
+        options = [s for s in spec.choices["side"] if clear(s)] or list(spec.choices["side"])
+        choices["side"] = choices["side"] if choices["side"] in options else options[0]
+    template = spec.instructions[rng.integers(len(spec.instructions))]
+    text = template.format(**{r: colour_of(o) for r, o in step.roles.items()}, **choices)
+    return TaskInstance(spec, dict(step.roles), choices, text, poses, world.drawer_opening(), seed)
+
+
+def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None,
+              length: int = CHAIN_LENGTH) -> dict:
+    """Roll out one chain of ``length`` instructions without resetting the world.
+
+    The scene is reset once (layout of ``seed``); then for each subtask the instruction source's
+    text changes (the expert gets the new task and replans from where it is), and the subtask
+    runs until its predicate holds for :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time
+    limit. The chain stops at the first failure. Returns the chain's JSON record."""
+    from sdp_drake.systems.evaluate import make_instance, prepare_policy, scene_of
+
+    from sdp_drake.systems.expert import ScriptedExpert
+    from sdp_drake.systems.rollout import SETTLE_TIME
+    from sdp_drake.systems.tasks import WorldView, check_success, load_task, set_initial_state
+
+    station, sim = loop.station, loop.simulator
+    scene = scene_of(station.scenario)
+    rng = np.random.default_rng(seed)
+    steps = sample_chain(rng, scene.blocks, allowed, length)
+    layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
+    context = sim.get_mutable_context()
+    loop.diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
+    world = WorldView(station.plant, plant_context)
+    loop.recorder.reset(enabled=False)
+    prepare_policy(loop, seed)
+    dt = station.scenario.policy_period
+    record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}
+    t = 0.0
+    for j, step in enumerate(steps):
+        inst = _subtask_instance(step, world, scene.blocks, rng, seed)
+        loop.instruction.text = inst.instruction
+        if isinstance(loop.policy, ScriptedExpert):
+            loop.policy.set_task(inst)
+            if j > 0:  # the first subtask initialises at its first chunk, as in run_episode
+                loop.policy.on_initialize(loop.policy.GetMyContextFromRoot(context))
+        if j == 0:
+            sim.Initialize()
+        t_start = t
+        limit = inst.spec.time_limit if time_limit is None else time_limit
+        success_since = None
+        while t < t_start + limit - 1e-9:
+            t = min(t_start + limit, t + dt)
+            sim.AdvanceTo(t)
+            if check_success(world, inst):
+                success_since = t if success_since is None else success_since
+                if t - success_since >= SETTLE_TIME - 1e-9:
+                    break
+            else:
+                success_since = None
+        ok = success_since is not None
+        record["subtasks"].append({"task": step.task, "instruction": inst.instruction, "roles": step.roles,
+                                   "success": ok, "duration_s": round(t - t_start, 3)})
+        if not ok:
+            break
+        record["completed"] += 1
+    record["planned"] = [s.task for s in steps]
+    return record
+
+
+def chain_summary(completed: Sequence[int], length: int = CHAIN_LENGTH) -> dict:
+    """Success rate for 1..length tasks in a row and the average length, of one set of chains."""
+    c = np.asarray(completed, int)
+    return {"in_a_row": [float((c >= k).mean()) for k in range(1, length + 1)], "average_length": float(c.mean())}
