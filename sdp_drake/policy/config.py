@@ -112,7 +112,7 @@ class PolicyConfig:
     # the data's range). Every episode starts from the same home pose and the expert moves in
     # straight lines, so the arm's position part-way predicts where it is heading: without noise
     # our policies learned to extrapolate proprioception and to ignore where the block is in
-    # the images (scripts/block_sensitivity.py: gain ~0), a "copycat" shortcut that fails in
+    # the images (a block-sensitivity probe: gain ~0; docs/decisions.md), a "copycat" shortcut that fails in
     # closed loop. 0 disables.
     aug_proprio: float = 0.0
     # Sampling weight, relative to the others, of the samples in an episode's first chunk_size
@@ -124,7 +124,7 @@ class PolicyConfig:
     # tokens, by a small head, weighted by aux_weight. Not in the paper. Trained on the diffusion
     # loss alone our encoders did not locate the blocks at the start of an episode (a probe on
     # the frozen encoder: 70 mm median error), while the same architecture trained to this
-    # objective did (20 mm; scripts/start_frame_probe.py). (): off.
+    # objective did (20 mm; docs/decisions.md). (): off.
     aux_state_columns: tuple[int, ...] = ()
     aux_weight: float = 1.0
     # Also condition the denoiser on the head's prediction (through an MLP into the AdaLN
@@ -148,7 +148,7 @@ class PolicyConfig:
     # the head regresses and the denoiser is conditioned on: a block's faces repeat every 90
     # degrees, so this is the yaw a grasp must match, and it is continuous. Not in the paper.
     # Without it, two from-scratch runs (training items 19 and 20) turned the jaws to about
-    # -56 degrees whatever the block's yaw (scripts/trace_episode.py), and failed the grasps of
+    # -56 degrees whatever the block's yaw (sdp-drake diagnose trace), and failed the grasps of
     # blocks 40-50 degrees off that. With it (item 21) the head did not learn the yaw from the
     # start images in 15,000 steps, its positions got worse, and fewer episodes succeeded. (): off.
     target_yaw_columns: tuple[int, ...] = ()
