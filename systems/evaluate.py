@@ -487,6 +487,10 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     from sdp_drake.provenance import provenance
 
     results["provenance"] = provenance(ckpt)  # sha256 and step of the weights, command, versions
+    if "steer" in results:
+        from sdp_drake.systems.steer import plot_steer_matrix
+
+        plot_steer_matrix([b for e in results["steer"]["episodes"] for b in e["branches"]], str(out / "steer.png"))
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     (out / "results.md").write_text(results_markdown(results))
     return results

@@ -314,3 +314,40 @@ def steer_markdown(summary: Mapping[str, Any]) -> list[str]:
     o = summary["overall"]
     rows.append(["**all skills**", "", f"**{rate_with_interval(o['steered'], o['branches'])}**", ""])
     return lines + [markdown_table(["Forced skill", "Counts when", "Steered", "Router's own choice"], rows), ""]
+
+
+def steer_matrix(branches: Iterable[Mapping[str, Any]]) -> np.ndarray:
+    """(8, 8): row i, column j the share of branches forcing skill i whose motion meets skill j's
+    definition (the diagonal is the steered rate; a good policy has little off it, bar the two
+    vertical turns, yaw and rotate, which share a definition)."""
+    hits, counts = np.zeros((NUM_SKILLS, NUM_SKILLS)), np.zeros(NUM_SKILLS)
+    for b in branches:
+        m = Motion.from_record(b)
+        counts[b["forced"]] += 1
+        hits[b["forced"]] += [steered(s, m) for s in SKILLS]
+    with np.errstate(invalid="ignore"):
+        return hits / counts[:, None]
+
+
+def plot_steer_matrix(branches: Iterable[Mapping[str, Any]], path: str | None = None, title: str | None = None):
+    """The forced skill (rows) against the skills the executed motion is (columns), as a heat map."""
+    from sdp_drake.analysis import _finish, _pyplot
+
+    m = steer_matrix(list(branches))
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 5.4))
+    image = ax.imshow(m, vmin=0, vmax=1, cmap="viridis")
+    for i in range(NUM_SKILLS):
+        for j in range(NUM_SKILLS):
+            if not np.isnan(m[i, j]):
+                ax.text(j, i, f"{100 * m[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                        color="white" if m[i, j] < 0.6 else "black")
+    ax.set_xticks(range(NUM_SKILLS))
+    ax.set_yticks(range(NUM_SKILLS))
+    ax.set_xticklabels(SKILLS, rotation=60, ha="right", fontsize=8)
+    ax.set_yticklabels(SKILLS, fontsize=8)
+    ax.set_xlabel("the executed motion is (by definition)")
+    ax.set_ylabel("forced skill")
+    ax.set_title(title or "forced skill against executed motion (% of branches)", fontsize=10)
+    fig.colorbar(image, ax=ax, shrink=0.8)
+    return _finish(fig, path)

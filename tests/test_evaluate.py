@@ -263,7 +263,7 @@ def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoin
     per = res["steer"]["per_skill"]
     assert sum(r["branches"] for r in per.values()) == 2 * NUM_SKILLS
     assert res["steer"]["moments"] == 2 and sum(res["steer"]["router_share"].values()) == pytest.approx(1.0)
-    assert "Steering" in (tmp_path / "steer" / "results.md").read_text()
+    assert "Steering" in (tmp_path / "steer" / "results.md").read_text() and (tmp_path / "steer" / "steer.png").is_file()
 
 
 def test_held_out_phrasings_keep_the_protocol_instances():

@@ -63,3 +63,20 @@ def test_steerability_counts_and_intervals() -> None:
     lo, hi = out["per_skill"]["move up"]["ci95"]
     assert lo < 2 / 3 < hi
     assert math.isnan(out["per_skill"]["roll"]["rate"])
+
+
+def test_steer_matrix_rows_are_what_the_forced_motions_were(tmp_path) -> None:
+    from sdp_drake.systems.steer import plot_steer_matrix, steer_matrix
+
+    def branch(skill: str, m: Motion) -> dict:
+        return {"forced": SKILLS.index(skill), "forced_name": skill, "executed_dp": list(m.dp), "yaw_deg": m.yaw_deg,
+                "tilt_deg": m.tilt_deg, "opening_before_m": m.opening_before, "opening_after_m": m.opening_after}
+
+    rows = [branch("move up", motion(dp=(0, 0, 0.03))), branch("move up", motion()), branch("yaw", motion(yaw=20))]
+    m = steer_matrix(rows)
+    up, yaw = SKILLS.index("move up"), SKILLS.index("yaw")
+    assert m[up, up] == 0.5 and m[up].sum() == 0.5
+    assert m[yaw, yaw] == 1.0 and m[yaw, SKILLS.index("rotate")] == 1.0  # they share a definition
+    assert np.isnan(m[SKILLS.index("roll")]).all()  # never forced
+    plot_steer_matrix(rows, str(tmp_path / "s.png"))
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
