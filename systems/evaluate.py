@@ -41,6 +41,7 @@ from sdp_drake.analysis import (
 )
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.skills import NUM_SKILLS, SKILLS
+from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
 
 EXPERT = "expert"
@@ -577,18 +578,23 @@ def results_markdown(res: dict) -> str:
              f"{'; time limit ' + str(cfg['time_limit']) + ' s' if cfg['time_limit'] else ''}"
              f"{'; ' + str(cfg['execute_steps']) + ' actions executed per chunk' if cfg.get('execute_steps') else ''}"
              f"{'; ' + str(cfg['denoise_steps']) + ' denoising steps per chunk' if cfg.get('denoise_steps') else ''}"
-             f"{'; sampler sigmas %g to %g' % tuple(cfg['sigma_range']) if cfg.get('sigma_range') else ''}.",
+             f"{'; sampler sigmas %g to %g' % tuple(cfg['sigma_range']) if cfg.get('sigma_range') else ''}"
+             f"{'; skill plan: ' + cfg['skill_plan'] if cfg.get('skill_plan') else ''}.",
              ""]
     if res["tasks"]:
-        lines += ["## Success rate (%), mean ± std over seeds", ""]
-        header = ["Task", "Success"] + [f"seed {s}" for s in seeds]
+        lines += ["## Success rate (%), mean ± std over seeds, and the pooled episodes with a 95% Wilson interval", ""]
+        header = ["Task", "Success", "Episodes [95% interval]"] + [f"seed {s}" for s in seeds]
         rows = []
         for task, e in res["tasks"].items():
             per = e["success_rate"]["per_seed"]
             name = f"{task} (long-horizon)" if e["long_horizon"] else task
-            rows.append([name, format_mean_std(list(per.values()))] + [f"{100 * per[str(s)]:.1f}" for s in seeds])
+            k = sum(round(v * cfg["episodes"]) for v in per.values())
+            rows.append([name, format_mean_std(list(per.values())), rate_with_interval(k, cfg["episodes"] * len(per))]
+                        + [f"{100 * per[str(s)]:.1f}" for s in seeds])
         per = res["average"]["per_seed"]
-        rows.append(["**Average**", f"**{format_mean_std(list(per.values()))}**"]
+        k = sum(round(v * cfg["episodes"]) for e in res["tasks"].values() for v in e["success_rate"]["per_seed"].values())
+        n = cfg["episodes"] * len(seeds) * len(res["tasks"])
+        rows.append(["**Average**", f"**{format_mean_std(list(per.values()))}**", f"**{rate_with_interval(k, n)}**"]
                     + [f"{100 * per[str(s)]:.1f}" for s in seeds])
         lines += [markdown_table(header, rows)]
     if "chains" in res:
