@@ -48,7 +48,7 @@ def test_cli_expert_tables_timeline_html(tmp_path, capsys):
     assert sa["ticks"] == sum(e["ticks"] for e in task["episodes"])
     assert sa["mapping"] == {s: s for s in plan_skills(load_task("pick_block").expert)}
     md = (out / "results.md").read_text()
-    assert "| pick_block | 100.0 ± 0.0 | 100.0 | 100.0 |" in md and "Agreement" in md
+    assert "| pick_block | 100.0 ± 0.0 | 2/2 = 100.0% [34.2, 100.0] | 100.0 | 100.0 |" in md and "Agreement" in md
     assert md in capsys.readouterr().out
     # Artefacts for the first episode of the first seed only.
     arts = task["episodes"][0]["artefacts"]
