@@ -1,7 +1,7 @@
 """Analysis helpers for evaluations: skill timelines, skill agreement, mutual information,
 videos with the skill overlaid, and mean +- std tables.
 
-numpy / matplotlib / OpenCV / scipy only (no Drake, no torch), so notebooks and the evaluator
+numpy / matplotlib / OpenCV / scipy / PyAV only (no Drake, no torch), so notebooks and the evaluator
 share them. Skill labels are ids in :data:`sdp_drake.skills.SKILLS` order; ``-1`` means
 "unknown" (no skill, e.g. a variant without a router, or a tick the ground truth does not
 cover) and is left out of agreement and mutual information.
@@ -9,7 +9,7 @@ cover) and is left out of agreement and mutual information.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -239,13 +239,14 @@ def normalized_mutual_information(a: Sequence[int], b: Sequence[int]) -> float:
 def write_video(frames_static: Sequence[np.ndarray], frames_wrist: Sequence[np.ndarray] | None,
                 skills: Sequence[int], path: str | Path, fps: int = 10, scale: int = 3) -> Path:
     """The static and wrist camera side by side, upscaled ``scale`` x, with the skill name
-    (and its colour) written on each frame. RGB uint8 frames in; ``.mp4`` (mp4v) or ``.avi``
-    (MJPG) out, by the suffix of ``path``. Returns ``path``."""
+    (and its colour) written on each frame. RGB uint8 frames in; out, by the suffix of
+    ``path``: ``.mp4`` as H.264 (libx264 through PyAV, yuv420p, so browsers and Jupyter play
+    it; an odd width or height gets one black column or row) or ``.avi`` as MJPG (OpenCV).
+    Returns ``path``."""
     import cv2
 
     path = Path(path)
-    fourcc = {".mp4": "mp4v", ".avi": "MJPG"}.get(path.suffix.lower())
-    if fourcc is None:
+    if path.suffix.lower() not in (".mp4", ".avi"):
         raise ValueError(f"video {path}: use a .mp4 or .avi file name")
     n = len(frames_static)
     if n == 0 or len(skills) != n or (frames_wrist is not None and len(frames_wrist) != n):
@@ -253,6 +254,7 @@ def write_video(frames_static: Sequence[np.ndarray], frames_wrist: Sequence[np.n
                          f"{'-' if frames_wrist is None else len(frames_wrist)} wrist, {len(skills)} skills")
 
     def compose(i: int) -> np.ndarray:
+        """Frame ``i`` with its overlay, RGB."""
         parts = [np.asarray(frames_static[i])[:, :, :3]]
         if frames_wrist is not None:
             w = np.asarray(frames_wrist[i])[:, :, :3]
@@ -261,25 +263,45 @@ def write_video(frames_static: Sequence[np.ndarray], frames_wrist: Sequence[np.n
             parts.append(w)
         img = np.concatenate(parts, axis=1).astype(np.uint8)
         img = cv2.resize(img, (img.shape[1] * scale, img.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
-        bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
         k = int(skills[i])
         label = SKILLS[k] if 0 <= k < NUM_SKILLS else "-"
-        colour = tuple(int(255 * c) for c in reversed(SKILL_COLOURS[k % len(SKILL_COLOURS)])) if k >= 0 else (200, 200, 200)
-        cv2.rectangle(bgr, (0, 0), (bgr.shape[1], 28), (0, 0, 0), -1)
-        cv2.putText(bgr, f"{i / fps:5.1f}s  {label}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
-        return bgr
+        colour = tuple(int(255 * c) for c in SKILL_COLOURS[k % len(SKILL_COLOURS)]) if k >= 0 else (200, 200, 200)
+        cv2.rectangle(img, (0, 0), (img.shape[1], 28), (0, 0, 0), -1)
+        cv2.putText(img, f"{i / fps:5.1f}s  {label}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
+        return img
 
+    if path.suffix.lower() == ".mp4":
+        _write_h264(path, (compose(i) for i in range(n)), fps)
+        return path
     first = compose(0)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (first.shape[1], first.shape[0]))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), float(fps), (first.shape[1], first.shape[0]))
     if not writer.isOpened():
-        raise RuntimeError(f"OpenCV cannot write {path} with codec {fourcc}")
+        raise RuntimeError(f"OpenCV cannot write {path} with codec MJPG")
     try:
-        writer.write(first)
+        writer.write(cv2.cvtColor(first, cv2.COLOR_RGB2BGR))
         for i in range(1, n):
-            writer.write(compose(i))
+            writer.write(cv2.cvtColor(compose(i), cv2.COLOR_RGB2BGR))
     finally:
         writer.release()
     return path
+
+
+def _write_h264(path: Path, frames: Iterator[np.ndarray], fps: int) -> None:
+    """RGB uint8 frames of one size into an H.264 .mp4 (yuv420p, its moov atom first so a
+    browser starts playing before the whole file has arrived)."""
+    import av
+
+    with av.open(str(path), mode="w", options={"movflags": "+faststart"}) as container:
+        stream = None
+        for img in frames:
+            img = np.pad(img, ((0, img.shape[0] % 2), (0, img.shape[1] % 2), (0, 0)))  # yuv420p: even sizes
+            if stream is None:
+                stream = container.add_stream("libx264", rate=fps)
+                stream.height, stream.width = img.shape[:2]
+                stream.pix_fmt = "yuv420p"
+            container.mux(stream.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="rgb24")))
+        if stream is not None:
+            container.mux(stream.encode(None))
 
 
 # -- tables -------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Screenshots of HTML files (e.g. Meshcat recordings) with headless Chromium.
+"""Screenshots of HTML files (e.g. Meshcat recordings) with headless Chromium, and JavaScript
+evaluated in a page as it runs (e.g. a page playing a video).
 
 Standard library only, so notebooks, benchmarks and tests can use it without Drake or torch.
 A Meshcat recording (``Meshcat.StaticHtml()``) is self-contained: it loads without a network
@@ -12,12 +13,19 @@ WebGL is drawn in software (SwiftShader through ANGLE), so no GPU or display is 
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import json
 import os
+import select
 import shutil
 import signal
 import subprocess
 import tempfile
+import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 # Names a Chromium binary goes by: Debian's package first (`apt-get install chromium`).
 CHROMIUM_NAMES: tuple[str, ...] = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -70,10 +78,7 @@ def screenshot_html(html: Path, png: Path, *, width: int = 800, height: int = 60
         raise FileNotFoundError(f"no HTML file at {html}")
     if virtual_time_ms <= 0:
         raise ValueError(f"virtual_time_ms must be > 0, not {virtual_time_ms}")
-    binary = chromium or find_chromium()
-    if binary is None:
-        raise FileNotFoundError(f"no Chromium on PATH (looked for {', '.join(CHROMIUM_NAMES)}); "
-                                f"on Debian: `apt-get install chromium`, or `bash scripts/install.sh --test`")
+    binary = _chromium_binary(chromium)
     png.parent.mkdir(parents=True, exist_ok=True)
     png.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory(prefix="sdp-chromium-") as tmp:
@@ -94,6 +99,114 @@ def screenshot_html(html: Path, png: Path, *, width: int = 800, height: int = 60
         raise RuntimeError(f"chromium exited with {proc.returncode} on {html}:\n{_tail(output)}")
     if not png.is_file() or png.stat().st_size == 0:
         raise RuntimeError(f"chromium wrote no screenshot of {html}:\n{_tail(output)}")
+
+
+def evaluate_until(html: Path, expression: str, *, timeout_s: float = 60.0, poll_s: float = 0.2,
+                   user_data_dir: Path | None = None, chromium: str | None = None) -> Any:
+    """Open ``html`` in headless Chromium, in real time, and evaluate the JavaScript
+    ``expression`` in the page every ``poll_s`` seconds until its value is truthy; return that
+    value (as JSON gives it). For what needs real time, e.g. a ``<video>`` playing: media
+    decoding does not wait for virtual time, so on a busy machine a virtual-time budget can
+    run out before a video has started.
+
+    Raises TimeoutError carrying the last value when it is still falsy after ``timeout_s``;
+    other arguments and errors as :func:`screenshot_html`.
+    """
+    html = Path(html).resolve()
+    if not html.is_file():
+        raise FileNotFoundError(f"no HTML file at {html}")
+    with _devtools(html, _chromium_binary(chromium), user_data_dir, time.monotonic() + timeout_s) as devtools:
+        page = None
+        while page is None:  # the tab opened on the command line appears shortly after start
+            page = next((t["targetId"] for t in devtools.call("Target.getTargets")["targetInfos"]
+                         if t["type"] == "page"), None)
+        session = devtools.call("Target.attachToTarget", targetId=page, flatten=True)["sessionId"]
+        while True:
+            reply = devtools.call("Runtime.evaluate", session, expression=expression, returnByValue=True)
+            value = reply["result"].get("value")  # an exception (e.g. the page still loading): no value
+            if value:
+                return value
+            if time.monotonic() + poll_s > devtools.deadline:
+                raise TimeoutError(f"{expression!r} still {value!r} after {timeout_s:g} s on {html}")
+            time.sleep(poll_s)
+
+
+class _DevTools:
+    """Calls over Chromium's DevTools pipe (``--remote-debugging-pipe``: commands into its fd 3,
+    replies out of its fd 4, NUL-terminated JSON): one command out, events skipped until its
+    reply, every read bounded by ``deadline`` (``time.monotonic()``)."""
+
+    def __init__(self, write_fd: int, read_fd: int, deadline: float) -> None:
+        self.write_fd, self.read_fd, self.deadline = write_fd, read_fd, deadline
+        self._buffer = b""
+        self._last_id = 0
+
+    def call(self, method: str, session: str | None = None, **params: Any) -> dict[str, Any]:
+        self._last_id += 1
+        message: dict[str, Any] = {"id": self._last_id, "method": method, "params": params}
+        if session is not None:
+            message["sessionId"] = session
+        os.write(self.write_fd, json.dumps(message).encode() + b"\0")
+        while True:
+            while b"\0" not in self._buffer:
+                left = self.deadline - time.monotonic()
+                if left <= 0 or not select.select([self.read_fd], [], [], left)[0]:
+                    raise TimeoutError(f"no DevTools reply to {method} in time")
+                chunk = os.read(self.read_fd, 1 << 16)
+                if not chunk:
+                    raise RuntimeError(f"chromium closed its DevTools pipe during {method}")
+                self._buffer += chunk
+            raw, self._buffer = self._buffer.split(b"\0", 1)
+            reply = json.loads(raw)
+            if reply.get("id") == self._last_id:
+                if "error" in reply:
+                    raise RuntimeError(f"DevTools {method}: {reply['error']}")
+                return reply["result"]
+
+
+@contextlib.contextmanager
+def _devtools(html: Path, binary: str, user_data_dir: Path | None, deadline: float) -> Iterator[_DevTools]:
+    """Headless Chromium on ``html`` with its DevTools pipe open; closed and ended on exit (a
+    RuntimeError raised inside carries the end of Chromium's output)."""
+    # The child's ends first go to fds >= 10, so that moving them to 3 and 4 overwrites neither
+    # (bash, not dash: dash takes one-digit fds only).
+    pipes = [os.pipe(), os.pipe()]
+    (cmd_r, cmd_w), (out_r, out_w) = ([fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10) for fd in p] for p in pipes)
+    for fd in (fd for p in pipes for fd in p):
+        os.close(fd)
+    move = f'exec 3<&{cmd_r} 4>&{out_w} {cmd_r}<&- {out_w}>&-; exec "$0" "$@"'
+    with tempfile.TemporaryDirectory(prefix="sdp-chromium-") as tmp, open(Path(tmp) / "log", "w+") as log:
+        profile = Path(user_data_dir) if user_data_dir is not None else Path(tmp) / "profile"
+        profile.mkdir(parents=True, exist_ok=True)
+        # A session of its own, so that a kill reaches the renderer and GPU processes too.
+        proc = subprocess.Popen(["bash", "-c", move, binary, *HEADLESS_FLAGS, f"--user-data-dir={profile}",
+                                 "--remote-debugging-pipe", html.as_uri()],
+                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                pass_fds=(cmd_r, out_w), start_new_session=True)
+        os.close(cmd_r)
+        os.close(out_w)
+        try:
+            yield _DevTools(cmd_w, out_r, deadline)
+        except RuntimeError as exc:
+            log.seek(0)
+            raise RuntimeError(f"{exc} on {html}:\n{_tail(log.read())}") from None
+        finally:
+            os.close(cmd_w)  # Chromium quits when its pipe closes
+            os.close(out_r)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def _chromium_binary(chromium: str | None) -> str:
+    """``chromium``, or the one :func:`find_chromium` finds; FileNotFoundError when none."""
+    binary = chromium or find_chromium()
+    if binary is None:
+        raise FileNotFoundError(f"no Chromium on PATH (looked for {', '.join(CHROMIUM_NAMES)}); "
+                                f"on Debian: `apt-get install chromium`, or `bash scripts/install.sh --test`")
+    return binary
 
 
 def _tail(text: str, lines: int = 20) -> str:
