@@ -70,6 +70,11 @@ from sdp_drake.systems.scenario import (
 from sdp_drake.systems.tasks import colour_of, load_task_file
 
 RENDERER = "vtk"
+# Meshcat's camera (position, target; world frame, m) on a station's Meshcat: in front of the
+# table on the bin's side, looking at the middle of the workspace, so that the live view and
+# saved recordings open framed on the table and the arm (Meshcat's own default view shows them
+# as a small patch in the middle of its ground grid: about a quarter as many arm pixels).
+MESHCAT_CAMERA: tuple[tuple[float, float, float], tuple[float, float, float]] = ((1.3, -1.0, 0.9), (0.3, 0.0, 0.25))
 # Policy-shaped systems update this long after each camera sample (see module docstring).
 POLICY_OFFSET = 1e-4
 
@@ -157,7 +162,8 @@ def _render_params(scenario: Scenario) -> RenderEngineVtkParams:
 
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
-    """Build the station diagram for ``scenario``; add Meshcat visualisation when given."""
+    """Build the station diagram for ``scenario``; add Meshcat visualisation when given, its
+    camera set to :data:`MESHCAT_CAMERA`."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
@@ -242,6 +248,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
 
     visualizer = None
     if meshcat is not None:
+        meshcat.SetCameraPose(*(np.array(p, float) for p in MESHCAT_CAMERA))
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
     diagram = builder.Build()

@@ -25,9 +25,10 @@ One thing in an empty Meshcat scene comes close: the z axis of its axes triad at
 line one or two pixels wide in light blue; a 3x3 morphological opening of the mask removes
 lines that thin and keeps the arm's links (tens of pixels wide at this zoom).
 
-The recording's camera is moved in (``Meshcat.SetCameraPose`` before the rollout, which the
-static HTML replays) so the arm fills more of the 800x600 canvas than in Meshcat's default
-far view: about 2000 arm-blue pixels instead of 500.
+The station sets Meshcat's camera (``station.MESHCAT_CAMERA``, through ``SetCameraPose``,
+which the static HTML replays), so the arm fills more of the 800x600 canvas than in Meshcat's
+default far view. The control for that is the same recording with its camera commands taken
+out: Meshcat's default view, with about a quarter of the arm-blue pixels.
 
 Chromium missing: a failure when ``CI=true`` (``bash scripts/install.sh --test`` installs it),
 a skip otherwise.
@@ -35,8 +36,10 @@ a skip otherwise.
 
 from __future__ import annotations
 
+import base64
 import os
 import re
+import struct
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -46,15 +49,20 @@ import pytest
 
 from sdp_drake.browser import find_chromium, screenshot_html
 from sdp_drake.models import ARM_URDF, MODELS_DIR
+from sdp_drake.systems.station import MESHCAT_CAMERA
 
 WIDTH, HEIGHT = 800, 600
 EARLY_MS, LATE_MS = 300, 8000   # virtual time before each screenshot; the animation lasts 3 s
 RECORDING_S = 3.0               # simulated seconds: the expert translates towards the drawer from t=0
 MATCH_DEG = 8.0                 # a pixel is arm-blue within this angle of ur_blue (half the gap to the blue block)
-CAMERA = (np.array([1.3, -1.0, 0.9]), np.array([0.3, 0.0, 0.25]))  # Meshcat camera position, target
-MIN_ARM_PX = 300                # arm-blue pixels each screenshot must show (measured: ~1980 early, 1045 late)
+MIN_ARM_PX = 300                # arm-blue pixels each screenshot must show (measured: ~1840 early, 1045 late)
 MIN_MOVED_PX = 300              # arm-blue pixels that must differ between early and late (measured: ~2130)
 MAX_CONTROL_PX = 20             # pixels two late screenshots may differ by (measured: 0)
+FRAMING_GAIN = 2.0              # framed / default-view arm-blue pixels, at least (measured: 1838 / 477 = 3.9)
+# One command of a Meshcat recording: msgpack bytes in a data URL, handed to the viewer.
+COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)\s*'
+                     r'\.then\(res => res\.arrayBuffer\(\)\)\s*'
+                     r'\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);\n?')
 
 
 def _arm_colour(name: str = "ur_blue") -> np.ndarray:
@@ -129,34 +137,46 @@ def recording(chromium, tmp_path_factory) -> Path:
     from sdp_drake.systems.tasks import load_task, sample_instance
 
     html = tmp_path_factory.mktemp("meshcat") / "recording.html"
-    meshcat = Meshcat()
-    loop = build_closed_loop(policy_factory=expert_factory, meshcat=meshcat)
-    meshcat.SetCameraPose(*CAMERA)
+    loop = build_closed_loop(policy_factory=expert_factory, meshcat=Meshcat())
     run_episode(loop, sample_instance(load_task("open_drawer"), 0), meshcat_html=html, time_limit=RECORDING_S)
     assert html.stat().st_size > 100_000  # the scene's meshes and the animation
     return html
+
+
+def _commands(html: str) -> list[bytes]:
+    return [base64.b64decode(m.group(1)) for m in COMMAND.finditer(html)]
+
+
+def _is_camera_command(command: bytes) -> bool:
+    return b"/Cameras/default" in command or b"set_target" in command
+
+
+def _msgpack_floats(values) -> bytes:
+    """A msgpack array of float64s, as Meshcat packs a 3-vector."""
+    return bytes([0x90 | len(values)]) + b"".join(b"\xcb" + struct.pack(">d", v) for v in values)
+
+
+def _shot(html: Path, png: Path, ms: int, profile: Path, chromium: str) -> np.ndarray:
+    # Chromium hung past the timeout once in four full-suite runs here (nothing else running;
+    # the same file rendered in seconds right after), so a hang gets one retry in a fresh
+    # profile. A page that renders wrongly still fails the assertions below.
+    for attempt in range(2):
+        try:
+            screenshot_html(html, png, width=WIDTH, height=HEIGHT, virtual_time_ms=ms, timeout_s=90,
+                            user_data_dir=profile.with_name(f"{profile.name}_{attempt}"), chromium=chromium)
+            break
+        except RuntimeError as exc:
+            if attempt or "ran past" not in str(exc):
+                raise
+    return _read_rgb(png)
 
 
 @pytest.fixture(scope="module")
 def shots(chromium, recording, tmp_path_factory) -> dict[str, np.ndarray]:
     """The recording at EARLY_MS and twice at LATE_MS, each in its own Chromium profile."""
     out = tmp_path_factory.mktemp("shots")
-    images = {}
-    for name, ms in (("early", EARLY_MS), ("late", LATE_MS), ("late_again", LATE_MS)):
-        png = out / f"{name}.png"
-        # Chromium hung past the timeout once in four full-suite runs here (nothing else running;
-        # the same file rendered in seconds right after), so a hang gets one retry in a fresh
-        # profile. A page that renders wrongly still fails the assertions below.
-        for attempt in range(2):
-            try:
-                screenshot_html(recording, png, width=WIDTH, height=HEIGHT, virtual_time_ms=ms, timeout_s=90,
-                                user_data_dir=out / f"profile_{name}_{attempt}", chromium=chromium)
-                break
-            except RuntimeError as exc:
-                if attempt or "ran past" not in str(exc):
-                    raise
-        images[name] = _read_rgb(png)
-    return images
+    return {name: _shot(recording, out / f"{name}.png", ms, out / f"profile_{name}", chromium)
+            for name, ms in (("early", EARLY_MS), ("late", LATE_MS), ("late_again", LATE_MS))}
 
 
 def test_ur_blue_is_the_arms_own_colour():
@@ -187,3 +207,26 @@ def test_the_animation_advances(shots):
     assert moved >= MIN_MOVED_PX and changed >= 5 * MIN_MOVED_PX, (
         f"the arm did not move between {EARLY_MS} and {LATE_MS} ms: {moved} arm-blue pixels and "
         f"{changed} pixels in all changed (control: {control})")
+
+
+def test_the_recording_opens_at_the_stations_camera(recording):
+    """The saved HTML sets Meshcat's camera to MESHCAT_CAMERA, in three.js's y-up frame
+    (x, z, -y): the camera's position and the orbit controls' target."""
+    camera = [c for c in _commands(recording.read_text()) if _is_camera_command(c)]
+    (x, y, z), (tx, ty, tz) = MESHCAT_CAMERA
+    assert any(b"position" in c and _msgpack_floats([x, z, -y]) in c for c in camera), camera
+    assert any(b"set_target" in c and _msgpack_floats([tx, tz, -ty]) in c for c in camera), camera
+
+
+def test_the_view_is_framed_on_the_arm(chromium, recording, shots, tmp_path):
+    """The arm fills the view: many more arm-blue pixels than in the same recording opened at
+    Meshcat's default camera (its camera commands taken out)."""
+    text = recording.read_text()
+    default_view = COMMAND.sub(lambda m: "" if _is_camera_command(base64.b64decode(m.group(1))) else m.group(0), text)
+    assert len(default_view) < len(text)
+    control = tmp_path / "default_view.html"
+    control.write_text(default_view)
+    image = _shot(control, tmp_path / "default_view.png", EARLY_MS, tmp_path / "profile", chromium)
+    framed, default = int(_arm_mask(shots["early"]).sum()), int(_arm_mask(image).sum())
+    assert default >= 50, f"the default view shows no arm ({default} arm-blue pixels)"
+    assert framed >= FRAMING_GAIN * default, f"{framed} arm-blue pixels framed, {default} in the default view"
