@@ -181,3 +181,46 @@ def test_shipped_training_configs_parse_and_name_shipped_recipes() -> None:
     for path in sorted((REPO / "configs" / "train").glob("*.yaml")):
         cfg, _ = load_train_config(path)
         assert cfg.recipes and all((REPO / r).is_file() for r in cfg.recipes), path
+
+
+ABLATION = REPO / "configs" / "train" / "ablation"
+ROWS = {  # row -> what it changes relative to the ablation base (the paper's Table 3 and our variants)
+    "dp": {"variant": "dp"}, "lcdp": {"variant": "lcdp"}, "prior": {"variant": "prior"},
+    "skill": {"variant": "skill"}, "sdp": {"variant": "sdp"},
+    "sdp_add": {"policy.skill_cond": "add"}, "sdp_concat": {"policy.skill_cond": "concat"},
+    "sdp_film": {"policy.skill_cond": "film"},
+    "sdp_paper": {"data.aux_blocks": False, "data.instructed_target": False, "policy.skill_label_weight": 0,
+                  "policy.orth_form": "cos", "policy.aux_condition": False, "policy.router_balance_weight": 0},
+    "sdp_paper_balance": {"data.aux_blocks": False, "data.instructed_target": False, "policy.skill_label_weight": 0,
+                          "policy.orth_form": "cos", "policy.aux_condition": False,
+                          "policy.router_balance_weight": 0.01},
+}
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def test_ablation_rows_differ_from_their_base_only_in_what_they_name() -> None:
+    assert {p.stem for p in ABLATION.glob("*.yaml")} == set(ROWS) | {"base"}
+    _, base = load_train_config(ABLATION / "base.yaml")
+    flat_base = _flat(base)
+    for row, change in ROWS.items():
+        _, raw = load_train_config(ABLATION / f"{row}.yaml")
+        flat = _flat(raw)
+        differ = {k for k in set(flat) | set(flat_base) if flat.get(k) != flat_base.get(k)} - {"description"}
+        assert differ <= set(change) and all(flat[k] == v for k, v in change.items()), row
+        assert flat["steps"] == flat_base["steps"] and flat["data.recipe"] == flat_base["data.recipe"]  # one budget
+
+
+@pytest.mark.parametrize("row", sorted(ROWS))
+def test_every_ablation_row_trains(row: str, demo_file: Path, tmp_path: Path) -> None:
+    _with_blocks(demo_file)
+    out = tmp_path / row
+    assert main(["train", "--config", str(ABLATION / f"{row}.yaml"), "--out", str(out), "--no-progress",
+                 "preset=tiny", "steps=1", "data.recipe=null", f"data.files=[{demo_file}]",
+                 "policy.batch_size=4", "fp16_export=false", "threads=1"]) == 0
+    assert load_policy(out / "policy.safetensors").cfg.variant == (ROWS[row].get("variant") or "sdp")

@@ -1,0 +1,3 @@
+description: "dp: no language (image and proprioception tokens, AdaLN)."
+base: base.yaml
+variant: dp

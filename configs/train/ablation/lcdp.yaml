@@ -1,0 +1,3 @@
+description: "lcdp: + language (instruction tokens, cross-attention)."
+base: base.yaml
+variant: lcdp

@@ -1,0 +1,3 @@
+description: "prior: + the prior injection (proprioception into the AdaLN controller)."
+base: base.yaml
+variant: prior
