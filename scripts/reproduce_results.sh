@@ -35,8 +35,9 @@ done
 
 cols=()
 for c in $CONFIGS; do
-  [ -f "$OUT/$c/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
-    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "$OUT/$c"
-  cols+=("$OUT/$c")
+  name=${c##*/}  # results/.../NAME: compare names each column after its folder
+  [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
+    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "$OUT/$name"
+  cols+=("$OUT/$name")
 done
 sdp-drake compare "${cols[@]}" --out "$OUT/comparison.md"
