@@ -51,17 +51,24 @@ def _run(args: argparse.Namespace) -> int:
     from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
 
-    instance, matched = main_job_instance(args.instruction, args.seed, args.time_limit)
+    task = instruction_task(args.instruction)
+    instance, matched = main_job_instance(args.instruction, args.seed, args.time_limit, task)
+    closest = task[1]
     spec = instance.spec
     if matched is None and checkpoint == "expert":
         raise CliError(f"the scripted expert only follows the tasks' instructions (see `sdp-drake tasks`), "
                        f"not {args.instruction!r}")
     if matched is None:
-        print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`); "
+        from sdp_drake.systems.tasks import MEANING_THRESHOLD
+
+        nearest = ("" if closest is None else f"; the closest task, {closest.spec.name}, is at similarity "
+                   f"{closest.similarity:.2f} < {MEANING_THRESHOLD}")
+        print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`){nearest}; "
               f"it is tokenised like any text and the rollout runs for {args.time_limit or 30:g} s with no success check")
     else:
         _, roles, choices = matched
-        print(f"task: {spec.name} ({', '.join(f'{k}={v}' for k, v in {**roles, **choices}.items()) or 'no roles'})")
+        how = "" if closest is None else f", by meaning: similarity {closest.similarity:.2f} to {closest.phrasing!r}"
+        print(f"task: {spec.name} ({', '.join(f'{k}={v}' for k, v in {**roles, **choices}.items()) or 'no roles'}{how})")
 
     meshcat = Meshcat()
     if args.meshcat:
@@ -88,6 +95,8 @@ def _run(args: argparse.Namespace) -> int:
     print("skills: " + " -> ".join(f"{SKILLS[s] if s >= 0 else 'none'} ({a:.1f}-{b + period:.1f} s)"
                                     for a, b, s in segments))
     summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
+               "matched": None if matched is None else "phrasing" if closest is None else "meaning",
+               "similarity": None if closest is None else round(closest.similarity, 4),
                "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
                "execute_steps": executed_steps(scenario), "denoise_steps": args.denoise_steps,
                "sigma_range": args.sigma_range,
@@ -101,13 +110,30 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.success or matched is None else 1
 
 
-def main_job_instance(instruction: str, seed: int, time_limit: float | None = None):
-    """The task instance ``sdp-drake sim --instruction I --seed S`` runs, and what
-    :func:`~sdp_drake.systems.tasks.match_instruction` made of I (None: none of the tasks'
-    instructions; then a task of its own with no success check, ``time_limit`` or 30 s long)."""
-    from sdp_drake.systems.tasks import SuccessSpec, TaskSpec, match_instruction, sample_instance
+def instruction_task(instruction: str):
+    """What ``sdp-drake sim`` makes of an instruction: ``(matched, closest)``. ``matched`` is
+    the task, roles and choices of one of the tasks' phrasings
+    (:func:`~sdp_drake.systems.tasks.match_instruction`), else those of the task closest in
+    meaning when it is close (:func:`~sdp_drake.systems.tasks.match_instruction_by_meaning`),
+    else None; ``closest`` is that meaning match (None when a phrasing matched)."""
+    from sdp_drake.systems.tasks import match_instruction, match_instruction_by_meaning
 
-    matched = match_instruction(instruction)
+    exact = match_instruction(instruction)
+    if exact is not None:
+        return exact, None
+    closest = match_instruction_by_meaning(instruction)
+    if closest is None or not closest.close:
+        return None, closest
+    return (closest.spec, closest.roles, closest.choices), closest
+
+
+def main_job_instance(instruction: str, seed: int, time_limit: float | None = None, task=None):
+    """The task instance ``sdp-drake sim --instruction I --seed S`` runs, and the task, roles
+    and choices :func:`instruction_task` made of I (``task``, when given, is its result; None:
+    no task is close; then a task of its own with no success check, ``time_limit`` or 30 s long)."""
+    from sdp_drake.systems.tasks import SuccessSpec, TaskSpec, sample_instance
+
+    matched, _ = instruction_task(instruction) if task is None else task
     if matched is None:
         spec = TaskSpec(name="free", instructions=[instruction], success=SuccessSpec("never", {}),
                         time_limit=time_limit or 30.0)

@@ -122,6 +122,77 @@ def match_instruction(text: str, blocks: list[str] | None = None) -> tuple[TaskS
     return None
 
 
+# Cosine similarity (all-MiniLM-L6-v2 sentence embeddings; a task's score is the mean over its
+# phrasings with the sentence's colour words filled in) from which an instruction outside the
+# phrasings counts as that task. Measured on 30 paraphrases of the nine tasks ("put the red cube
+# in the bin", "shut the drawer", ...) and 30 unrelated sentences ("what is the weather", "paint
+# the wall blue", ...): paraphrases 0.559 ("pick the green cube up") to 0.97, each matched to its
+# own task; unrelated -0.02 to 0.540 ("paint the wall blue"; next "wear the blue shirt" 0.489).
+# 0.55 lies in the gap; the margin is small, so the match and its similarity are printed.
+MEANING_THRESHOLD = 0.55
+
+
+@dataclass
+class MeaningMatch:
+    """The task closest in meaning to an instruction, its roles bound from the colour words."""
+
+    spec: TaskSpec
+    roles: dict[str, str]
+    choices: dict[str, str]
+    similarity: float        # mean cosine similarity to the task's phrasings
+    phrasing: str            # the closest phrasing, filled in
+
+    @property
+    def close(self) -> bool:
+        return self.similarity >= MEANING_THRESHOLD
+
+
+def match_instruction_by_meaning(text: str, blocks: list[str] | None = None,
+                                 encoder: str = "minilm") -> MeaningMatch | None:
+    """The task an instruction outside the phrasings means (:class:`MeaningMatch`; check its
+    ``close`` before trusting it), or None when the instruction names too few colours for any
+    task (every task without roles is always a candidate, so this is rare).
+
+    The colour words said, in order, bind a task's roles in the order the task declares them
+    (``stack_blocks``: block, then base); a task needing more distinct colours than were said is
+    left out. A choice word said (``left``) fixes that choice; otherwise each option is tried.
+    Every (task, roles, choices) is scored by the mean cosine similarity, under the frozen
+    ``encoder`` (sdp_drake.policy.text), between the instruction and the task's phrasings filled
+    with them; the best is returned."""
+    import itertools
+    import re
+
+    from sdp_drake.policy.text import load_text_encoder
+
+    tf = load_task_file()
+    colours = {colour_of(b): b for b in (tf.blocks if blocks is None else blocks)}
+    words = re.findall(r"[a-z]+", text.lower())
+    said = list(dict.fromkeys(w for w in words if w in colours))
+    options: list[tuple[TaskSpec, dict[str, str], dict[str, str], list[str]]] = []
+    for spec in tf.tasks:
+        if len(said) < len(spec.roles):
+            continue
+        roles = dict(zip(spec.roles, said))
+        fixed = {k: [o for o in v if o in words] or list(v) for k, v in sorted(spec.choices.items())}
+        for combo in itertools.product(*fixed.values()):
+            choices = dict(zip(fixed, combo))
+            options.append((spec, roles, choices, [t.format(**roles, **choices) for t in spec.instructions]))
+    if not options:
+        return None
+    phrasings = [p for *_, ps in options for p in ps]
+    emb = load_text_encoder(encoder).sentence_embeddings([text, *phrasings])
+    sims = (emb[1:] @ emb[0]).tolist()
+    best, start = None, 0
+    for spec, roles, choices, ps in options:
+        own = sims[start:start + len(ps)]
+        start += len(ps)
+        score = sum(own) / len(own)
+        if best is None or score > best.similarity:
+            best = MeaningMatch(spec, {r: colours[c] for r, c in roles.items()}, choices, score,
+                                ps[max(range(len(ps)), key=own.__getitem__)])
+    return best
+
+
 def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
                     roles: dict[str, str] | None = None, choices: dict[str, str] | None = None,
                     instruction: str | None = None, block_region: list[float] | None = None,
