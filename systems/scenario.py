@@ -116,8 +116,21 @@ def load_scenario(path: str | Path = DEFAULT_SCENARIO) -> Scenario:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
     except RuntimeError as exc:  # Drake reports unknown or mistyped keys as RuntimeError
         raise ScenarioError(f"{path}: {str(exc).splitlines()[0]}") from None
+    # Relative model paths are relative to this file's folder: made absolute here, so that the
+    # station finds them whatever the current directory.
+    folder = path.resolve().parent
+    scenario.table = _anchored(scenario.table, folder)
+    for obj in scenario.objects:
+        obj.file = _anchored(obj.file, folder)
     check_scenario(scenario, origin=str(path))
     return scenario
+
+
+def _anchored(url: str, folder: Path) -> str:
+    """A plain relative path made absolute against ``folder``; URLs and absolute paths as they are."""
+    if "://" in url or Path(url).expanduser().is_absolute():
+        return url
+    return str(folder / url)
 
 
 def check_scenario(scenario: Scenario, origin: str = "scenario") -> None:
@@ -153,13 +166,40 @@ def _check_colour(rgba: list[float] | None, origin: str) -> None:
         raise ScenarioError(f"{origin}: expected [r, g, b] or [r, g, b, a] in 0-1, got {list(rgba)}")
 
 
-def resolve_model_url(url: str, origin: str = "") -> Path:
-    """Map ``package://sdp_drake_models/...`` (or a plain path) to a file that exists."""
-    prefix = "package://sdp_drake_models/"
-    path = MODELS_DIR / url[len(prefix):] if url.startswith(prefix) else Path(url)
+PACKAGE_PREFIX = "package://sdp_drake_models/"
+
+
+def resolve_model_url(url: str, origin: str = "", base: str | Path | None = None) -> Path:
+    """The model file that a scenario's model entry names, which must exist. An entry may be
+    ``package://sdp_drake_models/...`` (the bundled models), a ``file://`` URL (an absolute
+    path, ``file:///home/me/cube.sdf``), or a plain path: absolute, ``~/...``, or relative to
+    ``base``; :func:`load_scenario` makes relative paths relative to the scenario file's
+    folder (as a relative path in any file is read), a scenario built in code (no ``base``)
+    relative to the current directory. Raises FileNotFoundError (``origin`` names the entry)."""
+    from urllib.parse import unquote, urlparse
+
+    if url.startswith(PACKAGE_PREFIX):
+        path = MODELS_DIR / url[len(PACKAGE_PREFIX):]
+    elif url.startswith("file://"):
+        parsed = urlparse(url)
+        if parsed.netloc not in ("", "localhost"):
+            raise FileNotFoundError(f"{origin}: {url}: a file:// URL names an absolute path, file:///...")
+        path = Path(unquote(parsed.path))
+    elif "://" in url:
+        raise FileNotFoundError(f"{origin}: {url}: use {PACKAGE_PREFIX}..., file:///... or a path")
+    else:
+        path = Path(url).expanduser()
+        path = path if path.is_absolute() or base is None else Path(base) / path
     if not path.is_file():
-        raise FileNotFoundError(f"{origin}: model file not found: {url}")
+        raise FileNotFoundError(f"{origin}: model file not found: {url}" + ("" if str(path) == url else f" ({path})"))
     return path
+
+
+def model_url(url: str, origin: str = "") -> str:
+    """A URL for Drake's ``Parser.AddModels(url=...)``, which takes ``package://`` and
+    ``file://`` URLs only: a package URL as it is, anything else as the absolute ``file://``
+    URL of :func:`resolve_model_url`'s file."""
+    return url if url.startswith("package://") else resolve_model_url(url, origin).resolve().as_uri()
 
 
 def executed_steps(scenario: Scenario) -> int:

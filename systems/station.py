@@ -65,7 +65,7 @@ from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
 from sdp_drake.systems.scenario import (
-    CameraConfig, Scenario, executed_steps, load_scenario, resolve_model_url, scenario_with,
+    CameraConfig, Scenario, executed_steps, load_scenario, model_url, resolve_model_url, scenario_with,
 )
 from sdp_drake.systems.tasks import colour_of, load_task_file
 
@@ -141,9 +141,10 @@ def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: Sce
 
 
 def _add_model(parser: Parser, url: str, rgba: list[float] | None) -> ModelInstanceIndex:
-    """One model from ``url``; with ``rgba``, every visual's diffuse colour replaced by it."""
+    """One model from ``url`` (a package:// or file:// URL or a path: scenario.resolve_model_url);
+    with ``rgba``, every visual's diffuse colour replaced by it."""
     if rgba is None:
-        (instance,) = parser.AddModels(url=url)
+        (instance,) = parser.AddModels(url=model_url(url))
         return instance
     path = resolve_model_url(url)
     colour = " ".join(f"{c:g}" for c in (*rgba, 1.0)[:4])
