@@ -13,6 +13,20 @@ from typing import Any
 PACKAGES: tuple[str, ...] = ("sdp-drake", "drake", "torch")
 
 
+def project_relative(path: str | Path | None) -> str | None:
+    """``path`` relative to the working directory (the project root, where commands run) when it
+    lies below it, so that results name no absolute path of the machine; otherwise as given."""
+    if path is None:
+        return None
+    p = Path(path)
+    if not p.is_absolute():
+        return str(path)
+    try:
+        return p.relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def file_sha256(path: str | Path) -> str:
     """The hex sha256 of a file's bytes, read in 1 MiB blocks."""
     digest = hashlib.sha256()

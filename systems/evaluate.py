@@ -41,6 +41,7 @@ from sdp_drake.analysis import (
 )
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.skills import NUM_SKILLS, SKILLS
+from sdp_drake.provenance import project_relative
 from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
 
@@ -476,12 +477,12 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     records = {i: rec for i, rec, _ in done if rec is not None}
     results = _summarise(jobs, records, errors, task_list, list(seeds), episodes, chains, skill_analysis)
     results["config"] = {
-        "checkpoint": ckpt, "policy": EXPERT if ckpt == EXPERT else "callable" if policy else _variant(ckpt),
+        "checkpoint": project_relative(ckpt), "policy": EXPERT if ckpt == EXPERT else "callable" if policy else _variant(ckpt),
         "tasks": task_list,
         "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
-        "scenario": scen, "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
+        "scenario": project_relative(scen), "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
         "force_skill_at": force_skill_at, "steer": steer, "steer_episodes": steer_episodes if steer else None,
-        "skill_plan": skill_plan, "phrasings": spec.phrasings, "execute_steps": executed_steps(scenario_run),
+        "skill_plan": skill_plan, "phrasings": project_relative(spec.phrasings), "execute_steps": executed_steps(scenario_run),
         "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}

@@ -60,3 +60,12 @@ def test_sim_summary_records_provenance(stepped_checkpoint: Path, tmp_path: Path
     assert main(["sim", "--instruction", "juggle the blocks", "--checkpoint", str(stepped_checkpoint),
                  "--time-limit", "0.3", "--out", str(out)]) == 0
     _check(json.loads((out / "summary.json").read_text())["provenance"], stepped_checkpoint)
+
+
+def test_project_relative_names_no_absolute_path_below_the_project(tmp_path, monkeypatch) -> None:
+    from sdp_drake.provenance import project_relative
+
+    monkeypatch.chdir(tmp_path)
+    assert project_relative(tmp_path / "models" / "x.yaml") == "models/x.yaml"
+    assert project_relative("runs/a/policy.safetensors") == "runs/a/policy.safetensors"
+    assert project_relative("/elsewhere/x") == "/elsewhere/x" and project_relative(None) is None
