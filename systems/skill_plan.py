@@ -66,9 +66,8 @@ def run_skill_plan(loop, instance, steps: Sequence[PlanStep], meshcat_html: str 
     """Run ``instance`` for the plan's duration with each step's skill forced; an EpisodeResult
     whose ``success`` is the task's at the end (a success held before the end counts too)."""
     from sdp_drake.systems.rollout import run_episode
-    from sdp_drake.systems.sdp_policy import SdpPolicy
+    from sdp_drake.systems.steer import check_forceable
 
-    if not isinstance(loop.policy, SdpPolicy) or loop.policy.model.router is None:
-        raise ValueError("a skill plan needs a learned policy with a router (variants skill and sdp)")
+    check_forceable(loop)
     total = sum(s.seconds for s in steps)
     return run_episode(loop, instance, time_limit=total, override=plan_schedule(steps), meshcat_html=meshcat_html)

@@ -142,7 +142,7 @@ def forced_skill_experiment(loop, instance, t_force: float, skills: Sequence[int
     duration, and whether that motion is the skill by :data:`SKILL_DEFINITIONS`."""
     from sdp_drake.systems.rollout import run_episode
 
-    _check_forceable(loop)
+    check_forceable(loop)
     loop.policy.reseed(seed)
     run_episode(loop, instance, record=False, time_limit=t_force, stop_on_success=False)
     return _fork_skills(loop, skills)
@@ -157,7 +157,7 @@ def steer_experiment(loop, instance, times: Sequence[float], skills: Sequence[in
 
     from sdp_drake.systems.rollout import run_episode
 
-    _check_forceable(loop)
+    check_forceable(loop)
     loop.policy.reseed(seed)
     times = sorted(float(t) for t in times)
     run_episode(loop, instance, record=False, time_limit=times[0], stop_on_success=False)
@@ -177,7 +177,8 @@ def steer_experiment(loop, instance, times: Sequence[float], skills: Sequence[in
     return rows
 
 
-def _check_forceable(loop) -> None:
+def check_forceable(loop) -> None:
+    """ValueError unless the loop's policy has a router whose skill can be forced."""
     from sdp_drake.systems.sdp_policy import SdpPolicy
 
     if not isinstance(loop.policy, SdpPolicy):
