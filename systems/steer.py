@@ -16,6 +16,7 @@ staying closed, open and staying open) counts: the motion is what the skill asks
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -273,6 +274,12 @@ def steer_times(rng: np.random.Generator, duration: float, k: int, period: float
     return sorted(round(float(t) / period) * period for t in rng.uniform(period, last, size=k))
 
 
+def steer_rng(task: str, instance_seed: int) -> np.random.Generator:
+    """The stream that draws an episode's fork moments: the task's name is in it, so tasks whose
+    instances share a seed are not forked at the same fractions of their episodes."""
+    return np.random.default_rng(np.random.SeedSequence([instance_seed, zlib.crc32(task.encode()), 0x57EE]))
+
+
 def run_steer_job(spec, task: str, seed: int, index: int, k: int) -> dict:
     """Episode ``index`` of evaluation ``seed``: its free rollout's duration, then every skill
     forced at ``k`` moments drawn over it (``sdp-drake eval --steer K``)."""
@@ -282,8 +289,7 @@ def run_steer_job(spec, task: str, seed: int, index: int, k: int) -> dict:
     loop = closed_loop(spec)
     instance = episode_instance(loop, task, seed, index, spec.phrasings)
     free = run_episode(loop, instance, record=False, time_limit=spec.time_limit)
-    rng = np.random.default_rng(np.random.SeedSequence([instance.seed, 0x57EE]))
-    times = steer_times(rng, free.duration, k, loop.station.scenario.policy_period)
+    times = steer_times(steer_rng(task, instance.seed), free.duration, k, loop.station.scenario.policy_period)
     instance = episode_instance(loop, task, seed, index, spec.phrasings)  # reseeds the sampler as for the free run
     rows = steer_experiment(loop, instance, times, seed=instance.seed)
     return {"task": task, "seed": seed, "index": index, "instance_seed": instance.seed,

@@ -80,3 +80,14 @@ def test_steer_matrix_rows_are_what_the_forced_motions_were(tmp_path) -> None:
     assert np.isnan(m[SKILLS.index("roll")]).all()  # never forced
     plot_steer_matrix(rows, str(tmp_path / "s.png"))
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_fork_moments_differ_between_tasks_that_share_an_instance_seed() -> None:
+    from sdp_drake.systems.steer import steer_rng, steer_times
+
+    def moments(task: str) -> list[float]:
+        return steer_times(steer_rng(task, 1234), duration=10.0, k=3)
+
+    assert moments("pick_block") == moments("pick_block")  # seeded: reruns fork at the same moments
+    assert moments("pick_block") != moments("open_drawer")
+    assert all(0.1 <= t <= 9.0 for t in moments("open_drawer"))  # a chunk before the end
