@@ -13,10 +13,12 @@ WebGL is drawn in software (SwiftShader through ANGLE), so no GPU or display is 
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import fcntl
 import json
 import os
+import re
 import select
 import shutil
 import signal
@@ -26,6 +28,16 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+def meshcat_payload(html: str | Path) -> bytes:
+    """The commands a Meshcat static HTML file (``Meshcat.StaticHtml()``) replays, joined: it
+    embeds the scene and its animation as base64 msgpack blobs, which name the objects and the
+    ``animation`` they carry."""
+    text = Path(html).read_text()
+    if not text.lstrip().startswith("<"):
+        raise ValueError(f"{html} is not an HTML file")
+    return b"".join(base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", text))
+
 
 # Names a Chromium binary goes by: Debian's package first (`apt-get install chromium`).
 CHROMIUM_NAMES: tuple[str, ...] = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")

@@ -1,7 +1,6 @@
 """The evaluator end to end, kept small: the scripted expert (cameras off where possible) and a
 tiny randomly initialised policy for the paths that need a learned model."""
 
-import base64
 import importlib.util
 import json
 import re
@@ -10,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from sdp_drake.browser import meshcat_payload
 from sdp_drake.cli import main
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.systems import evaluate as ev
@@ -18,13 +18,6 @@ from sdp_drake.systems.scenario import load_scenario
 from sdp_drake.systems.tasks import load_task
 
 torch.set_num_threads(1)
-
-
-def _html_payload(path) -> bytes:
-    """Meshcat's static HTML embeds the scene as base64 msgpack blobs."""
-    text = path.read_text()
-    assert text.lstrip().startswith("<")
-    return b"".join(base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", text))
 
 
 def test_cli_expert_tables_timeline_html(tmp_path, capsys):
@@ -55,7 +48,7 @@ def test_cli_expert_tables_timeline_html(tmp_path, capsys):
     assert sorted(p.name for p in (out / "episodes").iterdir()) == ["pick_block_s0_e0.html",
                                                                     "pick_block_s0_e0_timeline.png"]
     assert arts["timeline"].endswith("_timeline.png") and task["episodes"][1]["artefacts"] == {}
-    payload = _html_payload(out / "episodes" / "pick_block_s0_e0.html")
+    payload = meshcat_payload(out / "episodes" / "pick_block_s0_e0.html")
     for name in (b"red_block", b"drawer_cabinet", b"animation"):
         assert name in payload
 

@@ -7,7 +7,11 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+from sdp_drake.browser import meshcat_payload
+
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+# the Meshcat recordings each notebook writes under out/
+RECORDINGS = {"02_closed_loop_sdp": ["02_sdp.html"], "03_skill_analysis": ["03_skill_plan.html"]}
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -36,3 +40,6 @@ def test_runs_top_to_bottom(path: Path, tmp_path: Path, monkeypatch):
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type in ("display_data", "execute_result") and ("image/png" in o.data or "image/svg+xml" in o.data)]
     assert images, "a notebook of this project shows at least one figure"
+    for name in RECORDINGS.get(path.stem, []):
+        payload = meshcat_payload(tmp_path / "out" / name)
+        assert b"animation" in payload and b"red_block" in payload, f"{name}: no recorded animation of the scene"
