@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from sdp_drake.demos import data_attrs, parts_dir
+from sdp_drake.demos import collection_options, data_attrs, parts_dir
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping, unknown_key_message
 
@@ -94,7 +94,7 @@ class CollectJob:
         return kwargs
 
     def recorded_options(self) -> dict[str, Any]:
-        """What a file collected by this job records in its ``env_args.env_kwargs``."""
+        """What a file collected by this job records of its options (``collection_options``)."""
         return {"task": self.task, "seed": self.seed, "action_noise": self.action_noise,
                 "grasp_offset": self.grasp_offset, "max_seconds": self.max_seconds,
                 "from_skill": self.from_skill,
@@ -204,7 +204,7 @@ def job_state(job: CollectJob, out: Path) -> str:
         return "interrupted"
     if not target.exists():
         return "todo"
-    recorded = data_attrs(target).get("env_args", {}).get("env_kwargs", {})
+    recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
     differ = [k for k, v in wanted.items() if recorded.get(k, v if k == "episodes" else None) != v]
     if differ:

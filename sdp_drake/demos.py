@@ -3,7 +3,8 @@
 The layout written (``i`` counts from 0, no zero padding, as in LIBERO)::
 
     data                        attrs env_name, problem_info (JSON, has language_instruction),
-                                      env_args (JSON), num_demos, total (sum of num_samples)
+                                      env_args (JSON: robomimic's env metadata, see
+                                      collection_options), num_demos, total (sum of num_samples)
                                       + ours: block_columns (JSON: each task block's colour
                                       and its xy / quaternion columns of states)
     data/demo_i                 attrs num_samples, init_state (S,),
@@ -22,6 +23,7 @@ The layout written (``i`` counts from 0, no zero padding, as in LIBERO)::
         obs/ee_states        (T, 6)   concat(ee_pos, ee_ori)
         obs/ee_pos           (T, 3)
         obs/ee_ori           (T, 3)   rotation vector
+    mask/TASK                   (N,) bytes: the demo keys of each task (robomimic's filter keys)
 
 Crash safety of :class:`DemoWriter` (the file at ``path`` opens with h5py at every moment
 after the writer is created, and holds every episode whose ``add`` returned):
@@ -343,6 +345,17 @@ def _is_linked(path: Path) -> bool:
         return any(isinstance(data.get(k, getlink=True), h5py.ExternalLink) for k in data)
 
 
+def _write_task_masks(f: h5py.File) -> None:
+    """``mask/TASK``: robomimic's filter keys (``filter_by_attribute``), one per task in ``f``."""
+    by_task: dict[str, list[str]] = {}
+    for key in demo_keys(f):
+        task = _py(f["data"][key].attrs.get("task", ""))
+        if task:
+            by_task.setdefault(str(task), []).append(key)
+    for task, keys in by_task.items():
+        f.create_dataset(f"mask/{task}", data=np.array(keys, dtype="S"))
+
+
 def consolidate(path: str | os.PathLike[str]) -> None:
     """Turn a linked index (written by :class:`DemoWriter`) into one self-contained file.
 
@@ -368,6 +381,7 @@ def consolidate(path: str | os.PathLike[str]) -> None:
                         shard.copy(shard[link.path], data, name=key)
                 else:
                     src.copy(src["data"][key], data, name=key)
+            _write_task_masks(dst)
         _fsync(tmp)
         os.replace(tmp, path)
     if parts.is_dir():
@@ -403,6 +417,17 @@ def data_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
         if isinstance(attrs.get(key), str):
             attrs[key] = json.loads(attrs[key])
     return attrs
+
+
+def collection_options(env_args: dict[str, Any]) -> dict[str, Any]:
+    """The options a file was collected with (``sdp-drake collect``'s, by name).
+
+    They are ``env_args["collection"]``; files written before env_args became robomimic's gym
+    metadata (``type`` "sdp_drake") kept them in ``env_kwargs``.
+    """
+    if "collection" in env_args:
+        return dict(env_args["collection"])
+    return dict(env_args.get("env_kwargs", {})) if env_args.get("type") == "sdp_drake" else {}
 
 
 def _py(value: Any) -> Any:

@@ -34,12 +34,14 @@ import numpy as np
 from tqdm import tqdm
 
 from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir
+from sdp_drake.gym import ENV_ID
 from sdp_drake.skills import SKILL_INDEX, SKILLS
 
 RunEpisode = Callable[..., Any]
 """``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle when ``workers > 1``."""
 
 DEFAULT_RUN_EPISODE = "sdp_drake.systems.rollout:run_expert_episode"
+ROBOMIMIC_GYM_TYPE = 2  # robomimic's EnvType.GYM_TYPE (robomimic.envs.env_base)
 
 
 def episode_seed(seed: int, index: int) -> int:
@@ -257,8 +259,11 @@ def collect_demos(
         for i in range(episodes)
     ]
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
-    env_args = {"type": "sdp_drake", "env_name": task,
-                "env_kwargs": {"task": task, "seed": seed, "action_noise": float(action_noise),
+    # robomimic's env metadata: its EnvGym makes our gymnasium env from env_name and env_kwargs;
+    # the collection options, which no env takes, have their own key (read by collection_options)
+    env_args = {"type": ROBOMIMIC_GYM_TYPE, "env_name": ENV_ID,
+                "env_kwargs": {"task": task, **({"scenario": str(scenario)} if scenario else {})},
+                "collection": {"task": task, "seed": seed, "action_noise": float(action_noise),
                                "grasp_offset": float(grasp_offset),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,

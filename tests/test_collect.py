@@ -305,7 +305,7 @@ def test_cli_passes_the_noise_to_the_episodes_and_records_it(tmp_path: Path) -> 
                   "--no-progress"])
     assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
     with h5py.File(out) as f:
-        kwargs = json.loads(f["data"].attrs["env_args"])["env_kwargs"]
+        kwargs = json.loads(f["data"].attrs["env_args"])["collection"]
     assert (kwargs["action_noise"], kwargs["grasp_offset"]) == (0.02, 0.012)
 
 
@@ -316,7 +316,7 @@ def test_cli_passes_the_block_region_to_the_episodes_and_records_it(tmp_path: Pa
                   "--no-progress"])
     assert r.returncode == 0 and "3/3 successful" in r.stdout, r.stderr
     with h5py.File(out) as f:
-        assert json.loads(f["data"].attrs["env_args"])["env_kwargs"]["block_region"] == WIDE_REGION
+        assert json.loads(f["data"].attrs["env_args"])["collection"]["block_region"] == WIDE_REGION
 
 
 def test_cli_refuses_an_empty_block_region(tmp_path: Path) -> None:

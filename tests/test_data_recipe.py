@@ -3,6 +3,7 @@ recipe job writes the same file as the equivalent ``collect`` flags."""
 
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
 
@@ -62,7 +63,7 @@ def test_rerun_skips_finished_files_and_redoes_interrupted_ones(tmp_path: Path, 
     assert _collect(recipe, out) == 0
     files = {p.relative_to(out).as_posix(): p for p in out.rglob("*.hdf5")}
     assert sorted(files) == ["demos/a.hdf5", "demos/b.hdf5", "noise/a.hdf5"]
-    assert data_attrs(files["noise/a.hdf5"])["env_args"]["env_kwargs"]["action_noise"] == 0.02
+    assert data_attrs(files["noise/a.hdf5"])["env_args"]["collection"]["action_noise"] == 0.02
     first = read_episode(files["demos/a.hdf5"], 0)["actions"]
     mtime = files["demos/b.hdf5"].stat().st_mtime_ns
     # an interrupted file: its parts folder beside it, fewer episodes
@@ -88,6 +89,23 @@ def test_a_finished_file_of_other_options_is_refused(tmp_path: Path, capsys) -> 
     assert _collect(changed, out) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "demos/a.hdf5 exists but was collected with seed=2" in err
+
+
+def test_files_from_before_the_robomimic_env_args_are_still_recognised(tmp_path: Path, capsys) -> None:
+    """Files collected when env_args was {"type": "sdp_drake", "env_kwargs": <options>} (data/sdp
+    holds such files) are skipped when finished with the recipe's options, refused otherwise."""
+    out = tmp_path / "data"
+    assert _collect(_recipe(tmp_path, RECIPE), out) == 0
+    for path in out.rglob("*.hdf5"):
+        with h5py.File(path, "r+") as f:
+            env_args = json.loads(f["data"].attrs["env_args"])
+            f["data"].attrs["env_args"] = json.dumps({"type": "sdp_drake", "env_name": env_args["env_kwargs"]["task"],
+                                                      "env_kwargs": env_args["collection"]})
+    capsys.readouterr()
+    assert _collect(_recipe(tmp_path, RECIPE), out) == 0
+    assert "3 already collected, 0 collected now" in capsys.readouterr().out
+    assert _collect(_recipe(tmp_path, RECIPE.replace("action_noise: 0.02", "action_noise: 0.03")), out) == 2
+    assert "noise/a.hdf5 exists but was collected with action_noise=0.02" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("text, message", [
