@@ -63,14 +63,17 @@ Target = Callable[[WorldView, Waypoint], Waypoint]
 class Segment:
     skill: str
     target: Target
+    min_seconds: float = 0.0  # spread the motion over at least this long (a skill excursion's chunk)
+    excursion: int = 0  # > 0: the n-th segment not of the plan, a skill from where the arm is (systems/excursions.py)
 
 
-def interpolate(start: Waypoint, goal: Waypoint, skill: str, dt: float) -> list[Waypoint]:
-    """Waypoints from ``start`` (excluded) to ``goal`` (included), one per ``dt`` at the skill's speed."""
+def interpolate(start: Waypoint, goal: Waypoint, skill: str, dt: float, min_seconds: float = 0.0) -> list[Waypoint]:
+    """Waypoints from ``start`` (excluded) to ``goal`` (included), one per ``dt`` at the skill's
+    speed, or slower to last ``min_seconds``."""
     dist = float(np.linalg.norm(goal.p - start.p))
     angle = float(np.linalg.norm(Rotation.from_matrix(goal.R @ start.R.T).as_rotvec()))
     duration = max(dist / LINEAR_SPEED.get(skill, 0.15), angle / ANGULAR_SPEED,
-                   abs(goal.opening - start.opening) / GRIPPER_SPEED)
+                   abs(goal.opening - start.opening) / GRIPPER_SPEED, min_seconds)
     n = max(1, math.ceil(duration / dt - 1e-9))
     slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([start.R, goal.R])))
     out = []
@@ -303,22 +306,30 @@ class ScriptedExpert(ChunkedPolicySystem):
         self.plant_state_port = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
         self._instance: TaskInstance | None = None
         self._segments: list[Segment] = []
-        self._queue: list[tuple[Waypoint, str]] = []
+        self._queue: list[tuple[Waypoint, str, int]] = []  # waypoint, its skill, its excursion segment (0: none)
         self._last: Waypoint | None = None
-        self._goal: tuple[Waypoint, str] | None = None   # the segment in progress
+        self._goal: tuple[Waypoint, str, int] | None = None   # the segment in progress
         self.done = False
         self.failed = False     # gave up: the rollout may stop the episode early
         self._rejected = 0      # consecutive chunks the controller could not execute
         self.action_noise = 0.0
         self.grasp_offset = 0.0
+        self.excursions = 0
+        self.excursion_ticks: dict[int, int] = {}
         self._rng = np.random.default_rng(0)
         self._offset = np.zeros(3)
         self._holding = False   # the last chunk held a grasp offset
 
-    def set_task(self, instance: TaskInstance, action_noise: float = 0.0, grasp_offset: float = 0.0) -> None:
+    def set_task(self, instance: TaskInstance, action_noise: float = 0.0, grasp_offset: float = 0.0,
+                 excursions: int = 0) -> None:
         """The episode to solve; ``action_noise`` (m, per horizontal axis) and ``grasp_offset``
         (m, the largest horizontal offset of a descent, see :data:`GRASP_SKILLS`) perturb the
-        chunks sent to the controller (seeded by the instance), never the recorded actions."""
+        chunks sent to the controller (seeded by the instance), never the recorded actions.
+        ``excursions``: that many single skills inserted into the plan, each executed from where
+        the arm is and undone (:mod:`sdp_drake.systems.excursions`); their ticks are
+        :attr:`excursion_ticks`."""
+        if not (isinstance(excursions, int) and excursions >= 0):
+            raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
         for name, value in (("action_noise", action_noise), ("grasp_offset", grasp_offset)):
@@ -327,11 +338,18 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._instance = instance
         self.action_noise = float(action_noise)
         self.grasp_offset = float(grasp_offset)
+        self.excursions = excursions
 
     def on_initialize(self, context: Context) -> None:
         if self._instance is None:
             raise RuntimeError("ScriptedExpert.set_task() must be called before simulating")
         self._segments = list(PLANS[self._instance.spec.expert](self._instance))
+        if self.excursions:
+            from sdp_drake.systems.excursions import with_excursions
+
+            rng = np.random.default_rng(np.random.SeedSequence([self._instance.seed, 0xE5C]))
+            self._segments = with_excursions(self._segments, self.excursions, rng)
+        self.excursion_ticks: dict[int, int] = {}  # policy tick -> the excursion segment its action is of
         self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0
         self._last = self._measured_waypoint(self._world(context))
         self._rng = np.random.default_rng([self._instance.seed, 1])
@@ -390,26 +408,28 @@ class ScriptedExpert(ChunkedPolicySystem):
         if rejected and self._goal is not None:
             # The controller rejected our last chunk and holds still: resume the segment in
             # progress from where the arm actually is (the rest of the plan follows as before).
-            goal, skill = self._goal
+            goal, skill, excursion = self._goal
             start = self._measured_waypoint(world)
-            self._queue = [(wp, skill) for wp in interpolate(start, goal, skill, self.period)]
+            self._queue = [(wp, skill, excursion) for wp in interpolate(start, goal, skill, self.period)]
             self._last = goal
         while len(self._queue) < self.chunk_size and self._segments:
             seg = self._segments.pop(0)
             goal = seg.target(world, self._last)
-            for wp in interpolate(self._last, goal, seg.skill, self.period):
-                self._queue.append((wp, seg.skill))
+            for wp in interpolate(self._last, goal, seg.skill, self.period, seg.min_seconds):
+                self._queue.append((wp, seg.skill, seg.excursion))
             self._last = goal
-            self._goal = (goal, seg.skill)
+            self._goal = (goal, seg.skill, seg.excursion)
         if not self._segments and len(self._queue) <= self.execute_steps:
             self.done = True
         take = self._queue[: self.chunk_size]
         self._queue = self._queue[self.execute_steps:]
+        tick = round(context.get_time() / self.period)
+        self.excursion_ticks.update({tick + j: e for j, (_, _, e) in enumerate(take[: self.execute_steps]) if e})
         last_skill = take[-1][1] if take else "move up"
         while len(take) < self.chunk_size:  # the plan is over: hold the last pose
-            take.append((self._last, last_skill))
-        chunk = np.stack([pose_to_action(wp.p, wp.R, wp.opening) for wp, _ in take])
-        skills = np.array([SKILL_INDEX[s] for _, s in take])
+            take.append((self._last, last_skill, 0))
+        chunk = np.stack([pose_to_action(wp.p, wp.R, wp.opening) for wp, _, _ in take])
+        skills = np.array([SKILL_INDEX[s] for _, s, _ in take])
         scores = np.zeros(NUM_SKILLS)
         scores[skills[0]] = 1.0
         return chunk, skills, scores

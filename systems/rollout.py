@@ -153,6 +153,7 @@ class EpisodeResult:
     period: float = 0.1  # seconds between rows
     finished: bool = True  # False: recorded only in part (a start or mid-task scene)
     colour_words: dict[str, str] | None = None  # block -> the word its instruction uses (randomised scenes)
+    excursion_ticks: dict[int, int] = field(default_factory=dict)  # tick -> the expert's excursion segment
 
     def series(self, key: str) -> np.ndarray:
         """The recorded ``key`` (e.g. ``"ee_pose"``, ``"skill_scores"``) stacked over ticks."""
@@ -173,7 +174,7 @@ class EpisodeResult:
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
                 stop_on_success: bool = True, override: tuple[float, int] | list[tuple[float, int]] | None = None,
-                action_noise: float = 0.0, grasp_offset: float = 0.0,
+                action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
                 from_skill: tuple[int, int] | None = None, max_rows: int | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
     the time limit, and return what happened.
@@ -182,8 +183,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
     is conditioned on it (a learned policy with a router; the expert ignores it). A list of
     such pairs, in time order, is a schedule (a skill plan); skill -1 hands back to the router.
-    ``action_noise`` and ``grasp_offset`` (m) perturb the expert's executed chunks
-    (:meth:`ScriptedExpert.set_task`).
+    ``action_noise`` and ``grasp_offset`` (m) perturb the expert's executed chunks, and
+    ``excursions`` inserts single skills into its plan (:meth:`ScriptedExpert.set_task`).
     ``from_skill`` is passed to :meth:`StepRecorder.reset`; the rollout then stops once
     ``max_rows`` ticks are recorded, and ``init_state`` is the state of the first one."""
     station, sim = loop.station, loop.simulator
@@ -193,9 +194,9 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     set_initial_state(station.plant, plant_context, instance, np.asarray(station.scenario.home_q))
     if isinstance(loop.policy, ScriptedExpert):
-        loop.policy.set_task(instance, action_noise, grasp_offset)
-    elif action_noise or grasp_offset:
-        raise ValueError("action_noise and grasp_offset apply to the scripted expert only")
+        loop.policy.set_task(instance, action_noise, grasp_offset, excursions)
+    elif action_noise or grasp_offset or excursions:
+        raise ValueError("action_noise, grasp_offset and excursions apply to the scripted expert only")
     loop.instruction.text = instance.instruction
     loop.recorder.reset(record, from_skill)
     init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
@@ -232,7 +233,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
         Path(meshcat_html).write_text(station.meshcat.StaticHtml())
     if from_skill is not None and loop.recorder.rows:
         init_state = loop.recorder.rows[0]["plant_state"]
-    return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt)
+    excursion_ticks = dict(getattr(loop.policy, "excursion_ticks", {}))
+    return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt, excursion_ticks=excursion_ticks)
 
 
 def named_blocks(instance: TaskInstance, colour_words: dict[str, str] | None = None) -> tuple[str, ...]:

@@ -192,10 +192,6 @@ def _fork_skills(loop, skills: Sequence[int]) -> list[dict]:
     """From the loop's current context, one branch per skill forced for one chunk; the context
     is left at the last branch's end (callers restore what they need)."""
     from pydrake.systems.analysis import InitializeParams
-    from scipy.spatial.transform import Rotation
-
-    from sdp_drake.actions import R_DOWN
-
     sim, station, policy = loop.simulator, loop.station, loop.policy
     context = sim.get_mutable_context()
     saved = context.Clone()
@@ -208,9 +204,6 @@ def _fork_skills(loop, skills: Sequence[int]) -> list[dict]:
         pctx, sctx = policy.GetMyContextFromRoot(ctx), sd.GetMyContextFromRoot(ctx)
         return (float(policy.GetOutputPort("chunk_id").Eval(pctx)[0]), sd.GetOutputPort("ee_pose").Eval(sctx).copy(),
                 float(sd.GetOutputPort("gripper_state").Eval(sctx)[0]), policy.GetOutputPort("skill").Eval(pctx).copy())
-
-    def rotation(ee: np.ndarray) -> Rotation:
-        return Rotation.from_rotvec(ee[3:6]) * Rotation.from_matrix(R_DOWN)
 
     out = []
     for s in skills:
@@ -234,23 +227,34 @@ def _fork_skills(loop, skills: Sequence[int]) -> list[dict]:
         t_e, ee0, g0, reported, chunk = emitted
         sim.AdvanceTo(t_e + k * dt)
         _, ee1, g1, _ = read(context)
-        dp = ee1[:3] - ee0[:3]
-        r0, r1 = rotation(ee0), rotation(ee1)
-        yaw, tilt = turn_angles(r0.as_matrix(), r1.as_matrix())
-        norm = float(np.linalg.norm(dp))
         row = {
             "forced": int(s), "forced_name": SKILLS[int(s)], "reported": reported,
             "emitted_at_s": round(t_e, 3),
             "commanded_dp": (chunk[-1, :3] - ee0[:3]).round(5).tolist(),
-            "executed_dp": dp.round(5).tolist(),
-            "direction": (dp / norm).round(4).tolist() if norm > 1e-6 else [0.0, 0.0, 0.0],
-            "distance_m": round(norm, 5), "rotation_deg": round(float(np.degrees((r1 * r0.inv()).magnitude())), 3),
-            "yaw_deg": round(yaw, 3), "tilt_deg": round(tilt, 3),
-            "opening_before_m": round(g0, 5), "opening_after_m": round(g1, 5), "gripper_change_m": round(g1 - g0, 5),
+            **executed_motion(ee0, g0, ee1, g1),
         }
         row["steered"] = steered(SKILLS[int(s)], Motion.from_record(row))
         out.append(row)
     return out
+
+
+def executed_motion(ee0: np.ndarray, opening0: float, ee1: np.ndarray, opening1: float) -> dict[str, Any]:
+    """What the arm did between two samples of the station's ``ee_pose`` (TCP position and
+    rotation vector relative to pointing down) and gripper opening: the fields of
+    :meth:`Motion.from_record`, and the distance, direction and rotation beside them."""
+    from scipy.spatial.transform import Rotation
+
+    from sdp_drake.actions import R_DOWN
+
+    r0, r1 = (Rotation.from_rotvec(ee[3:6]) * Rotation.from_matrix(R_DOWN) for ee in (ee0, ee1))
+    dp = np.asarray(ee1[:3], float) - np.asarray(ee0[:3], float)
+    yaw, tilt = turn_angles(r0.as_matrix(), r1.as_matrix())
+    norm = float(np.linalg.norm(dp))
+    return {"executed_dp": dp.round(5).tolist(),
+            "direction": (dp / norm).round(4).tolist() if norm > 1e-6 else [0.0, 0.0, 0.0],
+            "distance_m": round(norm, 5), "rotation_deg": round(float(np.degrees((r1 * r0.inv()).magnitude())), 3),
+            "yaw_deg": round(yaw, 3), "tilt_deg": round(tilt, 3), "opening_before_m": round(float(opening0), 5),
+            "opening_after_m": round(float(opening1), 5), "gripper_change_m": round(float(opening1 - opening0), 5)}
 
 
 def run_forced_job(spec, task: str, seed: int, t_force: float) -> dict:

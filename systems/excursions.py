@@ -1,0 +1,158 @@
+"""Skill excursions: the expert executes one primitive skill from a state along its plan, then
+undoes it and carries on.
+
+A demonstration shows each skill only where the expert's plan uses it, so nothing in it teaches
+a denoiser to execute "move up" from a hover over the bin or "yaw" while carrying (forcing a
+skill there hardly changes the arm's motion: docs/skills.md). An excursion is a pair of
+segments inserted between two of the plan's segments: the skill, sized to last most of a chunk
+and to meet its written definition (:data:`sdp_drake.systems.steer.SKILL_DEFINITIONS`), and its
+inverse back to where the arm was. Both are labelled with the skill they execute.
+
+Where an excursion may go follows from the plan: in free space (not right after a descent,
+where the fingers are at an object) and while carrying a lifted object, but not while the
+fingers hold a fixed handle. While anything is held the gripper skills are left out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.expert import GRASP_OPENING, Segment, Waypoint
+
+# Magnitudes (drawn uniformly): one chunk lasts 1 s, the skills' nominal speeds are 0.08 m/s
+# vertically, 0.15 m/s sideways, 60 deg/s and 0.08 m/s for the gripper (systems/expert.py).
+RISE_M = (0.04, 0.07)
+DESCENT_M = (0.03, 0.05)
+TRANSLATE_M = (0.04, 0.08)
+TURN_DEG = (20.0, 35.0)
+ROLL_DEG = (15.0, 25.0)
+EXCURSION_SECONDS = 1.0  # each way lasts at least one chunk, so a chunk that starts it is that skill alone
+MIN_CLEARANCE_M = 0.09  # a descent keeps the TCP this high: a carried block stays above the others (tops ~0.05 m)
+INVERSE = {"move up": "move down", "move down": "move up", "translate": "translate", "yaw": "yaw",
+           "rotate": "rotate", "roll": "roll", "open the gripper": "close the gripper",
+           "close the gripper": "open the gripper"}
+GRIPPER_SKILLS = frozenset({"open the gripper", "close the gripper"})
+
+
+@dataclass
+class _Saved:
+    """The waypoint an excursion starts from, kept for the way back."""
+    waypoint: Waypoint | None = None
+
+
+def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Segment]:
+    """``skill`` from wherever the arm is, then its inverse back to that waypoint: excursion
+    segments ``number`` and ``number + 1``."""
+    if skill not in INVERSE:
+        raise ValueError(f"unknown skill {skill!r}; choose one of {', '.join(SKILLS)}")
+    saved = _Saved()
+    sign = float(rng.choice((-1.0, 1.0)))
+    size = {"move up": rng.uniform(*RISE_M), "move down": rng.uniform(*DESCENT_M),
+            "translate": rng.uniform(*TRANSLATE_M), "roll": math.radians(rng.uniform(*ROLL_DEG)) * sign}.get(
+        skill, math.radians(rng.uniform(*TURN_DEG)) * sign)
+    heading = rng.uniform(0.0, 2.0 * math.pi)
+
+    def go(w, last: Waypoint) -> Waypoint:
+        saved.waypoint = last
+        if skill == "move up":
+            return replace(last, p=last.p + [0.0, 0.0, size])
+        if skill == "move down":
+            return replace(last, p=last.p - [0.0, 0.0, min(size, max(0.0, last.p[2] - MIN_CLEARANCE_M))])
+        if skill == "translate":
+            return replace(last, p=last.p + size * np.array([math.cos(heading), math.sin(heading), 0.0]))
+        if skill in ("yaw", "rotate", "roll"):
+            axis = np.array([1.0, 0.0, 0.0]) if skill == "roll" else np.array([0.0, 0.0, 1.0])
+            return replace(last, R=_axis_rotation(axis, size) @ last.R)
+        if skill == "open the gripper":
+            return replace(last, opening=GRASP_OPENING)
+        return replace(last, opening=0.0)
+
+    def back(w, last: Waypoint) -> Waypoint:
+        assert saved.waypoint is not None, "the way back runs after the excursion"
+        return saved.waypoint
+
+    return [Segment(skill, go, EXCURSION_SECONDS, excursion=number),
+            Segment(INVERSE[skill], back, EXCURSION_SECONDS, excursion=number + 1)]
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(axis * angle).as_matrix()
+
+
+def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
+    """Per gap of ``plan`` (before segment i; the last after the plan ends), the skills an
+    excursion there may execute; an empty list where none may go: from a descent onto an object
+    until the next lift (the fingers are at it), and while the fingers hold a fixed handle."""
+    out: list[list[str]] = []
+    near = holding = carrying = False  # fingers at an object; something held; lifted clear
+    previous: str | None = None
+    for i in range(len(plan) + 1):
+        if near or (holding and not carrying):
+            out.append([])
+        elif holding:
+            out.append([s for s in SKILLS if s not in GRIPPER_SKILLS])
+        else:
+            out.append(list(SKILLS))
+        if i == len(plan):
+            break
+        skill = plan[i].skill
+        if skill == "move down":
+            near = True
+        elif skill == "close the gripper" and near:
+            holding, carrying = True, False
+        elif skill == "open the gripper":
+            holding = carrying = False
+        elif skill == "move up":
+            carrying = holding and previous == "close the gripper" or carrying  # a lift off the grasp: a block
+            near = False
+        previous = skill
+    return out
+
+
+def with_excursions(plan: Sequence[Segment], count: int, rng: np.random.Generator) -> list[Segment]:
+    """``plan`` with ``count`` excursions inserted before distinct segments drawn uniformly from
+    those where one may go, each executing a skill drawn uniformly from the gap's allowed ones."""
+    if count < 0:
+        raise ValueError(f"count must be >= 0, got {count}")
+    allowed = allowed_skills(plan)[: len(plan)]  # not after the plan: the episode ends on success
+    gaps = [i for i, skills in enumerate(allowed) if skills]
+    chosen = sorted(rng.choice(gaps, size=min(count, len(gaps)), replace=False).tolist()) if gaps and count else []
+    out: list[Segment] = []
+    for i, segment in enumerate(plan):
+        if i in chosen:
+            out += excursion(str(rng.choice(allowed[i])), rng, number=len(out) - i + 1)
+        out.append(segment)
+    return out
+
+
+def excursion_starts(ticks: dict[int, int]) -> list[int]:
+    """The first tick of each excursion segment, from ``tick -> segment number``."""
+    first: dict[int, int] = {}
+    for tick, segment in ticks.items():
+        first[segment] = min(tick, first.get(segment, tick))
+    return sorted(first.values())
+
+
+def excursion_motions(result, chunk_ticks: int = 10) -> list[dict]:
+    """Per excursion segment of an expert rollout (``run_episode(..., excursions=N)``): its skill,
+    the motion of the chunk that starts it (``chunk_ticks`` rows on) and whether that motion is
+    the skill by its written definition; segments too close to the end are left out."""
+    from sdp_drake.systems.steer import Motion, executed_motion, steered
+
+    skills, ee, grip = result.skills, result.series("ee_pose"), result.series("gripper_state")[:, 0]
+    out = []
+    for t in excursion_starts(result.excursion_ticks):
+        if t + chunk_ticks >= len(skills):
+            continue
+        row = {"tick": t, "skill": SKILLS[int(skills[t])], **executed_motion(ee[t], grip[t], ee[t + chunk_ticks],
+                                                                              grip[t + chunk_ticks])}
+        row["steered"] = steered(row["skill"], Motion.from_record(row))
+        out.append(row)
+    return out
