@@ -60,13 +60,13 @@ def gflops(model: SdpModel) -> float:
 def train_throughput(preset: str, steps: int, overrides: dict) -> float:
     cfg = make_config(preset, "sdp", **overrides)
     model = SdpModel(cfg, 8).train()
-    opt, ema = make_optimizer(model, cfg), Ema(model, cfg.ema_decay)
-    b, s, g = cfg.batch_size, cfg.image_size, torch.Generator().manual_seed(0)
+    opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay)
+    b, s, g = cfg.optim.batch_size, cfg.model.image_size, torch.Generator().manual_seed(0)
     batch = {
         "static": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
         "wrist": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
         "proprio": torch.randn(b, 8),
-        "actions": torch.rand(b, cfg.chunk_size, 7) * 2 - 1,
+        "actions": torch.rand(b, cfg.model.chunk_size, 7) * 2 - 1,
         "instruction": [INSTRUCTION] * b,
     }
     times = []
@@ -74,12 +74,12 @@ def train_throughput(preset: str, steps: int, overrides: dict) -> float:
         t0 = time.perf_counter()
         step_batch = dict(batch)
         for cam in ("static", "wrist"):
-            step_batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, g)
+            step_batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, g)
         sigma = training_sigmas(cfg, b, g)
-        loss = model(step_batch, sigma, torch.randn(b, cfg.chunk_size, 7, generator=g))["loss"]
+        loss = model(step_batch, sigma, torch.randn(b, cfg.model.chunk_size, 7, generator=g))["loss"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
         opt.step()
         ema.update(model)
         if i >= 2:  # warm-up steps excluded

@@ -65,7 +65,9 @@ import numpy as np
 
 from sdp_drake.skills import NUM_SKILLS
 
-IMAGE_KEYS: tuple[str, ...] = ("agentview_rgb", "eye_in_hand_rgb")
+# camera -> its key under obs/ (LIBERO's); the only place the file's names for the cameras appear
+CAMERA_FILE_KEYS: dict[str, str] = {"static": "agentview_rgb", "wrist": "eye_in_hand_rgb"}
+IMAGE_KEYS: tuple[str, ...] = tuple(CAMERA_FILE_KEYS.values())
 # gzip level 4: most of level 9's size for a fraction of the time on rendered frames.
 _GZIP_LEVEL = 4
 _PARTS_SUFFIX = ".parts"

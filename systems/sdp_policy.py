@@ -21,7 +21,6 @@ from sdp_drake.policy.model import SdpModel
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 
 PROPRIO_LAYOUT = ("joint_states", "gripper_states")   # what the station's `proprioception` port is
-CAMERA_LAYOUT = ("agentview_rgb", "eye_in_hand_rgb")  # static, wrist: what the station records
 
 # The trained default policy, committed so that `sdp-drake sim` works out of the box, and the
 # `dp` baseline trained on the same data for the same steps (to swap in, e.g. in notebook 02).
@@ -101,8 +100,7 @@ class SdpPolicy(ChunkedPolicySystem):
 def _check_layout(model: SdpModel, chunk_size: int, origin: Path | None) -> None:
     where = f"checkpoint {origin}" if origin else "the policy"
     problems = []
-    if tuple(model.camera_keys) != CAMERA_LAYOUT:
-        problems.append(f"cameras {tuple(model.camera_keys)} (the station gives {CAMERA_LAYOUT})")
+    # (the cameras need no check: every config's are the station's two, ModelConfig.cameras)
     if tuple(model.proprio_keys) != PROPRIO_LAYOUT or model.proprio_dim != 8:
         problems.append(f"proprioception {tuple(model.proprio_keys)} of {model.proprio_dim} dims "
                         f"(the station gives {PROPRIO_LAYOUT}, 8 dims)")

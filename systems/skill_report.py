@@ -99,9 +99,9 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
         "grasp_time_s": t_grasp, "forced": force, "forced_at_s": t_force, "forced_success": forced.success,
         "forced_max_tcp_gap_m": float(np.abs(forced.series("ee_pose")[:, :3] - free.series("ee_pose")[:, :3]).max()),
         "skill_sensitivity_at_force": dict(zip(SKILLS, sensitivity)),
-        "orth_form": model.cfg.orth_form,
-        "l_orth_before": float(orthogonality_loss(p_before, model.cfg.orth_form)),
-        "l_orth_after": float(orthogonality_loss(p_after, model.cfg.orth_form)),
+        "orth_form": model.cfg.optim.orth_form,
+        "l_orth_before": float(orthogonality_loss(p_before, model.cfg.optim.orth_form)),
+        "l_orth_after": float(orthogonality_loss(p_after, model.cfg.optim.orth_form)),
     }
     (out / "report.json").write_text(json.dumps(report, indent=1))
     return report

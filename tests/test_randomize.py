@@ -155,12 +155,12 @@ def test_training_targets_of_a_painted_scene_are_the_bound_blocks(tmp_path) -> N
                       target_blocks=tuple(b["colour"] for b in layout))
     (ep,) = load_episodes([out], cfg)
     assert ep.named_blocks is not None and len(ep.named_blocks) == 2
-    target, mask = instructed_targets(ep.aux, ep.instruction, cfg.target_blocks, bodies=ep.named_blocks)
+    target, mask = instructed_targets(ep.aux, ep.instruction, cfg.model.target_blocks, bodies=ep.named_blocks)
     columns = {b["body"]: b["xy"] for b in layout}
     from sdp_drake.demos import read_episode
 
     states = read_episode(out, 0, images=False)["states"]
     want = np.concatenate([states[:, columns[b]] for b in ep.named_blocks], axis=1)
     assert mask.tolist() == [1, 1, 1, 1] and np.allclose(target, want)
-    parsed, parsed_mask = instructed_targets(ep.aux, ep.instruction, cfg.target_blocks)
+    parsed, parsed_mask = instructed_targets(ep.aux, ep.instruction, cfg.model.target_blocks)
     assert not (parsed_mask.all() and np.allclose(parsed, want))

@@ -90,6 +90,6 @@ def test_denoise_steps_sets_the_denoiser_calls_per_chunk(steps):
     run_episode(loop, sample_instance(load_task("pick_block"), seed=0), time_limit=0.5)
     chunks = len(loop.policy.inference_times)
     assert chunks >= 1 and calls["encode"] == chunks
-    assert calls["denoise"] == chunks * (steps or model.cfg.num_denoise_steps)
+    assert calls["denoise"] == chunks * (steps or model.cfg.model.num_denoise_steps)
     with pytest.raises(ValueError, match="denoise_steps must be >= 1"):
         SdpPolicy(tiny(), 10, 0.1, denoise_steps=0)

@@ -86,7 +86,7 @@ def expert_skills(ticks: int, period: float) -> np.ndarray:
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_the_sampler_range_is_the_one_the_checkpoint_was_evaluated_with(name):
     cfg = first_chunks(name).model.cfg
-    assert (cfg.sampling_sigma_min, cfg.sampling_sigma_max) == SHIPPED[name][0]
+    assert (cfg.model.sampling_sigma_min, cfg.model.sampling_sigma_max) == SHIPPED[name][0]
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))

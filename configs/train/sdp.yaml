@@ -12,8 +12,10 @@ seed: 14
 threads: 2
 fp16_export: true
 policy:
-  keypoints: 8              # spatial-softmax keypoint tokens per image
-  aug_shift: 0              # no random image shift: it hid where the block is
-  aug_proprio: 0.05         # noise on proprioception against the copycat shortcut
-  start_weight: 3           # an episode's first chunk drawn 3 times as often
-  aux_condition: true       # the head's block positions condition the denoiser
+  model:
+    keypoints: 8            # spatial-softmax keypoint tokens per image
+    aux_condition: true     # the head's block positions condition the denoiser
+  data:
+    aug_shift: 0            # no random image shift: it hid where the block is
+    aug_proprio: 0.05       # noise on proprioception against the copycat shortcut
+    start_weight: 3         # an episode's first chunk drawn 3 times as often

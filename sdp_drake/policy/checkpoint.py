@@ -3,9 +3,10 @@
 Policy file (``policy.safetensors``, what inference loads): one safetensors file whose
 tensors are the model's state dict (EMA weights; fp32, or fp16 with ``fp16=True``) and whose
 string metadata holds ``format`` = "sdp-drake-policy", ``format_version``, ``variant``,
-``config`` (JSON of :class:`PolicyConfig`), ``normalizers`` (JSON of the action / proprio
-statistics), ``proprio_dim``, ``step`` and ``dtype``. The frozen text encoder is not stored:
-``config.text_encoder`` names it ("minilm" = the bundled all-MiniLM-L6-v2).
+``config`` (JSON of :meth:`PolicyConfig.to_dict`, with its ``config_version``; older versions
+load through ``migrate_config``), ``normalizers`` (JSON of the action / proprio statistics),
+``proprio_dim``, ``step`` and ``dtype``. The frozen text encoder is not stored:
+``config.model.text_encoder`` names it ("minilm" = the bundled all-MiniLM-L6-v2).
 
 Training state (``train_state.pt``, only for ``--resume``): a torch file with the raw and EMA
 weights, optimiser state, step and the same metadata, as tensors and plain dicts, lists and
@@ -26,6 +27,7 @@ from typing import Any
 import torch
 
 from sdp_drake.checkpoint_names import resolve_checkpoint
+from sdp_drake.typed_config import ConfigError
 
 from .config import PolicyConfig
 from .data import Normalizer
@@ -120,6 +122,15 @@ def read_metadata(path: str | Path) -> dict[str, str]:
     return meta
 
 
+def stored_config(path: Path, meta: dict[str, str]) -> PolicyConfig:
+    """The config in a checkpoint's metadata, migrated from its version; CheckpointError naming
+    the file if it does not fit."""
+    try:
+        return PolicyConfig.from_dict(json.loads(meta["config"]))
+    except ConfigError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+
+
 def _check_variant(path: Path, found: str, expected: str | None) -> None:
     if expected is not None and found != expected:
         raise CheckpointError(f"{path} holds a {found!r} policy, not {expected!r}: wrong variant")
@@ -133,7 +144,7 @@ def load_policy(path: str | Path, variant: str | None = None, device: str | torc
     path = resolve_checkpoint(path)
     meta = read_metadata(path)
     _check_variant(path, meta["variant"], variant)
-    cfg = PolicyConfig.from_dict(json.loads(meta["config"]))
+    cfg = stored_config(path, meta)
     normalizers = {k: Normalizer.from_dict(v) for k, v in json.loads(meta["normalizers"]).items()}
     model = SdpModel(cfg, int(meta["proprio_dim"]), normalizers or None)
     _load_state(model, load_file(str(path)), path)

@@ -1,4 +1,16 @@
-"""Configuration of the policy: one flat dataclass, presets and the ablation variants.
+"""Configuration of the policy, one typed dataclass per concern, presets and the ablation variants.
+
+:class:`PolicyConfig` composes :class:`ModelConfig` (what rebuilds the network and its
+sampler), :class:`DataConfig` (normalisation, augmentation, which samples train),
+:class:`OptimConfig` (optimiser, schedule, noise levels and loss weights) and
+:class:`RunConfig` (budget, checkpointing, logging). Field names are unique across the
+sections, so ``make_config(lr=1e-4)`` and :meth:`PolicyConfig.updated` route a name to its
+section; files and the command line name it with its section (``optim.lr``). Why a field
+departs from the paper or the obvious value: docs/decisions.md.
+
+Checkpoints store :meth:`PolicyConfig.to_dict` with its ``config_version``;
+:func:`migrate_config` upgrades an older dict step by step, so that every checkpoint ever
+written loads and behaves as when it was evaluated.
 
 Variants (the paper's ablation ladder, each adds one idea to the previous one):
 
@@ -16,8 +28,12 @@ Variants (the paper's ablation ladder, each adds one idea to the previous one):
 from __future__ import annotations
 
 import dataclasses
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
+
+from sdp_drake.typed_config import ConfigError, coerce, from_mapping, unknown_key_message
 
 from .diffusion import check_sigma_range
 
@@ -25,7 +41,9 @@ VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
 ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
+CAMERAS: tuple[str, ...] = ("static", "wrist")  # the station's two cameras, in the model's token order
 TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
+CONFIG_VERSION = 2  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -38,151 +56,156 @@ PROMPT_TEMPLATES: tuple[str, ...] = (
 )
 
 
-@dataclass
-class PolicyConfig:
-    """Everything needed to rebuild a model; stored verbatim in every checkpoint."""
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
 
-    variant: str = "sdp"
-    preset: str = "default"
-    # --- observation / action interface
+
+def _column_indices(columns: tuple[int, ...], name: str) -> None:
+    _require(all(int(c) == c and c >= 0 for c in columns), f"{name} must be column indices >= 0, got {columns}")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """What rebuilds the network and its sampler; inference reads nothing else."""
+
     image_size: int = 96  # square side the model sees (inputs are resized with OpenCV)
-    camera_keys: tuple[str, ...] = ("agentview_rgb", "eye_in_hand_rgb")  # static, wrist
-    proprio_keys: tuple[str, ...] = ("joint_states", "gripper_states")
-    action_dim: int = 7
-    chunk_size: int = 10
-    # --- text
+    cameras: tuple[str, ...] = CAMERAS  # the cameras it sees, in token order (the file keys: demos.CAMERA_FILE_KEYS)
+    proprio_keys: tuple[str, ...] = ("joint_states", "gripper_states")  # recorded obs/ keys, concatenated
+    action_dim: int = 7  # TCP position, rotation vector, gripper opening
+    chunk_size: int = 10  # actions predicted per chunk
     text_encoder: str = "minilm"  # "minilm" (bundled all-MiniLM-L6-v2) or a local HF dir (e.g. CLIP)
-    max_instruction_tokens: int = 24
-    prompt_templates: tuple[str, ...] = PROMPT_TEMPLATES
-    # --- widths
-    width: int = 192  # C, shared by VLM and denoiser (256 measured ~30% slower per chunk)
-    heads: int = 4
-    # --- image encoder (conv, trained from scratch, shared by both cameras)
-    conv_channels: tuple[int, ...] = (32, 64, 128)
+    max_instruction_tokens: int = 24  # instruction tokens kept
+    prompt_templates: tuple[str, ...] = PROMPT_TEMPLATES  # sdp ensembles all, skill uses the first
+    width: int = 192  # C, shared by VLM and denoiser
+    heads: int = 4  # attention heads of VLM and denoiser
+    conv_channels: tuple[int, ...] = (32, 64, 128)  # conv image encoder stages, shared by both cameras
     token_grid: int = 4  # token_grid ** 2 pooled tokens per image
     keypoints: int = 0  # spatial-softmax keypoint tokens per image (vlm.ImageEncoder), 0: none
-    # --- VLM transformer
-    vlm_layers: int = 2
-    # --- denoiser
-    dit_blocks: int = 4
-    mlp_ratio: float = 4.0
+    vlm_layers: int = 2  # transformer layers of the VLM
+    dit_blocks: int = 4  # denoiser blocks
+    mlp_ratio: float = 4.0  # hidden width of the denoiser's FFN over its width
     skill_rank: int = 16  # inner width of the skill-dependent FFN (the paper's 16)
     hyper_hidden: int = 64  # hidden width of the hypernetwork generating W1_z, W2_z
-    skill_cond: str = "ffn"  # ffn | add | concat | film
-    dropout: float = 0.0
-    # --- diffusion (EDM)
-    sigma_data: float = 0.5
-    sigma_min: float = 0.001
-    sigma_max: float = 80.0
-    train_sigma_loc: float | None = None  # None: ln(sigma_data)
-    train_sigma_scale: float = 0.5
-    num_denoise_steps: int = 4  # N_d
-    # The sampler's schedule: N_d sigmas log-spaced from sampling_sigma_max down to
-    # sampling_sigma_min, then 0. Training's noise levels (log-logistic around sigma_data, scale
-    # 0.5) put 98% of them in [0.05, 5]; sigma_min/sigma_max above only truncate them. Four
-    # steps from 80 to 0.001 (the MoDE/BESO range) spend the first where the denoiser hardly
-    # trained and the last where its output hardly counts (c_skip = 0.999996). 2.5 is 5
-    # sigma_data: noise that size already hides the data (the prior N(0, 2.5^2) is 2% off in
-    # std). On a two-mode mixture in the actions' range, 4 steps over [0.05, 2.5] keep the modes
-    # and their weights as 16 over [0.001, 80] do (tests/policy/test_diffusion.py). Checkpoints
-    # from before these fields sample over [sigma_min, sigma_max], as when they were evaluated.
-    sampling_sigma_min: float = 0.05
-    sampling_sigma_max: float = 2.5
-    # --- losses
-    orth_gamma: float = 0.01
-    # "cos": the paper's mean of pairwise cosines, which antipodal groups of prompts minimise
-    # as well as orthogonal ones (our first runs ended with 2 directions for 8 skills);
-    # "cos2": the mean of squared cosines, zero only for orthogonal prompts.
-    orth_form: str = "cos2"
-    # Cross-entropy of the router's logits against the expert's skill ids, where the data has
-    # them (ours does, LIBERO files do not: -1 is ignored). Not in the paper, whose router learns
-    # only through the diffusion loss: trained that way ours stayed uniform (0.125 +- 0.001 over
-    # whole episodes) and forcing any skill moved the chunk by < 0.1 mm. 0 gives the paper's router.
-    skill_label_weight: float = 0.05
-    # Load balancing of the top-1 router (Switch Transformer's S * sum_i f_i P_i, as MoDE uses
-    # for its experts). Not in the paper; without it the router collapsed onto one skill in
-    # our runs (all 1600 samples of 200 steps routed to "move up"). 0 disables it.
-    router_balance_weight: float = 0.01
-    # --- normalisation of actions / proprioception: "minmax" -> [-1, 1], or "meanstd"
-    normalization: str = "minmax"
-    # --- augmentation (train only)
-    aug_shift: int = 4  # pixels of random shift (pad + random crop), 0 disables
-    aug_color: float = 0.1  # strength of brightness/contrast jitter, 0 disables
-    # Std of Gaussian noise added to the normalised proprioception (train only; [-1, 1] spans
-    # the data's range). Every episode starts from the same home pose and the expert moves in
-    # straight lines, so the arm's position part-way predicts where it is heading: without noise
-    # our policies learned to extrapolate proprioception and to ignore where the block is in
-    # the images (a block-sensitivity probe: gain ~0; docs/decisions.md), a "copycat" shortcut that fails in
-    # closed loop. 0 disables.
-    aug_proprio: float = 0.0
-    # Sampling weight, relative to the others, of the samples in an episode's first chunk_size
-    # ticks (train only). There the arm is at the same home pose in every episode, so only the
-    # images tell where to go, and those frames are ~1 in 7 of a pick_block demonstration. 1: uniform sampling.
-    start_weight: float = 1.0
-    # Auxiliary regression (train only) of these columns of each demo's recorded simulator
-    # ``states`` (e.g. every block's x, y: ``sdp-drake train --aux-blocks``) from the VLM's image
-    # tokens, by a small head, weighted by aux_weight. Not in the paper. Trained on the diffusion
-    # loss alone our encoders did not locate the blocks at the start of an episode (a probe on
-    # the frozen encoder: 70 mm median error), while the same architecture trained to this
-    # objective did (20 mm; docs/decisions.md). (): off.
-    aux_state_columns: tuple[int, ...] = ()
-    aux_weight: float = 1.0
-    # Also condition the denoiser on the head's prediction (through an MLP into the AdaLN
-    # condition, where the proprioception goes; no gradient into the head). With the head alone
-    # the encoder located the blocks to 20 mm on held-out first frames, yet the denoiser, which
-    # reads the image tokens only through cross-attention, did not use it: its first chunk moved
-    # 0.05 of a block displacement where the expert's moves 0.49.
-    aux_condition: bool = False
-    # The instructed target (``sdp-drake train --instructed-target``): the colour words of the
-    # blocks whose (x, y) are aux_state_columns, pair by pair in that order. When set, a second
-    # head regresses the (x, y) of the first TARGET_SLOTS blocks the instruction names (slots it
-    # does not name are left out of the loss) and its prediction conditions the denoiser as
-    # aux_condition's does. Not in the paper. Conditioned on every block's position (stage 8)
-    # the denoiser still had to pick the instructed one, and at the start it did not: its first
-    # chunk moved 0.02 of a block displacement where the expert's, 0.44 times the instructed
-    # block's (x, y) plus a constant, moves 0.49. (): off.
-    target_blocks: tuple[str, ...] = ()
-    # The instructed target's yaw (``sdp-drake train --target-yaw``): the quaternion (qw, qx,
-    # qy, qz) columns of ``states`` of each target_blocks block, four by four in that order.
-    # When set, each target slot also carries its block's yaw as (cos 4 yaw, sin 4 yaw), which
-    # the head regresses and the denoiser is conditioned on: a block's faces repeat every 90
-    # degrees, so this is the yaw a grasp must match, and it is continuous. Not in the paper.
-    # Without it, two from-scratch runs (training items 19 and 20) turned the jaws to about
-    # -56 degrees whatever the block's yaw (sdp-drake diagnose trace), and failed the grasps of
-    # blocks 40-50 degrees off that. With it (item 21) the head did not learn the yaw from the
-    # start images in 15,000 steps, its positions got worse, and fewer episodes succeeded. (): off.
-    target_yaw_columns: tuple[int, ...] = ()
-    # --- optimisation
-    # Peak learning rate, reached after a linear warm-up and decayed to 0 at `steps` by a half
-    # cosine (as Diffusion Policy trains). A run of a few thousand steps, all a 2-core machine
-    # allows in an hour, converges much further this way than at a constant 1e-4.
-    lr: float = 3e-4
-    lr_warmup_steps: int = 200
-    lr_schedule: str = "cosine"  # "cosine" or "constant"
-    betas: tuple[float, float] = (0.9, 0.95)
-    weight_decay: float = 0.05
-    ema_decay: float = 0.999
-    # Warm the EMA up: the decay of update t (0-based) is min(ema_decay, (1 + t) / (10 + t)), so
-    # after n updates the random initial weights keep 1 / C(n + 9, 9) of the average (2e-19 after
-    # 500) where a constant 0.999 keeps 0.999^n (61% after 500, the first default checkpoint).
-    # False: the constant decay, as runs before this field trained.
-    ema_warmup: bool = True
-    # Fraction of the demonstrations (whole episodes, a draw seeded by the run's seed) held out of
-    # training; every log interval the EMA weights' loss on a fixed batch of their samples is
-    # logged as val_loss. 0: off, every episode trains.
-    val_fraction: float = 0.0
-    batch_size: int = 32  # global batch (split across DDP ranks)
-    steps: int = 8000
-    checkpoint_every: int = 500
-    log_every: int = 50
-    grad_clip: float = 1.0
-    extra: dict[str, Any] = field(default_factory=dict)
+    skill_cond: str = "ffn"  # how the skill conditions the denoiser: ffn | add | concat | film
+    dropout: float = 0.0  # in VLM and denoiser, train only
+    sigma_data: float = 0.5  # EDM's data standard deviation (the normalised actions')
+    num_denoise_steps: int = 4  # N_d, sampler steps per chunk
+    sampling_sigma_min: float = 0.05  # the sampler's last noise level before 0
+    sampling_sigma_max: float = 2.5  # the sampler's first noise level (5 sigma_data)
+    aux_state_columns: tuple[int, ...] = ()  # columns of `states` a head regresses from the image tokens; (): no head
+    aux_condition: bool = False  # the head's prediction also conditions the denoiser
+    target_blocks: tuple[str, ...] = ()  # colours of the aux blocks, pair by pair: a head regresses the named ones
+    target_yaw_columns: tuple[int, ...] = ()  # each target block's quaternion columns: adds its yaw
 
-    # ------------------------------------------------------------------ derived
+    def __post_init__(self) -> None:
+        _require(self.skill_cond in SKILL_CONDITIONINGS,
+                 f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
+        _require(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
+        _require(self.keypoints >= 0, f"keypoints must be >= 0, got {self.keypoints}")
+        _require(tuple(self.cameras) == CAMERAS, f"cameras must be {CAMERAS}, the station's, got {self.cameras}")
+        _column_indices(self.aux_state_columns, "aux_state_columns")
+        _column_indices(self.target_yaw_columns, "target_yaw_columns")
+        _require(not self.aux_condition or bool(self.aux_state_columns),
+                 "aux_condition needs aux_state_columns (the targets of the head it reads)")
+        _require(not self.target_blocks or len(self.aux_state_columns) == 2 * len(self.target_blocks),
+                 f"target_blocks names {len(self.target_blocks)} blocks, so aux_state_columns must be their "
+                 f"{2 * len(self.target_blocks)} (x, y) columns, got {len(self.aux_state_columns)}")
+        _require(not self.target_yaw_columns or len(self.target_yaw_columns) == 4 * len(self.target_blocks),
+                 f"target_yaw_columns must be the 4 quaternion columns of each of the {len(self.target_blocks)} "
+                 f"target_blocks, got {len(self.target_yaw_columns)} columns")
+        _require(len(set(self.target_blocks)) == len(self.target_blocks),
+                 f"target_blocks has repeated colours: {self.target_blocks}")
+        check_sigma_range(self.sampling_sigma_min, self.sampling_sigma_max)
+
     @property
     def num_image_tokens(self) -> int:
         return self.token_grid**2 + self.keypoints
 
+    @property
+    def target_slot_dims(self) -> int:
+        """Numbers per instructed-target slot: (x, y), and (cos 4 yaw, sin 4 yaw) with target_yaw_columns."""
+        return 4 if self.target_yaw_columns else 2
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How demonstrations become training samples: normalisation, augmentation, sampling, held-out split."""
+
+    normalization: str = "minmax"  # actions and proprioception: "minmax" -> [-1, 1], or "meanstd"
+    aug_shift: int = 4  # pixels of random image shift (pad + random crop), 0 disables
+    aug_color: float = 0.1  # strength of brightness/contrast jitter, 0 disables
+    aug_proprio: float = 0.0  # std of Gaussian noise on the normalised proprioception, 0 disables
+    start_weight: float = 1.0  # sampling weight of an episode's first chunk_size ticks; 1: uniform
+    val_fraction: float = 0.0  # whole episodes held out; their EMA loss is logged as val_loss; 0: off
+
+    def __post_init__(self) -> None:
+        _require(self.normalization in ("minmax", "meanstd"), f"unknown normalization {self.normalization!r}")
+        _require(self.aug_proprio >= 0, f"aug_proprio must be >= 0, got {self.aug_proprio}")
+        _require(self.start_weight > 0, f"start_weight must be > 0, got {self.start_weight}")
+        _require(0.0 <= self.val_fraction < 1.0, f"val_fraction must be in [0, 1), got {self.val_fraction}")
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """The optimiser, its schedule, the training noise levels and the weights of the losses."""
+
+    lr: float = 3e-4  # peak learning rate
+    lr_warmup_steps: int = 200  # linear warm-up to lr
+    lr_schedule: str = "cosine"  # after the warm-up: "cosine" (half cosine to 0 at the last step) or "constant"
+    betas: tuple[float, float] = (0.9, 0.95)  # AdamW's
+    weight_decay: float = 0.05  # AdamW's, on matrices only
+    grad_clip: float = 1.0  # max gradient norm, 0 disables
+    batch_size: int = 32  # global batch (split across DDP ranks)
+    ema_decay: float = 0.999  # of the EMA weights the policy file holds
+    ema_warmup: bool = True  # decay of update t is min(ema_decay, (1 + t) / (10 + t)); False: constant
+    train_sigma_loc: float | None = None  # location of ln sigma in training; None: ln(sigma_data)
+    train_sigma_scale: float = 0.5  # scale of ln sigma in training
+    sigma_min: float = 0.001  # training noise levels are clipped to [sigma_min, sigma_max]
+    sigma_max: float = 80.0  # (the MoDE/BESO range)
+    orth_gamma: float = 0.01  # weight of L_orth on the skill prompts
+    orth_form: str = "cos2"  # L_orth: "cos" (the paper's mean of cosines) or "cos2" (of squared cosines)
+    skill_label_weight: float = 0.05  # cross-entropy of the router against the expert's skill ids; 0: the paper's
+    router_balance_weight: float = 0.01  # Switch Transformer's load balancing of the router; 0 disables
+    aux_weight: float = 1.0  # weight of the auxiliary heads' regression losses
+
+    def __post_init__(self) -> None:
+        _require(self.orth_form in ORTH_FORMS, f"orth_form must be one of {ORTH_FORMS}, not {self.orth_form!r}")
+        _require(self.lr_schedule in ("cosine", "constant"),
+                 f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
+        _require(self.aux_weight >= 0, f"aux_weight must be >= 0, got {self.aux_weight}")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How long a run trains and how often it writes."""
+
+    steps: int = 8000  # optimiser steps
+    checkpoint_every: int = 500  # steps between checkpoints
+    log_every: int = 50  # steps between log entries
+
+
+SECTIONS: dict[str, type] = {"model": ModelConfig, "data": DataConfig, "optim": OptimConfig, "run": RunConfig}
+# field name -> its section (the names are unique across sections, checked here)
+FIELD_SECTIONS: dict[str, str] = {f.name: s for s, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
+assert len(FIELD_SECTIONS) == sum(len(dataclasses.fields(cls)) for cls in SECTIONS.values()), "a field name repeats"
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Everything needed to rebuild and train a model; stored in every checkpoint (to_dict)."""
+
+    variant: str = "sdp"  # the ablation (VARIANTS)
+    preset: str = "default"  # the sizes it started from (PRESETS)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def __post_init__(self) -> None:
+        _require(self.variant in VARIANTS, f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
+
+    # ------------------------------------------------------------------ derived
     @property
     def uses_language(self) -> bool:
         return self.variant != "dp"
@@ -200,82 +223,130 @@ class PolicyConfig:
         return self.variant in ("skill", "sdp")
 
     @property
-    def target_slot_dims(self) -> int:
-        """Numbers per instructed-target slot: (x, y), and (cos 4 yaw, sin 4 yaw) with target_yaw_columns."""
-        return 4 if self.target_yaw_columns else 2
-
-    @property
     def templates_used(self) -> tuple[str, ...]:
-        return self.prompt_templates if self.variant == "sdp" else self.prompt_templates[:1]
+        templates = self.model.prompt_templates
+        return templates if self.variant == "sdp" else templates[:1]
 
-    def validate(self) -> "PolicyConfig":
-        if self.variant not in VARIANTS:
-            raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
-        if self.skill_cond not in SKILL_CONDITIONINGS:
-            raise ValueError(f"unknown skill_cond {self.skill_cond!r}; choose one of {SKILL_CONDITIONINGS}")
-        if self.normalization not in ("minmax", "meanstd"):
-            raise ValueError(f"unknown normalization {self.normalization!r}")
-        if self.orth_form not in ORTH_FORMS:
-            raise ValueError(f"orth_form must be one of {ORTH_FORMS}, not {self.orth_form!r}")
-        if self.lr_schedule not in ("cosine", "constant"):
-            raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
-        if self.width % self.heads:
-            raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
-        if not self.aug_proprio >= 0:
-            raise ValueError(f"aug_proprio must be >= 0, got {self.aug_proprio}")
-        if self.keypoints < 0:
-            raise ValueError(f"keypoints must be >= 0, got {self.keypoints}")
-        if not self.start_weight > 0:
-            raise ValueError(f"start_weight must be > 0, got {self.start_weight}")
-        if any(int(c) != c or c < 0 for c in self.aux_state_columns):
-            raise ValueError(f"aux_state_columns must be column indices >= 0, got {self.aux_state_columns}")
-        if self.aux_condition and not self.aux_state_columns:
-            raise ValueError("aux_condition needs aux_state_columns (the targets of the head it reads)")
-        if self.target_blocks and len(self.aux_state_columns) != 2 * len(self.target_blocks):
-            raise ValueError(f"target_blocks names {len(self.target_blocks)} blocks, so aux_state_columns must be their "
-                             f"{2 * len(self.target_blocks)} (x, y) columns, got {len(self.aux_state_columns)}")
-        if self.target_yaw_columns and len(self.target_yaw_columns) != 4 * len(self.target_blocks):
-            raise ValueError(f"target_yaw_columns must be the 4 quaternion columns of each of the {len(self.target_blocks)} "
-                             f"target_blocks, got {len(self.target_yaw_columns)} columns")
-        if any(int(c) != c or c < 0 for c in self.target_yaw_columns):
-            raise ValueError(f"target_yaw_columns must be column indices >= 0, got {self.target_yaw_columns}")
-        if len(set(self.target_blocks)) != len(self.target_blocks):
-            raise ValueError(f"target_blocks has repeated colours: {self.target_blocks}")
-        if not self.aux_weight >= 0:
-            raise ValueError(f"aux_weight must be >= 0, got {self.aux_weight}")
-        if not 0.0 <= self.val_fraction < 1.0:
-            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
-        if len(self.camera_keys) != 2:
-            raise ValueError("camera_keys must name exactly two cameras: static, wrist")
-        check_sigma_range(self.sampling_sigma_min, self.sampling_sigma_max)
-        return self
+    def updated(self, **changes: Any) -> "PolicyConfig":
+        """A copy with fields (by name, whatever their section) changed; validated."""
+        by_section: dict[str, dict[str, Any]] = {}
+        for name, value in changes.items():
+            if name not in FIELD_SECTIONS:
+                raise ConfigError(f"policy config: {unknown_key_message(name, list(FIELD_SECTIONS))}")
+            by_section.setdefault(FIELD_SECTIONS[name], {})[name] = value
+        sections = {s: dataclasses.replace(getattr(self, s), **values) for s, values in by_section.items()}
+        return dataclasses.replace(self, **sections)
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return {"config_version": CONFIG_VERSION, **dataclasses.asdict(self)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "PolicyConfig":
-        names = {f.name: f for f in dataclasses.fields(cls)}
-        # checkpoints from before a field existed were trained with its then-only behaviour
-        d = {**_FIELDS_ADDED_LATER, **d}
-        d.setdefault("sampling_sigma_min", d.get("sigma_min", cls.sigma_min))
-        d.setdefault("sampling_sigma_max", d.get("sigma_max", cls.sigma_max))
-        unknown = set(d) - set(names)
-        if unknown:
-            raise ValueError(f"unknown config fields: {sorted(unknown)}")
-        kwargs = {}
-        for k, v in d.items():
-            kwargs[k] = tuple(v) if isinstance(v, list) else v
-        return cls(**kwargs).validate()
+    def from_dict(cls, d: Mapping[str, Any]) -> "PolicyConfig":
+        """The config a checkpoint stored, of any version (migrate_config); one-line ConfigError if it does not fit."""
+        d = migrate_config(d)
+        d.pop("config_version")
+        try:
+            sections = {s: from_mapping(SECTIONS[s], d.pop(s, {}), f"policy config: {s}") for s in SECTIONS}
+            top = from_mapping(_TopLevel, d, "policy config")
+            return cls(variant=top.variant, preset=top.preset, **sections)
+        except ConfigError:
+            raise
+        except ValueError as exc:  # a section's own check
+            raise ConfigError(f"policy config: {exc}") from None
 
 
-# field -> the value that reproduces what the code did before the field was added
-_FIELDS_ADDED_LATER: dict[str, Any] = {"orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0,
-                                      "aux_state_columns": (), "aux_weight": 1.0, "aux_condition": False,
-                                      "target_blocks": (), "target_yaw_columns": (), "ema_warmup": False,
-                                      "val_fraction": 0.0}
+@dataclass(frozen=True)
+class _TopLevel:
+    """The keys of a stored config besides its sections (checked by from_mapping)."""
 
+    variant: str = "sdp"
+    preset: str = "default"
+
+
+def flat_overrides(nested: Mapping[str, Any], where: str, prefix: str = "") -> dict[str, Any]:
+    """``{section: {field: value}}`` from a file or the command line, each value typed, as
+    ``{field: value}`` for :meth:`PolicyConfig.updated`. ConfigError naming ``prefix`` +
+    section.field; a field given without its section (the layout before version 2) gets
+    one naming where it moved."""
+    out: dict[str, Any] = {}
+    for section, values in nested.items():
+        if section in FIELD_SECTIONS:
+            raise ConfigError(f"{where}: {prefix}{section} is now {prefix}{FIELD_SECTIONS[section]}.{section}")
+        if section not in SECTIONS:
+            unknown = unknown_key_message(str(section), list(SECTIONS))
+            raise ConfigError(f"{where}: {prefix.rstrip('.') or 'policy'}: {unknown}")
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{where}: {prefix}{section}: expected a mapping of its fields, got {values!r}")
+        hints = typing.get_type_hints(SECTIONS[section])
+        for name, value in values.items():
+            if name not in hints:
+                raise ConfigError(f"{where}: {prefix}{section}: {unknown_key_message(str(name), list(hints))}")
+            out[name] = coerce(value, hints[name], f"{where}: {prefix}{section}.{name}")
+    return out
+
+
+# ---------------------------------------------------------------------- migration
+def migrate_config(d: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored config of any version upgraded, one version at a time, to CONFIG_VERSION's
+    layout (not yet checked field by field: from_dict does that). ConfigError for a version this
+    code does not know. Each step is frozen: it reproduces what the code of its time did."""
+    d = dict(d)
+    version = d.get("config_version", 1)  # version 1 predates the field
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= CONFIG_VERSION:
+        raise ConfigError(f"policy config has config_version {version!r}; this code reads versions 1 to "
+                          f"{CONFIG_VERSION} (a newer sdp-drake wrote it?)")
+    for step in _MIGRATIONS[version - 1 :]:
+        d = step(d)
+    return d
+
+
+# field -> the value that reproduces what the code did before the field was added (all in version 1)
+_V1_FIELDS_ADDED_LATER: dict[str, Any] = {
+    "orth_form": "cos", "aug_proprio": 0.0, "keypoints": 0, "start_weight": 1.0, "aux_state_columns": (),
+    "aux_weight": 1.0, "aux_condition": False, "target_blocks": (), "target_yaw_columns": (), "ema_warmup": False,
+    "val_fraction": 0.0,
+}
+_V1_CAMERA_KEYS = {"agentview_rgb": "static", "eye_in_hand_rgb": "wrist"}  # the LIBERO file keys it stored
+# the sections of version 2 and their fields, frozen here: later versions move fields in their own step
+_V2_SECTIONS: dict[str, tuple[str, ...]] = {
+    "model": ("image_size", "cameras", "proprio_keys", "action_dim", "chunk_size", "text_encoder",
+              "max_instruction_tokens", "prompt_templates", "width", "heads", "conv_channels", "token_grid",
+              "keypoints", "vlm_layers", "dit_blocks", "mlp_ratio", "skill_rank", "hyper_hidden", "skill_cond",
+              "dropout", "sigma_data", "num_denoise_steps", "sampling_sigma_min", "sampling_sigma_max",
+              "aux_state_columns", "aux_condition", "target_blocks", "target_yaw_columns"),
+    "data": ("normalization", "aug_shift", "aug_color", "aug_proprio", "start_weight", "val_fraction"),
+    "optim": ("lr", "lr_warmup_steps", "lr_schedule", "betas", "weight_decay", "grad_clip", "batch_size",
+              "ema_decay", "ema_warmup", "train_sigma_loc", "train_sigma_scale", "sigma_min", "sigma_max",
+              "orth_gamma", "orth_form", "skill_label_weight", "router_balance_weight", "aux_weight"),
+    "run": ("steps", "checkpoint_every", "log_every"),
+}
+
+
+def _v1_to_v2(flat: dict[str, Any]) -> dict[str, Any]:
+    """Version 1, one flat mapping (checkpoints up to the config split), to the split layout."""
+    flat = {**_V1_FIELDS_ADDED_LATER, **flat}
+    # before the sampler had its own range it sampled over the training range (v1's defaults 0.001, 80)
+    flat.setdefault("sampling_sigma_min", flat.get("sigma_min", 0.001))
+    flat.setdefault("sampling_sigma_max", flat.get("sigma_max", 80.0))
+    cameras = tuple(flat.pop("camera_keys", _V1_CAMERA_KEYS))
+    if not set(cameras) <= set(_V1_CAMERA_KEYS):
+        raise ConfigError(f"policy config: camera_keys {cameras} are not the LIBERO cameras {tuple(_V1_CAMERA_KEYS)}")
+    flat["cameras"] = tuple(_V1_CAMERA_KEYS[c] for c in cameras)
+    if flat.pop("extra", {}):
+        raise ConfigError("policy config: a non-empty 'extra' (no version read it): not a config this code wrote")
+    out: dict[str, Any] = {"config_version": 2, **{k: flat.pop(k) for k in ("variant", "preset") if k in flat}}
+    for section, names in _V2_SECTIONS.items():
+        out[section] = {k: flat.pop(k) for k in names if k in flat}
+    if flat:
+        raise ConfigError(f"policy config (version 1): unknown fields {sorted(flat)}")
+    return out
+
+
+_MIGRATIONS = (_v1_to_v2,)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
+
+
+# ---------------------------------------------------------------------- presets
 _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     # Sized for 2 CPU cores: see docs/policy.md for the measurements behind it.
     "default": {},
@@ -316,9 +387,7 @@ _PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
 
 
 def make_config(preset: str = "default", variant: str = "sdp", **overrides: Any) -> PolicyConfig:
-    """The config of ``preset`` for ``variant``, with field ``overrides`` applied."""
+    """The config of ``preset`` for ``variant``, with fields (by name: ``lr=1e-4``) overridden."""
     if preset not in _PRESET_OVERRIDES:
         raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
-    values = dict(_PRESET_OVERRIDES[preset])
-    values.update(overrides)
-    return PolicyConfig(variant=variant, preset=preset, **values).validate()
+    return PolicyConfig(variant=variant, preset=preset).updated(**{**_PRESET_OVERRIDES[preset], **overrides})

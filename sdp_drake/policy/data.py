@@ -1,7 +1,7 @@
 """Demonstrations in the LIBERO / robomimic HDF5 layout -> training samples.
 
 Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` (and the
-``cfg.aux_state_columns`` of ``states``, the auxiliary targets, when asked for) and the
+``cfg.model.aux_state_columns`` of ``states``, the auxiliary targets, when asked for) and the
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
 chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
@@ -26,6 +26,8 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 import torch
+
+from sdp_drake.demos import CAMERA_FILE_KEYS
 
 from .config import TARGET_SLOTS, PolicyConfig
 
@@ -96,9 +98,9 @@ class Episode:
     skills: np.ndarray  # (T,) int64, -1 where unknown
     instruction: str
     source: str
-    aux: np.ndarray | None = None  # (T, K) float32: the cfg.aux_state_columns of `states`
+    aux: np.ndarray | None = None  # (T, K) float32: the cfg.model.aux_state_columns of `states`
     finished: bool = True  # False: cut short (dones end in 0); chunks must not be padded
-    yaw4: np.ndarray | None = None  # (T, 2 blocks) float32: (cos 4 yaw, sin 4 yaw) of cfg.target_yaw_columns' blocks
+    yaw4: np.ndarray | None = None  # (T, 2 blocks) float32: (cos 4 yaw, sin 4 yaw) of cfg.model.target_yaw_columns' blocks
     named_blocks: tuple[str, ...] | None = None  # bodies the instruction names, as recorded (None: not recorded)
 
 
@@ -116,7 +118,7 @@ def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
 
 
 def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episode]:
-    """Every demo of every file, images resized to ``cfg.image_size``."""
+    """Every demo of every file, images resized to ``cfg.model.image_size``."""
     import h5py
 
     episodes: list[Episode] = []
@@ -132,16 +134,17 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
             for name in demos:
                 demo = data[name]
                 obs = demo["obs"]
-                for key in (*cfg.camera_keys, *cfg.proprio_keys):
+                cameras = [CAMERA_FILE_KEYS[c] for c in cfg.model.cameras]
+                for key in (*cameras, *cfg.model.proprio_keys):
                     if key not in obs:
                         raise KeyError(f"{path}:{name}/obs has no {key!r} (has {sorted(obs)})")
                 actions = np.asarray(demo["actions"], dtype=np.float32)
-                if actions.ndim != 2 or actions.shape[1] != cfg.action_dim:
-                    raise ValueError(f"{path}:{name}/actions has shape {actions.shape}, expected (T, {cfg.action_dim})")
+                if actions.ndim != 2 or actions.shape[1] != cfg.model.action_dim:
+                    raise ValueError(f"{path}:{name}/actions has shape {actions.shape}, expected (T, {cfg.model.action_dim})")
                 t = actions.shape[0]
-                cams = [np.stack([resize_image(im, cfg.image_size) for im in np.asarray(obs[k])]) for k in cfg.camera_keys]
+                cams = [np.stack([resize_image(im, cfg.model.image_size) for im in np.asarray(obs[k])]) for k in cameras]
                 proprio = np.concatenate(
-                    [np.asarray(obs[k], dtype=np.float32).reshape(t, -1) for k in cfg.proprio_keys], axis=1
+                    [np.asarray(obs[k], dtype=np.float32).reshape(t, -1) for k in cfg.model.proprio_keys], axis=1
                 )
                 skills = (
                     np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
@@ -150,8 +153,8 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
                 where = f"{path}:{name}"
                 named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
                 episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
-                                        where, _state_columns(demo, cfg.aux_state_columns, where), finished,
-                                        block_yaw_features(_state_columns(demo, cfg.target_yaw_columns, where)), named))
+                                        where, _state_columns(demo, cfg.model.aux_state_columns, where), finished,
+                                        block_yaw_features(_state_columns(demo, cfg.model.target_yaw_columns, where)), named))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
@@ -239,19 +242,19 @@ class DemoDataset:
     def __init__(self, episodes: list[Episode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
         self.cfg = cfg
         self.episodes = episodes
-        slots = TARGET_SLOTS if cfg.target_blocks else 0
-        self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.normalization, slots))
+        slots = TARGET_SLOTS if cfg.model.target_blocks else 0
+        self.normalizers = dict(normalizers or fit_normalizers(episodes, cfg.data.normalization, slots))
         needed = {"aux": episodes[0].aux is not None, "target": bool(slots)}
-        sizes = {"target": cfg.target_slot_dims * slots}
+        sizes = {"target": cfg.model.target_slot_dims * slots}
         missing = [k for k, need in needed.items() if need and (
             k not in self.normalizers or len(self.normalizers[k].offset) != sizes.get(k, len(self.normalizers[k].offset)))]
         if missing:  # e.g. a warm restart (--init) from a run without these targets (or without their yaw)
-            fitted = fit_normalizers(episodes, cfg.normalization, slots)
+            fitted = fit_normalizers(episodes, cfg.data.normalization, slots)
             self.normalizers.update({k: fitted[k] for k in missing})
         self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
                               dtype=np.int64).reshape(-1, 2)
         if not len(self.index):
-            raise ValueError(f"no samples: every episode was cut short before one whole chunk of {cfg.chunk_size} actions")
+            raise ValueError(f"no samples: every episode was cut short before one whole chunk of {cfg.model.chunk_size} actions")
         self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
         self._proprio = [self.normalizers["proprio"].normalize(e.proprio) for e in episodes]
         self._aux = [self.normalizers["aux"].normalize(e.aux) for e in episodes] if episodes[0].aux is not None else None
@@ -260,14 +263,14 @@ class DemoDataset:
             self._target = []
             for e in episodes:
                 assert e.aux is not None  # validate(): target_blocks needs aux_state_columns
-                target, mask = instructed_targets(e.aux, e.instruction, cfg.target_blocks, e.yaw4, e.named_blocks)
+                target, mask = instructed_targets(e.aux, e.instruction, cfg.model.target_blocks, e.yaw4, e.named_blocks)
                 self._target.append((self.normalizers["target"].normalize(target) * mask, mask))
         self.instructions = sorted({e.instruction for e in episodes})
 
     def _sample_steps(self, episode: Episode) -> int:
         """How many of the episode's first steps are samples (all, unless it was cut short)."""
         steps = len(episode.actions)
-        return steps if episode.finished else max(0, steps - self.cfg.chunk_size + 1)
+        return steps if episode.finished else max(0, steps - self.cfg.model.chunk_size + 1)
 
     @classmethod
     def from_files(cls, paths: Sequence[str | Path], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
@@ -286,15 +289,15 @@ class DemoDataset:
 
     def start_weights(self, weight: float) -> torch.Tensor:
         """Per-sample sampling weights: ``weight`` for the samples of an episode's first
-        ``chunk_size`` ticks (``PolicyConfig.start_weight``), 1 for the others."""
+        ``chunk_size`` ticks (``DataConfig.start_weight``), 1 for the others."""
         weights = np.ones(len(self.index))
-        weights[self.start_indices(self.cfg.chunk_size)] = weight
+        weights[self.start_indices(self.cfg.model.chunk_size)] = weight
         return torch.from_numpy(weights)
 
     def chunk(self, e: int, t: int) -> np.ndarray:
         """Normalised actions a_t .. a_{t+k-1}, the last action repeated past the end."""
         acts = self._actions[e]
-        idx = np.minimum(np.arange(t, t + self.cfg.chunk_size), len(acts) - 1)
+        idx = np.minimum(np.arange(t, t + self.cfg.model.chunk_size), len(acts) - 1)
         return acts[idx]
 
     def batch(self, indices: Sequence[int]) -> dict[str, Any]:
@@ -337,7 +340,7 @@ def augment_images(images: torch.Tensor, shift: int, color: float, generator: to
 
 def jitter_proprio(proprio: torch.Tensor, std: float, generator: torch.Generator) -> torch.Tensor:
     """Normalised proprioception (B, D) plus Gaussian noise of standard deviation ``std``
-    (``PolicyConfig.aug_proprio``: it keeps the policy from extrapolating the arm's position
+    (``DataConfig.aug_proprio``: it keeps the policy from extrapolating the arm's position
     instead of looking at the images)."""
     if std <= 0:
         return proprio

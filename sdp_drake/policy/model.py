@@ -34,7 +34,7 @@ class Condition:
     prompts: torch.Tensor | None  # p (S, C)
     image_tokens: torch.Tensor  # (B, 2 N_img, C): the VLM output at both cameras' tokens
     state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
-    target: torch.Tensor | None = None  # (B, d TARGET_SLOTS): the instructed target head's (normalised; d = cfg.target_slot_dims)
+    target: torch.Tensor | None = None  # (B, d TARGET_SLOTS): the instructed target head's (normalised; d = cfg.model.target_slot_dims)
     pooled: torch.Tensor | None = None  # (B, C): the mean VLM token, what the router reads
 
 
@@ -65,7 +65,7 @@ def condition_mlp(inputs: int, width: int) -> nn.Sequential:
 class SdpModel(nn.Module):
     """The policy. ``variant`` (in ``cfg``) selects the ablation; see :mod:`.config`.
 
-    Plain attributes for the simulation side: ``image_size``, ``camera_keys`` (static,
+    Plain attributes for the simulation side: ``image_size``, ``cameras`` (static,
     wrist), ``proprio_keys``, ``proprio_dim``, ``chunk_size``, ``action_dim``, ``variant``,
     ``skills``, ``instruction_free`` (True for ``dp``).
     """
@@ -78,33 +78,32 @@ class SdpModel(nn.Module):
         text_encoder: FrozenTextEncoder | None = None,
     ) -> None:
         super().__init__()
-        cfg.validate()
         self.cfg = cfg
         self.variant = cfg.variant
-        self.image_size = cfg.image_size
-        self.camera_keys = tuple(cfg.camera_keys)
-        self.proprio_keys = tuple(cfg.proprio_keys)
+        self.image_size = cfg.model.image_size
+        self.cameras = tuple(cfg.model.cameras)
+        self.proprio_keys = tuple(cfg.model.proprio_keys)
         self.proprio_dim = int(proprio_dim)
-        self.chunk_size = cfg.chunk_size
-        self.action_dim = cfg.action_dim
+        self.chunk_size = cfg.model.chunk_size
+        self.action_dim = cfg.model.action_dim
         self.skills = SKILLS
         self.instruction_free = not cfg.uses_language
-        c = cfg.width
+        c = cfg.model.width
         need_text = cfg.uses_language or cfg.uses_skills
         # plain attribute, not a submodule: frozen weights stay out of state_dict / optimiser
-        self.text_encoder = (text_encoder or load_text_encoder(cfg.text_encoder)) if need_text else None
+        self.text_encoder = (text_encoder or load_text_encoder(cfg.model.text_encoder)) if need_text else None
         text_dim = self.text_encoder.dim if (cfg.uses_language and self.text_encoder) else 0
         self.vlm = VisionLanguageModel(
             width=c,
-            heads=cfg.heads,
-            layers=cfg.vlm_layers,
-            channels=tuple(cfg.conv_channels),
-            token_grid=cfg.token_grid,
-            keypoints=cfg.keypoints,
+            heads=cfg.model.heads,
+            layers=cfg.model.vlm_layers,
+            channels=tuple(cfg.model.conv_channels),
+            token_grid=cfg.model.token_grid,
+            keypoints=cfg.model.keypoints,
             text_dim=text_dim,
-            max_text_tokens=cfg.max_instruction_tokens,
+            max_text_tokens=cfg.model.max_instruction_tokens,
             proprio_dim=0 if cfg.proprio_in_adaln else self.proprio_dim,
-            dropout=cfg.dropout,
+            dropout=cfg.model.dropout,
         )
         self.obs_cond = nn.Linear(c, c) if not cfg.uses_cross_attention else None
         self.proprio_cond = (
@@ -118,28 +117,28 @@ class SdpModel(nn.Module):
             self.prompts.set_text_features(encode_prompt_ensemble(self.text_encoder, tuple(cfg.templates_used)))
             self.router = SkillRouter(c, len(SKILLS))
         self.state_head = (
-            StateHead(2 * cfg.num_image_tokens, c, len(cfg.aux_state_columns)) if cfg.aux_state_columns else None
+            StateHead(2 * cfg.model.num_image_tokens, c, len(cfg.model.aux_state_columns)) if cfg.model.aux_state_columns else None
         )
-        self.state_cond = condition_mlp(len(cfg.aux_state_columns), c) if cfg.aux_condition else None
+        self.state_cond = condition_mlp(len(cfg.model.aux_state_columns), c) if cfg.model.aux_condition else None
         self.target_head = self.target_cond = None
-        if cfg.target_blocks:
-            self.target_head = StateHead(2 * cfg.num_image_tokens, c, cfg.target_slot_dims * TARGET_SLOTS)
-            self.target_cond = condition_mlp(cfg.target_slot_dims * TARGET_SLOTS, c)
+        if cfg.model.target_blocks:
+            self.target_head = StateHead(2 * cfg.model.num_image_tokens, c, cfg.model.target_slot_dims * TARGET_SLOTS)
+            self.target_cond = condition_mlp(cfg.model.target_slot_dims * TARGET_SLOTS, c)
         self.dit = DiT(
-            action_dim=cfg.action_dim,
-            chunk_size=cfg.chunk_size,
+            action_dim=cfg.model.action_dim,
+            chunk_size=cfg.model.chunk_size,
             width=c,
-            heads=cfg.heads,
-            blocks=cfg.dit_blocks,
-            mlp_ratio=cfg.mlp_ratio,
+            heads=cfg.model.heads,
+            blocks=cfg.model.dit_blocks,
+            mlp_ratio=cfg.model.mlp_ratio,
             cross_attention=cfg.uses_cross_attention,
-            skill_cond=cfg.skill_cond if cfg.uses_skills else None,
-            skill_rank=cfg.skill_rank,
-            hyper_hidden=cfg.hyper_hidden,
-            dropout=cfg.dropout,
+            skill_cond=cfg.model.skill_cond if cfg.uses_skills else None,
+            skill_rank=cfg.model.skill_rank,
+            hyper_hidden=cfg.model.hyper_hidden,
+            dropout=cfg.model.dropout,
         )
         for name in ("action", "proprio"):
-            dim = cfg.action_dim if name == "action" else self.proprio_dim
+            dim = cfg.model.action_dim if name == "action" else self.proprio_dim
             self.register_buffer(f"{name}_offset", torch.zeros(dim))
             self.register_buffer(f"{name}_scale", torch.ones(dim))
         self.normalizers: dict[str, Normalizer] = {}
@@ -176,16 +175,16 @@ class SdpModel(nn.Module):
             if instructions is None or len(instructions) != b:
                 raise ValueError("this variant needs one instruction per batch element")
             assert self.text_encoder is not None
-            text, mask = self.text_encoder.instruction_tokens(list(instructions), self.cfg.max_instruction_tokens)
+            text, mask = self.text_encoder.instruction_tokens(list(instructions), self.cfg.model.max_instruction_tokens)
             used = int(mask.sum(1).max())  # drop padding columns no element uses (tokenizers pad right)
             text, mask = text[:, :used], mask[:, :used]
             text, mask = text.to(static.device), mask.to(static.device)
         z_vl, vl_mask = self.vlm(static, wrist, text, mask, None if self.cfg.proprio_in_adaln else proprio)
         pooled = masked_mean(z_vl, vl_mask)
         first = 0 if text is None else text.shape[1]  # VLM token order: text, static, wrist, (proprio)
-        image_tokens = z_vl[:, first : first + 2 * self.cfg.num_image_tokens]
+        image_tokens = z_vl[:, first : first + 2 * self.cfg.model.num_image_tokens]
         state = self.state_head(image_tokens) if self.state_head is not None else None
-        cond = torch.zeros(b, self.cfg.width, device=static.device)
+        cond = torch.zeros(b, self.cfg.model.width, device=static.device)
         if self.state_cond is not None:
             assert state is not None
             cond = cond + self.state_cond(state.detach())  # the head stays an estimator of the state
@@ -215,37 +214,37 @@ class SdpModel(nn.Module):
 
     def denoise(self, x: torch.Tensor, sigma: torch.Tensor, cond: Condition) -> torch.Tensor:
         """D(x, sigma) = c_skip x + c_out F(c_in x, c_noise)."""
-        c_skip, c_out, c_in, c_noise = (t.view(-1, 1, 1) for t in edm_scalings(sigma, self.cfg.sigma_data))
+        c_skip, c_out, c_in, c_noise = (t.view(-1, 1, 1) for t in edm_scalings(sigma, self.cfg.model.sigma_data))
         return c_skip * x + c_out * self.network(c_in * x, c_noise.flatten(), cond)
 
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict[str, Any], sigma: torch.Tensor, noise: torch.Tensor) -> dict[str, torch.Tensor]:
         """Training losses of a batch (normalised proprio/actions) at the given sigma/noise."""
         cond = self.encode(batch["static"], batch["wrist"], batch["proprio"], batch.get("instruction"))
-        sm = edm_loss(lambda xi, cn: self.network(xi, cn, cond), batch["actions"], sigma, noise, self.cfg.sigma_data)
+        sm = edm_loss(lambda xi, cn: self.network(xi, cn, cond), batch["actions"], sigma, noise, self.cfg.model.sigma_data)
         out: dict[str, torch.Tensor] = {"sm": sm.mean()}
         loss = out["sm"]
         if cond.prompts is not None and cond.router is not None:
-            out["orth"] = orthogonality_loss(cond.prompts, self.cfg.orth_form)
-            loss = loss + self.cfg.orth_gamma * out["orth"]
+            out["orth"] = orthogonality_loss(cond.prompts, self.cfg.optim.orth_form)
+            loss = loss + self.cfg.optim.orth_gamma * out["orth"]
             out["skill_index"] = cond.router.index.detach()
-            if self.cfg.router_balance_weight > 0:
+            if self.cfg.optim.router_balance_weight > 0:
                 out["balance"] = router_balance_loss(cond.router.scores, cond.router.index)
-                loss = loss + self.cfg.router_balance_weight * out["balance"]
+                loss = loss + self.cfg.optim.router_balance_weight * out["balance"]
             labels = batch.get("skills")
-            if self.cfg.skill_label_weight > 0 and labels is not None:
+            if self.cfg.optim.skill_label_weight > 0 and labels is not None:
                 ce = nn.functional.cross_entropy(cond.router.logits, labels, ignore_index=-1, reduction="sum")
                 ce = ce / labels.numel()  # per-sample mean over the local batch (DDP-consistent)
                 out["skill_ce"] = ce.detach()
-                loss = loss + self.cfg.skill_label_weight * ce
+                loss = loss + self.cfg.optim.skill_label_weight * ce
         if cond.state is not None and "aux" in batch:
             out["aux"] = nn.functional.mse_loss(cond.state, batch["aux"])
-            loss = loss + self.cfg.aux_weight * out["aux"]
+            loss = loss + self.cfg.optim.aux_weight * out["aux"]
         if cond.target is not None and "target" in batch:
             # mean over the slots the instructions name (a drawer task names none)
             mask = batch["target_mask"]
             out["target"] = ((cond.target - batch["target"]) ** 2 * mask).sum() / mask.sum().clamp(min=1.0)
-            loss = loss + self.cfg.aux_weight * out["target"]
+            loss = loss + self.cfg.optim.aux_weight * out["target"]
         out["loss"] = loss
         return out
 
@@ -264,8 +263,8 @@ class SdpModel(nn.Module):
     ) -> tuple[torch.Tensor, RouterOutput | None]:
         """Normalised action chunks (B, k, A) and the router's decision. ``sigma_range``
         (sigma_min, sigma_max) replaces the config's sampling range (None: keep it)."""
-        steps = self.cfg.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
-        lo, hi = sigma_range or (self.cfg.sampling_sigma_min, self.cfg.sampling_sigma_max)
+        steps = self.cfg.model.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
+        lo, hi = sigma_range or (self.cfg.model.sampling_sigma_min, self.cfg.model.sampling_sigma_max)
         sigmas = exponential_sigmas(steps, lo, hi)
         cond = self.encode(static, wrist, proprio, instructions, skill_override)
         shape = (static.shape[0], self.chunk_size, self.action_dim)

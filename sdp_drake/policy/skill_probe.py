@@ -112,10 +112,10 @@ def probe_checkpoints(checkpoints: Sequence[str | Path], data: Sequence[str | Pa
     loaded: dict[tuple, list[Episode]] = {}  # the demos once per image size and observation layout
     for checkpoint in map(str, checkpoints):
         model = load_policy(checkpoint).eval()
-        c = model.cfg
-        layout = (c.image_size, tuple(c.camera_keys), tuple(c.proprio_keys), c.action_dim, tuple(c.aux_state_columns))
+        m = model.cfg.model
+        layout = (m.image_size, m.cameras, m.proprio_keys, m.action_dim, m.aux_state_columns)
         if layout not in loaded:
-            loaded[layout] = load_episodes(data, c)
+            loaded[layout] = load_episodes(data, model.cfg)
         fit, held = split_frames(loaded[layout], stride, holdout)
         y_fit = np.array([ep.skills[t] for ep, t in fit])
         y_held = np.array([ep.skills[t] for ep, t in held])

@@ -12,7 +12,7 @@ Output directory layout::
 of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
 warm restart, e.g. to train longer or with a changed loss weight (``--set``). ``--init
 FILE.safetensors`` (or a shipped name, ``--init sdp_default``) starts both from a policy
-checkpoint's EMA weights. A field that adds parameters (``keypoints``) may be set: the new
+checkpoint's EMA weights. A field that adds parameters (``model.keypoints``) may be set: the new
 ones start from their initialisation and are listed in the log; one that changes or removes
 parameters is an error.
 
@@ -31,7 +31,6 @@ import json
 import math
 import os
 import time
-import typing
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -40,13 +39,13 @@ import torch
 from torch import nn
 
 from sdp_drake.checkpoint_names import shipped_checkpoints
-from sdp_drake.typed_config import ConfigError, coerce, unknown_key_message
+from sdp_drake.typed_config import ConfigError
 
 from .checkpoint import (
     CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
     train_state_from_policy,
 )
-from .config import PRESETS, VARIANTS, PolicyConfig, make_config
+from .config import PRESETS, VARIANTS, PolicyConfig, flat_overrides, make_config
 from .data import DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes
 from .diffusion import sample_training_sigmas
 from .model import SdpModel
@@ -66,10 +65,9 @@ def _parse_value(text: str) -> Any:
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``--set KEY=VALUE`` items (JSON values) checked against PolicyConfig's fields and their
-    types; ConfigError, one line naming the item, for an unknown key or a value of the wrong type."""
-    hints = typing.get_type_hints(PolicyConfig)
-    settable = [k for k in hints if k not in ("variant", "preset")]  # their own flags set them
+    """``--set SECTION.FIELD=VALUE`` items (JSON values, ``--set optim.lr=1e-4``) checked against
+    PolicyConfig's sections and their types, as ``{field: value}``; ConfigError, one line naming the
+    item, for an unknown key, a field without its section or a value of the wrong type."""
     out: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
@@ -77,16 +75,16 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         k, v = (part.strip() for part in item.split("=", 1))
         if k in ("variant", "preset"):
             raise ConfigError(f"--set {k}: use --{k}")
-        if k not in settable:
-            raise ConfigError(f"--set {item}: {unknown_key_message(k, settable)}")
-        out[k] = coerce(_parse_value(v), hints[k], f"--set {item}")
+        section, _, name = k.rpartition(".")
+        nested = {section: {name: _parse_value(v)}} if section else {name: None}
+        out |= flat_overrides(nested, f"--set {item}")
     return out
 
 
 class Ema:
     """Exponential moving average of all floating-point parameters and buffers. With ``warmup``
     the decay of update t (0-based; ``updates`` counts them, a resumed run sets it) is
-    min(decay, (1 + t) / (10 + t)) (PolicyConfig.ema_warmup), without it ``decay`` from the first."""
+    min(decay, (1 + t) / (10 + t)) (OptimConfig.ema_warmup), without it ``decay`` from the first."""
 
     def __init__(self, model: nn.Module, decay: float, warmup: bool = False) -> None:
         self.decay = decay
@@ -122,27 +120,27 @@ def _step_generator(seed: int, step: int, stream: int) -> torch.Generator:
 def make_optimizer(model: nn.Module, cfg: PolicyConfig) -> torch.optim.Optimizer:
     decay = [p for p in model.parameters() if p.requires_grad and p.dim() >= 2]
     no_decay = [p for p in model.parameters() if p.requires_grad and p.dim() < 2]
-    groups = [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
-    return torch.optim.AdamW(groups, lr=cfg.lr, betas=tuple(cfg.betas))
+    groups = [{"params": decay, "weight_decay": cfg.optim.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+    return torch.optim.AdamW(groups, lr=cfg.optim.lr, betas=tuple(cfg.optim.betas))
 
 
 def learning_rate(cfg: PolicyConfig, step: int) -> float:
     """The learning rate of optimiser step `step` (0-based): linear warm-up, then cosine to 0."""
-    if step < cfg.lr_warmup_steps:
-        return cfg.lr * (step + 1) / cfg.lr_warmup_steps
-    if cfg.lr_schedule == "constant":
-        return cfg.lr
-    span = max(cfg.steps - cfg.lr_warmup_steps, 1)
-    progress = min((step - cfg.lr_warmup_steps) / span, 1.0)
-    return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
+    if step < cfg.optim.lr_warmup_steps:
+        return cfg.optim.lr * (step + 1) / cfg.optim.lr_warmup_steps
+    if cfg.optim.lr_schedule == "constant":
+        return cfg.optim.lr
+    span = max(cfg.run.steps - cfg.optim.lr_warmup_steps, 1)
+    progress = min((step - cfg.optim.lr_warmup_steps) / span, 1.0)
+    return cfg.optim.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
 def training_sigmas(cfg: PolicyConfig, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
     """``n`` noise levels from the config's training distribution (log-normal around
     ``train_sigma_loc``, ln(sigma_data) by default, clipped to [sigma_min, sigma_max])."""
-    loc = cfg.train_sigma_loc if cfg.train_sigma_loc is not None else math.log(cfg.sigma_data)
-    return sample_training_sigmas(n, loc=loc, scale=cfg.train_sigma_scale, sigma_min=cfg.sigma_min,
-                                  sigma_max=cfg.sigma_max, generator=generator)
+    loc = cfg.optim.train_sigma_loc if cfg.optim.train_sigma_loc is not None else math.log(cfg.model.sigma_data)
+    return sample_training_sigmas(n, loc=loc, scale=cfg.optim.train_sigma_scale, sigma_min=cfg.optim.sigma_min,
+                                  sigma_max=cfg.optim.sigma_max, generator=generator)
 
 
 def sample_indices(n: int, batch_size: int, generator: torch.Generator,
@@ -170,12 +168,12 @@ def held_out_episodes(n: int, fraction: float, seed: int) -> list[int]:
 
 def validation_batch(dataset: DemoDataset, cfg: PolicyConfig,
                      seed: int) -> tuple[dict[str, Any], torch.Tensor, torch.Tensor]:
-    """The fixed batch the held-out loss is measured on: up to ``cfg.batch_size`` of ``dataset``'s
+    """The fixed batch the held-out loss is measured on: up to ``cfg.optim.batch_size`` of ``dataset``'s
     samples, their noise levels and noise, drawn once by a generator of ``seed``; no augmentation."""
     g = _step_generator(seed, -1, 1)
-    idx = torch.randperm(len(dataset), generator=g)[: cfg.batch_size]
+    idx = torch.randperm(len(dataset), generator=g)[: cfg.optim.batch_size]
     sigma = training_sigmas(cfg, len(idx), g)
-    noise = torch.randn(len(idx), cfg.chunk_size, cfg.action_dim, generator=g)
+    noise = torch.randn(len(idx), cfg.model.chunk_size, cfg.model.action_dim, generator=g)
     return dataset.batch(idx.tolist()), sigma, noise
 
 
@@ -260,9 +258,9 @@ def train(
         cfg = PolicyConfig.from_dict(state["config"])
         normalizers = {k: Normalizer.from_dict(v) for k, v in state["normalizers"].items()}
         if steps is not None:
-            cfg.steps = steps
-        if batch_size is not None and batch_size != cfg.batch_size:
-            raise CheckpointError(f"--batch-size {batch_size} differs from the run's {cfg.batch_size}: cannot resume")
+            cfg = cfg.updated(steps=steps)
+        if batch_size is not None and batch_size != cfg.optim.batch_size:
+            raise CheckpointError(f"--batch-size {batch_size} differs from the run's {cfg.optim.batch_size}: cannot resume")
         stored = state.get("seed")  # absent in runs saved before the seed was stored
         if seed is not None and stored is not None and seed != stored:
             raise CheckpointError(f"--seed {seed} differs from the run's {stored}: cannot resume")
@@ -283,13 +281,13 @@ def train(
                 base = train_state_from_policy(init, variant)
             else:
                 base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
-            cfg = PolicyConfig.from_dict({**base["config"], **values})
+            cfg = PolicyConfig.from_dict(base["config"]).updated(**values)
             normalizers = {k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()}
         else:
             cfg = make_config(preset, variant, **values)
     seed = 0 if seed is None else int(seed)
-    if cfg.batch_size % world:
-        raise ValueError(f"batch size {cfg.batch_size} is not divisible by the {world} DDP processes")
+    if cfg.optim.batch_size % world:
+        raise ValueError(f"batch size {cfg.optim.batch_size} is not divisible by the {world} DDP processes")
 
     use_cuda = torch.cuda.is_available() and world >= 1 and os.environ.get("SDP_FORCE_CPU") != "1"
     if world > 1 and not torch.distributed.is_initialized():
@@ -297,11 +295,11 @@ def train(
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
 
     episodes = load_episodes(data, cfg)
-    held = held_out_episodes(len(episodes), cfg.val_fraction, seed)
+    held = held_out_episodes(len(episodes), cfg.data.val_fraction, seed)
     dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, normalizers)
     model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
     opt = make_optimizer(model, cfg)
-    ema = Ema(model, cfg.ema_decay, cfg.ema_warmup)
+    ema = Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup)
     val_model, val_inputs = None, None
     if held and rank == 0:
         # statistics of the training episodes only: the held-out ones are unseen data
@@ -332,7 +330,7 @@ def train(
             log = json.loads((out / LOG_FILE).read_text())
             log["entries"] = [e for e in log["entries"] if e["step"] <= start]
     if held:
-        log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.val_fraction}
+        log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.data.val_fraction}
     out.mkdir(parents=True, exist_ok=True)
     writer = None
     if tensorboard and rank == 0:
@@ -348,9 +346,9 @@ def train(
     if world > 1:
         net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if use_cuda else None)
 
-    local_b = cfg.batch_size // world
+    local_b = cfg.optim.batch_size // world
     n = len(dataset)
-    weights = dataset.start_weights(cfg.start_weight) if cfg.start_weight != 1.0 else None
+    weights = dataset.start_weights(cfg.data.start_weight) if cfg.data.start_weight != 1.0 else None
     usage = torch.zeros(len(model.skills), dtype=torch.long)
     sums: dict[str, float] = {}
     count = 0
@@ -382,21 +380,21 @@ def train(
     if progress and rank == 0:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.steps, initial=start, desc=f"train {cfg.variant}", dynamic_ncols=True)
+        bar = tqdm(total=cfg.run.steps, initial=start, desc=f"train {cfg.variant}", dynamic_ncols=True)
     model.train()
-    for step in range(start, cfg.steps):
+    for step in range(start, cfg.run.steps):
         g = _step_generator(seed, step, 0)
-        idx = sample_indices(n, cfg.batch_size, g, weights)
-        sigma = training_sigmas(cfg, cfg.batch_size, g)
-        noise = torch.randn(cfg.batch_size, cfg.chunk_size, cfg.action_dim, generator=g)
+        idx = sample_indices(n, cfg.optim.batch_size, g, weights)
+        sigma = training_sigmas(cfg, cfg.optim.batch_size, g)
+        noise = torch.randn(cfg.optim.batch_size, cfg.model.chunk_size, cfg.model.action_dim, generator=g)
         sl = slice(rank * local_b, (rank + 1) * local_b)
         batch = dataset.batch(idx[sl].tolist())
         ga = _step_generator(seed, step, 1 + rank)
         for cam in ("static", "wrist"):
-            if cfg.aug_shift > 0 or cfg.aug_color > 0:
-                batch[cam] = augment_images(batch[cam], cfg.aug_shift, cfg.aug_color, ga)
+            if cfg.data.aug_shift > 0 or cfg.data.aug_color > 0:
+                batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, ga)
             batch[cam] = batch[cam].to(device)
-        batch["proprio"] = jitter_proprio(batch["proprio"], cfg.aug_proprio, ga)
+        batch["proprio"] = jitter_proprio(batch["proprio"], cfg.data.aug_proprio, ga)
         for key in ("proprio", "actions", "skills", "aux", "target", "target_mask"):
             if key in batch:
                 batch[key] = batch[key].to(device)
@@ -405,8 +403,8 @@ def train(
         losses["loss"].backward()
         for group in opt.param_groups:
             group["lr"] = learning_rate(cfg, step)
-        if cfg.grad_clip > 0:
-            nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        if cfg.optim.grad_clip > 0:
+            nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
         opt.step()
         ema.update(model)
         loss_value = float(losses["loss"].detach())
@@ -422,7 +420,7 @@ def train(
         if bar is not None:
             bar.update(1)
             bar.set_postfix(loss=f"{loss_value:.4f}")
-        if done % cfg.log_every == 0 or done == cfg.steps:
+        if done % cfg.run.log_every == 0 or done == cfg.run.steps:
             stats = torch.tensor([sums.get(k, 0.0) for k in LOGGED_LOSSES] + usage.tolist(), dtype=torch.float64)
             if world > 1:
                 torch.distributed.all_reduce(stats)
@@ -432,7 +430,7 @@ def train(
                 "step": done,
                 "loss": stats[0].item() / count,
                 "sm": stats[1].item() / count,
-                "samples_per_s": count * cfg.batch_size / max(now - t_last, 1e-9),
+                "samples_per_s": count * cfg.optim.batch_size / max(now - t_last, 1e-9),
                 "lr": learning_rate(cfg, step),
             }
             for i, k in enumerate(LOGGED_LOSSES[2:], 2):
@@ -450,17 +448,17 @@ def train(
                 writer.flush()
             sums, count, t_last = {}, 0, now
             usage.zero_()
-        if done % cfg.checkpoint_every == 0 or done == cfg.steps:
+        if done % cfg.run.checkpoint_every == 0 or done == cfg.run.steps:
             save(done)
     if bar is not None:
         bar.close()
     if writer is not None:
         writer.close()
-    if start >= cfg.steps and rank == 0:
+    if start >= cfg.run.steps and rank == 0:
         save(start)  # nothing left to do; make sure the outputs exist
     if world > 1:
         torch.distributed.barrier()
-    return {"out": str(out), "steps": cfg.steps, "start": start, "world_size": world}
+    return {"out": str(out), "steps": cfg.run.steps, "start": start, "world_size": world}
 
 
 def register(subparsers: Any) -> None:
@@ -469,7 +467,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--config", type=Path, default=None, metavar="YAML",
                    help="a training config (configs/train/NAME.yaml): data, variant, preset, steps, seed and "
-                   "policy fields; KEY=VALUE arguments after it override its entries (steps=200, policy.lr=1e-4)")
+                   "policy fields; KEY=VALUE arguments after it override its entries (steps=200, policy.optim.lr=1e-4)")
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="with --config: override a config entry")
     p.add_argument("--data", nargs="+", default=None, metavar="FILE", help="HDF5 files (LIBERO layout)")
     p.add_argument("--variant", choices=VARIANTS, default=None, help="default sdp")
@@ -482,7 +480,7 @@ def register(subparsers: Any) -> None:
                    "optimiser and schedule; --set may change loss weights")
     p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
     p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (JSON value)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field, SECTION.FIELD=VALUE (JSON value; optim.lr=1e-4)")
     p.add_argument("--aux-blocks", action="store_true",
                    help="also regress every block's recorded (x, y) from the image tokens (aux_state_columns; needs drake)")
     p.add_argument("--instructed-target", action="store_true",

@@ -10,13 +10,15 @@
     preset: default
     steps: 15000
     seed: 14
-    policy:                           # PolicyConfig fields that differ from the preset
-      keypoints: 8
+    policy:                           # PolicyConfig fields that differ from the preset, by section
+      model: {keypoints: 8}
+      data: {aug_proprio: 0.05}
 
 A config may start from another (``base: sdp.yaml``, relative to its folder) and name only
 what differs, as the ablation configs do. It is run by ``sdp-drake train --config configs/train/NAME.yaml [KEY=VALUE ...] --out runs/NAME``.
-``KEY=VALUE`` overrides any entry (``steps=200``, ``policy.lr=1e-4``, ``variant=lcdp``). The
-block columns that ``aux_blocks``, ``instructed_target`` and ``target_yaw`` need are read from
+``KEY=VALUE`` overrides any entry (``steps=200``, ``policy.optim.lr=1e-4``, ``variant=lcdp``).
+A policy field named without its section (the layout before the config split) is an error
+naming where it moved. The block columns that ``aux_blocks``, ``instructed_target`` and ``target_yaw`` need are read from
 the data files' own ``block_columns`` metadata (written at collection), so that training never
 builds a Drake plant. The run folder keeps ``config.yaml``: the resolved config, the overrides
 and the data files.
@@ -26,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import glob
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,11 +35,9 @@ from typing import Any
 import h5py
 
 from sdp_drake.demos import data_attrs
-from sdp_drake.typed_config import (
-    ConfigError, apply_overrides, coerce, from_mapping, load_layered_yaml, unknown_key_message,
-)
+from sdp_drake.typed_config import ConfigError, apply_overrides, from_mapping, load_layered_yaml
 
-from .config import PRESETS, VARIANTS, PolicyConfig
+from .config import FIELD_SECTIONS, PRESETS, VARIANTS, flat_overrides
 
 RUN_CONFIG_FILE = "config.yaml"
 
@@ -68,7 +67,7 @@ class TrainConfig:
     fp16_export: bool = True  # policy.safetensors in float16 (half the size, same closed loop)
     tensorboard: bool = False  # also log to OUT/tensorboard (the tensorboard extra); like --tensorboard
     description: str = ""
-    policy: dict[str, Any] = field(default_factory=dict)  # PolicyConfig fields, checked against it
+    policy: dict[str, Any] = field(default_factory=dict)  # {section: {field: value}} of PolicyConfig, checked
 
     def data_files(self) -> list[Path]:
         """The data files, recipe's first; ConfigError naming the first missing one."""
@@ -102,7 +101,7 @@ class TrainConfig:
 
     def policy_overrides(self, files: list[Path]) -> dict[str, Any]:
         """PolicyConfig fields: ``policy`` plus the block columns the data section asks for."""
-        values = dict(self.policy)
+        values = {name: value for fields in self.policy.values() for name, value in fields.items()}
         if self.data.aux_blocks:
             blocks = block_columns(files)
             values["aux_state_columns"] = tuple(c for b in blocks for c in b["xy"])
@@ -148,18 +147,15 @@ def _check(cfg: TrainConfig, where: str) -> TrainConfig:
         raise ConfigError(f"{where}: data.instructed_target reads the positions that data.aux_blocks loads: set both")
     if cfg.data.target_yaw and not cfg.data.instructed_target:
         raise ConfigError(f"{where}: data.target_yaw adds the yaw to the instructed target: set instructed_target too")
-    fields = {f.name: f for f in dataclasses.fields(PolicyConfig)}
-    hints = typing.get_type_hints(PolicyConfig)
-    reserved = {"variant", "preset", "steps", "aux_state_columns", "target_blocks", "target_yaw_columns"}
-    checked = {}
-    for key, value in cfg.policy.items():
-        if key in reserved:
-            raise ConfigError(f"{where}: policy.{key} is set by the config's own "
-                              f"{'data section' if key not in ('variant', 'preset', 'steps') else key!r} entry")
-        if key not in fields:
-            raise ConfigError(f"{where}: policy: {unknown_key_message(key, [k for k in fields if k not in reserved])}")
-        checked[key] = coerce(value, hints[key], f"{where}: policy.{key}")
-    return dataclasses.replace(cfg, policy=checked)
+    checked = flat_overrides(cfg.policy, where, "policy.")
+    for key in ("steps", "aux_state_columns", "target_blocks", "target_yaw_columns"):
+        if key in checked:
+            raise ConfigError(f"{where}: policy.{FIELD_SECTIONS[key]}.{key} is set by the config's own "
+                              f"{'steps' if key == 'steps' else 'data section'} entry")
+    by_section: dict[str, dict[str, Any]] = {}
+    for key, value in checked.items():
+        by_section.setdefault(FIELD_SECTIONS[key], {})[key] = value
+    return dataclasses.replace(cfg, policy=by_section)
 
 
 def parse_train_config(raw: dict[str, Any], where: str) -> TrainConfig:

@@ -9,6 +9,16 @@ import numpy as np
 import pytest
 import torch
 
+PINNED_V1 = Path(__file__).resolve().parents[1] / "artifacts" / "policy_v1_tiny.safetensors"
+
+
+def pinned_v1_config() -> dict:
+    """The flat config (version 1) the pinned checkpoint stores: a dict written by the code before the split."""
+    from sdp_drake.policy.checkpoint import read_metadata
+
+    return json.loads(read_metadata(PINNED_V1)["config"])
+
+
 # The models in these tests are tiny: one thread avoids OpenMP synchronisation costs, which
 # grow by 10x and more when the 2 cores are shared with other processes.
 torch.set_num_threads(1)

@@ -53,7 +53,7 @@ def test_a_batch_holds_the_recorded_demo_and_the_named_blocks_poses(collected) -
     rec = _recorded(collected)
     cfg = make_config("tiny", "sdp", **BLOCK_COLUMNS)
     ds = DemoDataset.from_files([collected], cfg)
-    steps, k = len(rec["actions"]), cfg.chunk_size
+    steps, k = len(rec["actions"]), cfg.model.chunk_size
     assert len(ds) == steps and ds.instructions == [rec["instruction"]]  # a finished demo: every tick a sample
     grasp = int(np.argmax(rec["skills"] == SKILLS.index("close the gripper")))
     assert grasp > 0
@@ -69,7 +69,7 @@ def test_a_batch_holds_the_recorded_demo_and_the_named_blocks_poses(collected) -
     # the images: both cameras, resized; shrinking keeps each channel's mean (within a level)
     for key, camera in (("static", "agentview_rgb"), ("wrist", "eye_in_hand_rgb")):
         image = b[key][0].numpy()
-        assert image.shape == (3, cfg.image_size, cfg.image_size)
+        assert image.shape == (3, cfg.model.image_size, cfg.model.image_size)
         np.testing.assert_allclose(image.mean((1, 2)), rec[camera][grasp].mean((0, 1)), atol=1.0)
     # The targets: per slot, in the instruction's order, the block's (x, y) and (cos 4 yaw, sin 4 yaw)
     # as Drake's pose API gives them for the body the task instance named.
@@ -96,7 +96,7 @@ def test_train_on_collected_demos_fits_its_normalisers_to_the_recording(collecte
     log = json.loads((out / "log.json").read_text())
     assert log["entries"] and all(np.isfinite(e["loss"]) for e in log["entries"])
     model = load_policy(out / "policy.safetensors")
-    assert {k: getattr(model.cfg, k) for k in BLOCK_COLUMNS} == BLOCK_COLUMNS
+    assert {k: getattr(model.cfg.model, k) for k in BLOCK_COLUMNS} == BLOCK_COLUMNS
     rec = _recorded(collected)
     # minmax normalisers span what the demonstration recorded
     for key, data in (("actions", rec["actions"]), ("aux", rec["states"][:, list(BLOCK_COLUMNS["aux_state_columns"])])):

@@ -203,7 +203,7 @@ def test_target_yaw_is_the_named_blocks_yaw_modulo_90_degrees(tmp_path: Path) ->
             demo.attrs["language_instruction"] = text
     cfg = make_config("tiny", "sdp", aux_state_columns=(0, 1, 2, 3), target_blocks=("red", "blue"),
                       target_yaw_columns=tuple(range(4, 12)))
-    assert cfg.target_slot_dims == 4
+    assert cfg.model.target_slot_dims == 4
     ds = DemoDataset.from_files([f], cfg)
     target = ds.normalizers["target"]
     assert len(target.offset) == 8

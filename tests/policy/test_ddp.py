@@ -17,7 +17,8 @@ from sdp_drake.cli import main
 # steps, every other parameter within 1e-6). With 16 channels each group has two and the bias
 # has a real gradient.
 ARGS = ["--preset", "tiny", "--variant", "sdp", "--no-progress", "--batch-size", "8", "--steps", "3",
-        "--set", "aug_shift=0", "--set", "aug_color=0", "--set", "dropout=0.0", "--set", "conv_channels=[16, 16]"]
+        "--set", "data.aug_shift=0", "--set", "data.aug_color=0", "--set", "model.dropout=0.0",
+        "--set", "model.conv_channels=[16, 16]"]
 
 
 def test_two_process_ddp_matches_single_process(demo_file: Path, tmp_path: Path) -> None:

@@ -72,7 +72,7 @@ def narrow_gmm_denoiser(x: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 
 
 def test_default_four_step_range_keeps_modes_apart_like_sixteen_legacy_steps() -> None:
-    """The config's sampling range (PolicyConfig.sampling_sigma_*): 4 steps over [0.05, 2.5]
+    """The config's sampling range (ModelConfig.sampling_sigma_*): 4 steps over [0.05, 2.5]
     land on the modes with their weights, as 16 over the training range [0.001, 80] do, where 4
     over [0.001, 80] blend them and starve the smaller mode."""
     from sdp_drake.policy.config import PolicyConfig
@@ -84,11 +84,11 @@ def test_default_four_step_range_keeps_modes_apart_like_sixteen_legacy_steps() -
         x = sample_ddim(narrow_gmm_denoiser, (20000, 1), exponential_sigmas(steps, lo, hi), generator=g).flatten()
         return float((x.abs() < 0.3).float().mean()), float((x < 0).float().mean())  # between, left share
 
-    between, left = sample(4, cfg.sampling_sigma_min, cfg.sampling_sigma_max)
+    between, left = sample(4, cfg.model.sampling_sigma_min, cfg.model.sampling_sigma_max)
     assert between < 0.01 and abs(left - 0.3) < 0.02, (between, left)
-    between16, left16 = sample(16, cfg.sigma_min, cfg.sigma_max)
+    between16, left16 = sample(16, cfg.optim.sigma_min, cfg.optim.sigma_max)
     assert between16 < 0.01 and abs(left16 - 0.3) < 0.03, (between16, left16)
-    between4, left4 = sample(4, cfg.sigma_min, cfg.sigma_max)
+    between4, left4 = sample(4, cfg.optim.sigma_min, cfg.optim.sigma_max)
     assert between4 > 0.1 and left4 < 0.2, (between4, left4)
 
 

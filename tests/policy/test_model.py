@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import subprocess
 import sys
@@ -16,6 +15,8 @@ from sdp_drake.policy.diffusion import sample_training_sigmas
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.policy.train import make_optimizer
 
+from conftest import pinned_v1_config
+
 
 def test_tiny_model_learns_two_modes_and_weights() -> None:
     torch.manual_seed(0)
@@ -28,7 +29,7 @@ def test_tiny_model_learns_two_modes_and_weights() -> None:
     steps = 500
     for i in range(steps):
         for group in opt.param_groups:  # linear decay: the last iterates settle on the weights
-            group["lr"] = cfg.lr * (1 - i / steps)
+            group["lr"] = cfg.optim.lr * (1 - i / steps)
         left = torch.rand(b, generator=g) < 0.3
         x0 = torch.where(left[:, None, None], -0.6, 0.6) * torch.ones(b, 4, 7) + 0.05 * torch.randn(b, 4, 7, generator=g)
         sigma = sample_training_sigmas(b, loc=math.log(0.5), scale=0.5, sigma_min=1e-3, sigma_max=80.0, generator=g)
@@ -86,7 +87,7 @@ def test_sampling_range_new_default_legacy_checkpoints_and_override(monkeypatch)
     monkeypatch.setattr(model_module, "sample_ddim", spy)
     img = torch.randint(0, 255, (1, 3, 32, 32), dtype=torch.uint8)
     new = make_config("tiny", "sdp")
-    old = {k: v for k, v in new.to_dict().items() if not k.startswith("sampling_sigma")}
+    old = {k: v for k, v in pinned_v1_config().items() if not k.startswith("sampling_sigma")}
     for cfg, sigma_range in ((new, None), (PolicyConfig.from_dict(old), None), (new, (0.1, 1.0))):
         SdpModel(cfg, proprio_dim=8).eval().sample(img, img, torch.zeros(1, 8), ["a"], steps=3,
                                                     sigma_range=sigma_range)
@@ -98,7 +99,7 @@ def test_sampling_range_new_default_legacy_checkpoints_and_override(monkeypatch)
 
 def test_paper_preset_forward() -> None:
     cfg = make_config("paper", "sdp")
-    assert cfg.dit_blocks == 12 and cfg.image_size == 224
+    assert cfg.model.dit_blocks == 12 and cfg.model.image_size == 224
     torch.manual_seed(0)
     model = SdpModel(cfg, proprio_dim=8)
     img = torch.randint(0, 255, (1, 3, 224, 224), dtype=torch.uint8)
@@ -136,7 +137,7 @@ def _fit_head(model: SdpModel, scenes, loss: str, steps: int, g: torch.Generator
     """``steps`` optimiser steps on the ``loss`` term alone, batches of 32 from ``scenes(n)``."""
     opt = make_optimizer(model, model.cfg)
     for _ in range(steps):
-        value = model(scenes(32), torch.ones(32), torch.randn(32, model.cfg.chunk_size, 7, generator=g))[loss]
+        value = model(scenes(32), torch.ones(32), torch.randn(32, model.cfg.model.chunk_size, 7, generator=g))[loss]
         opt.zero_grad()
         value.backward()
         opt.step()
@@ -156,10 +157,10 @@ def test_state_head_learns_a_position_only_the_image_shows() -> None:
         for i, c in enumerate(col.tolist()):
             img[i, :, 6:10, c : c + 4] = 255
         return dict(static=img, wrist=torch.zeros_like(img), proprio=torch.zeros(n, 2), instruction=["go"] * n,
-                    actions=torch.zeros(n, cfg.chunk_size, 7), aux=(col.float() / 6 - 1).unsqueeze(1))
+                    actions=torch.zeros(n, cfg.model.chunk_size, 7), aux=(col.float() / 6 - 1).unsqueeze(1))
 
     b = scenes(16)
-    out = model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))
+    out = model(b, torch.ones(16), torch.randn(16, cfg.model.chunk_size, 7, generator=g))
     out["aux"].backward()
     assert model.vlm.image_encoder.convs[0].weight.grad.abs().sum() > 0  # the encoder learns from it
     assert all(p.grad is None for p in model.dit.parameters())  # the denoiser does not
@@ -182,9 +183,9 @@ def test_aux_condition_feeds_the_head_prediction_to_the_denoiser_only() -> None:
                 p.normal_(std=0.02)
     img = torch.randint(0, 255, (4, 3, 32, 32), dtype=torch.uint8)
     batch = dict(static=img, wrist=img, proprio=torch.zeros(4, 2), instruction=["go"] * 4,
-                 actions=torch.zeros(4, cfg.chunk_size, 7), aux=torch.zeros(4, 2))
-    noise = torch.randn(4, cfg.chunk_size, 7)
-    plain = SdpModel(dataclasses.replace(cfg, aux_condition=False), proprio_dim=2)
+                 actions=torch.zeros(4, cfg.model.chunk_size, 7), aux=torch.zeros(4, 2))
+    noise = torch.randn(4, cfg.model.chunk_size, 7)
+    plain = SdpModel(cfg.updated(aux_condition=False), proprio_dim=2)
     plain.load_state_dict(model.state_dict(), strict=False)
     # zero-initialised: the same losses as without the conditioning (a warm restart is seamless)
     assert torch.allclose(model(batch, torch.ones(4), noise)["sm"], plain(batch, torch.ones(4), noise)["sm"])
@@ -223,12 +224,12 @@ def test_target_head_reads_the_position_of_the_block_the_instruction_names() -> 
         mask = torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(n, 4)  # x of one slot; the rest left out
         said = [f"push the {('red', 'blue')[k]} block" for k in named.tolist()]
         return dict(static=img, wrist=torch.zeros_like(img), proprio=torch.zeros(n, 2), instruction=said,
-                    actions=torch.zeros(n, cfg.chunk_size, 7), target=target, target_mask=mask)
+                    actions=torch.zeros(n, cfg.model.chunk_size, 7), target=target, target_mask=mask)
 
     b = scenes(16)
-    out = model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))
+    out = model(b, torch.ones(16), torch.randn(16, cfg.model.chunk_size, 7, generator=g))
     b["target"][:, 1:] = 5.0  # slots the instruction does not name do not count
-    assert torch.equal(out["target"], model(b, torch.ones(16), torch.randn(16, cfg.chunk_size, 7, generator=g))["target"])
+    assert torch.equal(out["target"], model(b, torch.ones(16), torch.randn(16, cfg.model.chunk_size, 7, generator=g))["target"])
     out["target"].backward()
     assert model.vlm.image_encoder.convs[0].weight.grad.abs().sum() > 0
     assert all(p.grad is None for p in model.dit.parameters())  # the denoiser reads it, does not train it

@@ -60,7 +60,7 @@ def test_probed_feature_is_the_routers_input(tiny_checkpoint):
     ep.proprio = rng.uniform(-1, 1, (5, 8)).astype(np.float32)
     frames = [(ep, t) for t in range(5)]
     pooled, routed = probe.policy_features(model, frames, batch=2)
-    assert pooled.shape == (5, model.cfg.width)
+    assert pooled.shape == (5, model.cfg.model.width)
     with torch.no_grad():
         logits = model.router.mlp(torch.as_tensor(pooled, dtype=torch.float32))
     np.testing.assert_array_equal(routed, logits.argmax(1).numpy())

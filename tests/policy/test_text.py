@@ -47,6 +47,6 @@ def test_clip_text_encoder_from_local_path(tmp_path: Path) -> None:
     assert model.prompts.text_features.shape == (8, 32)
     img = torch.randint(0, 255, (2, 3, 32, 32), dtype=torch.uint8)
     x, routed = model.sample(img, img, torch.zeros(2, 8), ["open the drawer", "close it"])
-    assert x.shape == (2, cfg.chunk_size, 7) and routed.scores.shape == (2, 8)
+    assert x.shape == (2, cfg.model.chunk_size, 7) and routed.scores.shape == (2, 8)
     # frozen encoder weights are not part of the policy
     assert not any(k.startswith("text_encoder") for k in model.state_dict())

@@ -30,7 +30,7 @@ def _train(data: Path, out: Path, *extra: str) -> int:
 
 def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
-    assert _train(demo_file, out, "--steps", "6", "--set", "checkpoint_every=3", "--set", "log_every=2") == 0
+    assert _train(demo_file, out, "--steps", "6", "--set", "run.checkpoint_every=3", "--set", "run.log_every=2") == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 6
     log = json.loads((out / "log.json").read_text())
     assert [e["step"] for e in log["entries"]] == [2, 4, 6]
@@ -44,7 +44,7 @@ def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsy
 
     policy = load_policy(out / "policy.safetensors", variant="sdp")
     assert (policy.image_size, policy.proprio_dim, policy.chunk_size, policy.action_dim) == (32, 8, 10, 7)
-    assert policy.camera_keys == ("agentview_rgb", "eye_in_hand_rgb")
+    assert policy.cameras == ("static", "wrist")
     img = np.random.default_rng(0).integers(0, 255, (128, 128, 3), dtype=np.uint8)
     actions, skill, scores = policy.predict_chunk(img, img, np.zeros(8), "put the red cube in the bowl",
                                                   generator=torch.Generator().manual_seed(0))
@@ -105,8 +105,8 @@ def _warm_restart(data: Path, tmp_path: Path, variant: str, steps: int, change: 
 def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     # --steps 0: the new run saves the state it starts from, which must be a's weights
-    sa, sb = _warm_restart(demo_file, tmp_path, "skill", 0, "skill_label_weight=0.5")
-    assert sb["step"] == 0 and sb["config"]["skill_label_weight"] == 0.5 != sa["config"]["skill_label_weight"]
+    sa, sb = _warm_restart(demo_file, tmp_path, "skill", 0, "optim.skill_label_weight=0.5")
+    assert sb["step"] == 0 and sb["config"]["optim"]["skill_label_weight"] == 0.5 != sa["config"]["optim"]["skill_label_weight"]
     assert sb["normalizers"] == sa["normalizers"]
     for k in sa["model"]:
         assert torch.equal(sa["model"][k], sb["model"][k]), k
@@ -114,7 +114,7 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
     assert json.loads((b / "log.json").read_text())["init"] == {"from": str(a), "step": 3, "new_parameters": []}
     # a field that adds parameters may change: the shared ones load, the new ones are listed
     assert _train(demo_file, tmp_path / "k", "--steps", "0", "--variant", "skill", "--init", str(a),
-                  "--set", "keypoints=3") == 0
+                  "--set", "model.keypoints=3") == 0
     sk = torch.load(tmp_path / "k" / "train_state.pt", weights_only=False)
     new = json.loads((tmp_path / "k" / "log.json").read_text())["init"]["new_parameters"]
     assert set(new) == set(sk["model"]) - set(sa["model"]) and any("keypoint_maps" in k for k in new)
@@ -149,7 +149,7 @@ def test_init_from_a_policy_checkpoint(demo_file: Path, tmp_path: Path) -> None:
         want = v.half().to(v.dtype) if v.is_floating_point() else v
         assert torch.equal(sb["model"][k], want) and torch.equal(sb["ema"][k], want), k
     assert sb["normalizers"] == sa["normalizers"]
-    assert {**sb["config"], "steps": 3} == sa["config"]
+    assert {**sb["config"], "run": {**sb["config"]["run"], "steps": 3}} == sa["config"]
     assert json.loads((b / "log.json").read_text())["init"] == {"from": str(policy), "step": 3, "new_parameters": []}
     from sdp_drake.policy.train import train
 
@@ -159,7 +159,7 @@ def test_init_from_a_policy_checkpoint(demo_file: Path, tmp_path: Path) -> None:
 
 def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    sa, sb = _warm_restart(demo_file, tmp_path, "lcdp", 5, "aux_state_columns=[0, 2]")
+    sa, sb = _warm_restart(demo_file, tmp_path, "lcdp", 5, "model.aux_state_columns=[0, 2]")
     log = json.loads((b / "log.json").read_text())
     assert set(log["init"]["new_parameters"]) == set(sb["model"]) - set(sa["model"])
     assert all(k.startswith("state_head.") for k in log["init"]["new_parameters"])
@@ -174,9 +174,9 @@ def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> 
 
 def test_init_adds_the_instructed_target_head(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "3", "--variant", "lcdp", "--set", "aux_state_columns=[0, 1]") == 0
+    assert _train(demo_file, a, "--steps", "3", "--variant", "lcdp", "--set", "model.aux_state_columns=[0, 1]") == 0
     assert _train(demo_file, b, "--steps", "4", "--variant", "lcdp", "--init", str(a),
-                  "--set", 'target_blocks=["red"]') == 0
+                  "--set", 'model.target_blocks=["red"]') == 0
     new = json.loads((b / "log.json").read_text())["init"]["new_parameters"]
     assert new and all(k.startswith(("target_head.", "target_cond.")) for k in new)
     sb = torch.load(b / "train_state.pt", weights_only=False)
@@ -190,20 +190,20 @@ def test_target_yaw_widens_the_instructed_target(demo_file: Path, tmp_path: Path
     """With target_yaw_columns each of the two target slots is 4 numbers, (x, y, cos 4 yaw,
     sin 4 yaw): head, condition, statistics and the exported policy all carry 8."""
     out = tmp_path / "yaw"
-    assert _train(demo_file, out, "--steps", "3", "--variant", "lcdp", "--set", "aux_state_columns=[0, 1]",
-                  "--set", 'target_blocks=["red"]', "--set", "target_yaw_columns=[0, 1, 2, 0]") == 0
+    assert _train(demo_file, out, "--steps", "3", "--variant", "lcdp", "--set", "model.aux_state_columns=[0, 1]",
+                  "--set", 'model.target_blocks=["red"]', "--set", "model.target_yaw_columns=[0, 1, 2, 0]") == 0
     state = torch.load(out / "train_state.pt", weights_only=False)
     assert len(state["normalizers"]["target"]["offset"]) == 8
     assert all(math.isfinite(e["target"]) for e in json.loads((out / "log.json").read_text())["entries"])
     policy = load_policy(out / "policy.safetensors")
-    assert policy.cfg.target_slot_dims == 4 and policy.target_cond[0].in_features == 8
+    assert policy.cfg.model.target_slot_dims == 4 and policy.target_cond[0].in_features == 8
     assert _train(demo_file, tmp_path / "c", "--steps", "1", "--target-yaw") == 2  # needs --instructed-target
 
 
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
-           "--variant", "dp", "--steps", "1000000", "--set", "checkpoint_every=3"]
+           "--variant", "dp", "--steps", "1000000", "--set", "run.checkpoint_every=3"]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:

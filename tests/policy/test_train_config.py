@@ -40,8 +40,8 @@ def _config(tmp_path: Path, data: Path, policy: str = "") -> Path:
         seed: 2
         fp16_export: false
         policy:
-          batch_size: 4
-          log_every: 1
+          optim: {{batch_size: 4}}
+          run: {{log_every: 1}}
         {policy}
         """))
     return path
@@ -52,26 +52,26 @@ def _train(config: Path, out: Path, *extra: str) -> int:
 
 
 def test_config_trains_what_the_equivalent_flags_train(demo_file: Path, tmp_path: Path) -> None:
-    config = _config(tmp_path, demo_file, policy="  keypoints: 2")
+    config = _config(tmp_path, demo_file, policy="  model: {keypoints: 2}")
     assert _train(config, tmp_path / "a") == 0
     assert main(["train", "--data", str(demo_file), "--out", str(tmp_path / "b"), "--preset", "tiny", "--steps", "3",
-                 "--seed", "2", "--batch-size", "4", "--set", "keypoints=2", "--set", "log_every=1",
+                 "--seed", "2", "--batch-size", "4", "--set", "model.keypoints=2", "--set", "run.log_every=1",
                  "--no-progress"]) == 0
     a, b = load_file(tmp_path / "a" / "policy.safetensors"), load_file(tmp_path / "b" / "policy.safetensors")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     record = yaml.safe_load((tmp_path / "a" / "config.yaml").read_text())
     assert record["config_file"] == str(config) and record["overrides"] == []
-    assert record["data_files"] == [str(demo_file)] and record["resolved"]["policy"]["keypoints"] == 2
+    assert record["data_files"] == [str(demo_file)] and record["resolved"]["policy"]["model"]["keypoints"] == 2
 
 
 def test_overrides_change_the_run_and_are_recorded(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert _train(_config(tmp_path, demo_file), out, "steps=2", "variant=lcdp", "policy.lr=0.001") == 0
+    assert _train(_config(tmp_path, demo_file), out, "steps=2", "variant=lcdp", "policy.optim.lr=0.001") == 0
     log = json.loads((out / "log.json").read_text())
-    assert log["config"]["variant"] == "lcdp" and log["config"]["lr"] == 0.001
+    assert log["config"]["variant"] == "lcdp" and log["config"]["optim"]["lr"] == 0.001
     assert [e["step"] for e in log["entries"]] == [1, 2]
     record = yaml.safe_load((out / "config.yaml").read_text())
-    assert record["overrides"] == ["steps=2", "variant=lcdp", "policy.lr=0.001"]
+    assert record["overrides"] == ["steps=2", "variant=lcdp", "policy.optim.lr=0.001"]
 
 
 def test_block_columns_come_from_the_data_files(demo_file: Path, tmp_path: Path) -> None:
@@ -80,7 +80,7 @@ def test_block_columns_come_from_the_data_files(demo_file: Path, tmp_path: Path)
     config.write_text(config.read_text().replace("data:\n", "data:\n  aux_blocks: true\n  instructed_target: true\n"
                                                  "  target_yaw: true\n", 1))
     assert _train(config, out) == 0
-    cfg = load_policy(out / "policy.safetensors").cfg
+    cfg = load_policy(out / "policy.safetensors").cfg.model
     assert cfg.aux_state_columns == (0, 1, 2, 1)
     assert cfg.target_blocks == ("red", "blue")
     assert cfg.target_yaw_columns == (0, 1, 2, 0, 2, 1, 0, 0)
@@ -112,9 +112,12 @@ def test_resume_continues_and_refuses_a_changed_config(demo_file: Path, tmp_path
 @pytest.mark.parametrize("text, message", [
     ("data: {files: [DATA]}\nstep: 3\n", "unknown key 'step' (did you mean 'steps'?)"),
     ("data: {files: [DATA]}\nsteps: many\n", "steps: expected int or null, got 'many'"),
-    ("data: {files: [DATA]}\npolicy: {keypoint: 2}\n", "policy: unknown key 'keypoint' (did you mean 'keypoints'?)"),
-    ("data: {files: [DATA]}\npolicy: {lr: fast}\n", "policy.lr: expected float, got 'fast'"),
-    ("data: {files: [DATA]}\npolicy: {aux_state_columns: [1]}\n", "policy.aux_state_columns is set by"),
+    ("data: {files: [DATA]}\npolicy: {model: {keypoint: 2}}\n",
+     "policy.model: unknown key 'keypoint' (did you mean 'keypoints'?)"),
+    ("data: {files: [DATA]}\npolicy: {optim: {lr: fast}}\n", "policy.optim.lr: expected float, got 'fast'"),
+    ("data: {files: [DATA]}\npolicy: {model: {aux_state_columns: [1]}}\n", "policy.model.aux_state_columns is set by"),
+    ("data: {files: [DATA]}\npolicy: {lr: 0.001}\n", "policy.lr is now policy.optim.lr"),  # the layout before the split
+    ("data: {files: [DATA]}\npolicy: {optim: 3}\n", "policy.optim: expected a mapping of its fields"),
     ("data: {files: [DATA]}\nvariant: sdpp\n", "unknown variant 'sdpp'"),
     ("data: {files: [DATA], instructed_target: true}\n", "set both"),
     ("data: {files: [nowhere.hdf5]}\n", "data file nowhere.hdf5 does not exist"),
@@ -187,13 +190,14 @@ ABLATION = REPO / "configs" / "train" / "ablation"
 ROWS = {  # row -> what it changes relative to the ablation base (the paper's Table 3 and our variants)
     "dp": {"variant": "dp"}, "lcdp": {"variant": "lcdp"}, "prior": {"variant": "prior"},
     "skill": {"variant": "skill"}, "sdp": {"variant": "sdp"},
-    "sdp_add": {"policy.skill_cond": "add"}, "sdp_concat": {"policy.skill_cond": "concat"},
-    "sdp_film": {"policy.skill_cond": "film"},
-    "sdp_paper": {"data.aux_blocks": False, "data.instructed_target": False, "policy.skill_label_weight": 0,
-                  "policy.orth_form": "cos", "policy.aux_condition": False, "policy.router_balance_weight": 0},
-    "sdp_paper_balance": {"data.aux_blocks": False, "data.instructed_target": False, "policy.skill_label_weight": 0,
-                          "policy.orth_form": "cos", "policy.aux_condition": False,
-                          "policy.router_balance_weight": 0.01},
+    "sdp_add": {"policy.model.skill_cond": "add"}, "sdp_concat": {"policy.model.skill_cond": "concat"},
+    "sdp_film": {"policy.model.skill_cond": "film"},
+    "sdp_paper": {"data.aux_blocks": False, "data.instructed_target": False, "policy.optim.skill_label_weight": 0,
+                  "policy.optim.orth_form": "cos", "policy.model.aux_condition": False,
+                  "policy.optim.router_balance_weight": 0},
+    "sdp_paper_balance": {"data.aux_blocks": False, "data.instructed_target": False,
+                          "policy.optim.skill_label_weight": 0, "policy.optim.orth_form": "cos",
+                          "policy.model.aux_condition": False, "policy.optim.router_balance_weight": 0.01},
 }
 
 
@@ -222,5 +226,5 @@ def test_every_ablation_row_trains(row: str, demo_file: Path, tmp_path: Path) ->
     out = tmp_path / row
     assert main(["train", "--config", str(ABLATION / f"{row}.yaml"), "--out", str(out), "--no-progress",
                  "preset=tiny", "steps=1", "data.recipe=null", f"data.files=[{demo_file}]",
-                 "policy.batch_size=4", "fp16_export=false", "threads=1"]) == 0
+                 "policy.optim.batch_size=4", "fp16_export=false", "threads=1"]) == 0
     assert load_policy(out / "policy.safetensors").cfg.variant == (ROWS[row].get("variant") or "sdp")

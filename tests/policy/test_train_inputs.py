@@ -12,6 +12,8 @@ import torch
 from sdp_drake.cli import main
 from sdp_drake.policy.checkpoint import CheckpointError, load_train_state, read_metadata
 
+from conftest import pinned_v1_config
+
 TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
 
 
@@ -20,10 +22,12 @@ def _train(data: Path, out: Path, *extra: str) -> int:
 
 
 @pytest.mark.parametrize("item, words", [
-    ("no_such_key=1", ["no_such_key", "unknown key"]),
-    ("lr=fast", ["lr=fast", "expected float"]),
-    ("betas=[0.9]", ["betas", "expected 2 values"]),
-    ("keypoints=1.5", ["keypoints", "expected int"]),
+    ("optim.no_such_key=1", ["no_such_key", "unknown key"]),
+    ("optim.lr=fast", ["optim.lr=fast", "expected float"]),
+    ("optim.betas=[0.9]", ["betas", "expected 2 values"]),
+    ("model.keypoints=1.5", ["keypoints", "expected int"]),
+    ("lr=0.002", ["lr=0.002", "lr is now optim.lr"]),  # the layout before the config split
+    ("optimiser.lr=1", ["unknown key 'optimiser'", "optim"]),
     ("variant=dp", ["use --variant"]),
     ("lr", ["expects KEY=VALUE"]),
 ])
@@ -38,10 +42,11 @@ def test_bad_set_values_are_one_line_and_write_nothing(demo_file: Path, tmp_path
 
 def test_good_set_values_reach_the_config(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert _train(demo_file, out, "--steps", "1", "--set", "lr=0.002", "--set", "betas=[0.8, 0.9]",
-                  "--set", "ema_warmup=false") == 0
+    assert _train(demo_file, out, "--steps", "1", "--set", "optim.lr=0.002", "--set", "optim.betas=[0.8, 0.9]",
+                  "--set", "optim.ema_warmup=false") == 0
     config = json.loads((out / "log.json").read_text())["config"]
-    assert config["lr"] == 0.002 and config["betas"] == [0.8, 0.9] and config["ema_warmup"] is False
+    assert config["optim"]["lr"] == 0.002 and config["optim"]["betas"] == [0.8, 0.9]
+    assert config["optim"]["ema_warmup"] is False
 
 
 def test_data_that_is_not_hdf5_is_one_line_and_writes_nothing(tmp_path: Path, capsys) -> None:
@@ -95,10 +100,12 @@ def test_a_state_written_the_old_way_still_resumes_with_its_old_ema(demo_file: P
     out = tmp_path / "run"
     assert _train(demo_file, out, "--steps", "2") == 0
     state = torch.load(out / "train_state.pt", weights_only=False)
-    # as the trainer wrote it before the seed, ema_warmup and val_fraction existed, in torch's
+    # as the trainer wrote it before the seed, ema_warmup and val_fraction existed (a flat version 1
+    # config: the pinned one is this run's tiny sdp but for its keypoints and batch), in torch's
     # legacy (pre-zip) serialisation
+    state["config"] = {**pinned_v1_config(), "keypoints": 0, "batch_size": 4}
     del state["seed"], state["config"]["ema_warmup"], state["config"]["val_fraction"]
     torch.save(state, out / "train_state.pt", _use_new_zipfile_serialization=False)
     assert _train(demo_file, out, "--steps", "4", "--resume") == 0
     resumed = torch.load(out / "train_state.pt", weights_only=True)
-    assert resumed["step"] == 4 and resumed["config"]["ema_warmup"] is False
+    assert resumed["step"] == 4 and resumed["config"]["optim"]["ema_warmup"] is False

@@ -21,7 +21,7 @@ from sdp_drake.policy.data import DemoDataset, load_episodes
 from sdp_drake.policy.train import Ema, held_out_episodes, validation_batch
 from sdp_drake.skills import SKILLS
 
-from conftest import write_demo_file
+from conftest import pinned_v1_config, write_demo_file
 
 TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
 
@@ -73,12 +73,12 @@ def test_ema_warm_up_stops_at_the_configured_decay_and_old_runs_keep_a_constant_
 
 
 def test_old_runs_resume_with_the_constant_decay() -> None:
-    assert make_config("tiny").ema_warmup is True
-    old = make_config("tiny").to_dict()
+    assert make_config("tiny").optim.ema_warmup is True
+    old = pinned_v1_config()
     del old["ema_warmup"], old["val_fraction"]  # a config stored before these fields existed
-    assert PolicyConfig.from_dict(old).ema_warmup is False and PolicyConfig.from_dict(old).val_fraction == 0.0
+    assert PolicyConfig.from_dict(old).optim.ema_warmup is False and PolicyConfig.from_dict(old).data.val_fraction == 0.0
     shipped = json.loads(read_metadata("dp_default")["config"])  # trained before the warm-up
-    assert "ema_warmup" not in shipped and PolicyConfig.from_dict(shipped).ema_warmup is False
+    assert "ema_warmup" not in shipped and PolicyConfig.from_dict(shipped).optim.ema_warmup is False
 
 
 def _episode_files(tmp_path: Path, n: int) -> list[Path]:
@@ -101,7 +101,7 @@ def test_held_out_episodes_never_train_and_val_loss_is_the_emas_loss_on_them(tmp
     monkeypatch.setattr(DemoDataset, "batch", spy)
     out = tmp_path / "run"
     assert main(["train", "--data", *map(str, files), "--out", str(out), *TINY, "--steps", "6",
-                 "--set", "log_every=3", "--set", "val_fraction=0.4"]) == 0
+                 "--set", "run.log_every=3", "--set", "data.val_fraction=0.4"]) == 0
     log = json.loads((out / "log.json").read_text())
     held_sources = log["validation"]["episodes"]
     assert len(held_sources) == 2  # round(0.4 * 5) whole episodes
@@ -135,7 +135,7 @@ def test_held_out_episodes_never_train_and_val_loss_is_the_emas_loss_on_them(tmp
 def test_a_resumed_run_holds_out_the_same_episodes_and_logs_the_same_val_loss(tmp_path: Path) -> None:
     files = [str(f) for f in _episode_files(tmp_path, 4)]
     a, b = tmp_path / "a", tmp_path / "b"
-    split = ["--set", "val_fraction=0.25", "--set", "log_every=2", "--set", "checkpoint_every=2"]
+    split = ["--set", "data.val_fraction=0.25", "--set", "run.log_every=2", "--set", "run.checkpoint_every=2"]
     assert main(["train", "--data", *files, "--out", str(a), *TINY, "--steps", "4", *split]) == 0
     assert main(["train", "--data", *files, "--out", str(b), *TINY, "--steps", "2", *split, "--tensorboard"]) == 0
     from torch.utils.tensorboard import SummaryWriter
@@ -152,7 +152,7 @@ def test_a_resumed_run_holds_out_the_same_episodes_and_logs_the_same_val_loss(tm
 
 
 def test_held_out_split_is_seeded_and_off_by_default() -> None:
-    assert held_out_episodes(20, 0.0, 0) == [] and make_config("tiny").val_fraction == 0.0
+    assert held_out_episodes(20, 0.0, 0) == [] and make_config("tiny").data.val_fraction == 0.0
     a = held_out_episodes(20, 0.1, seed=3)
     assert a == held_out_episodes(20, 0.1, seed=3) and len(a) == 2 and a != held_out_episodes(20, 0.1, seed=4)
     assert held_out_episodes(3, 0.9, 0).__len__() == 2  # always at least one episode left to train on
@@ -172,7 +172,7 @@ def _scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
 
 def test_tensorboard_events_hold_the_logs_numbers(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "--steps", "4", "--set", "log_every=2",
+    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "--steps", "4", "--set", "run.log_every=2",
                  "--tensorboard"]) == 0
     entries = json.loads((out / "log.json").read_text())["entries"]
     events = _scalars(out / "tensorboard")
@@ -187,7 +187,7 @@ def test_tensorboard_events_hold_the_logs_numbers(demo_file: Path, tmp_path: Pat
 def test_a_training_configs_tensorboard_entry_turns_it_on(demo_file: Path, tmp_path: Path) -> None:
     config = tmp_path / "train.yaml"
     config.write_text(yaml.safe_dump({"data": {"files": [str(demo_file)]}, "preset": "tiny", "steps": 2,
-                                      "tensorboard": True, "policy": {"batch_size": 4, "log_every": 1}}))
+                                      "tensorboard": True, "policy": {"optim": {"batch_size": 4}, "run": {"log_every": 1}}}))
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
     assert [s for s, _ in _scalars(tmp_path / "run" / "tensorboard")["loss"]] == [1, 2]
 

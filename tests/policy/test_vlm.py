@@ -50,13 +50,13 @@ def test_keypoint_follows_a_small_object_across_the_image() -> None:
 
 def test_model_with_keypoints_has_more_image_tokens_and_samples() -> None:
     cfg = make_config("tiny", "sdp", keypoints=3)
-    assert cfg.num_image_tokens == cfg.token_grid**2 + 3
+    assert cfg.model.num_image_tokens == cfg.model.token_grid**2 + 3
     model = SdpModel(cfg, proprio_dim=8).eval()
-    static = torch.randint(0, 255, (2, 3, cfg.image_size, cfg.image_size), dtype=torch.uint8)
-    assert model.vlm.image_encoder(static).shape[1] == cfg.num_image_tokens
+    static = torch.randint(0, 255, (2, 3, cfg.model.image_size, cfg.model.image_size), dtype=torch.uint8)
+    assert model.vlm.image_encoder(static).shape[1] == cfg.model.num_image_tokens
     plain = SdpModel(make_config("tiny", "sdp"), proprio_dim=8)
     extra = set(model.state_dict()) - set(plain.state_dict())
     assert extra and all("keypoint" in k for k in extra)  # only new parameters: warm starts load
     assert not set(plain.state_dict()) - set(model.state_dict())
     chunk, _ = model.sample(static, static, torch.zeros(2, 8), ["pick up the red block"] * 2)
-    assert chunk.shape == (2, cfg.chunk_size, cfg.action_dim) and torch.isfinite(chunk).all()
+    assert chunk.shape == (2, cfg.model.chunk_size, cfg.model.action_dim) and torch.isfinite(chunk).all()

@@ -1,3 +1,3 @@
 description: "sdp with the skill added to the condition instead of the skill FFN."
 base: base.yaml
-policy: {skill_cond: add}
+policy: {model: {skill_cond: add}}

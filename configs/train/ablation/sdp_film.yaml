@@ -1,3 +1,3 @@
 description: "sdp with FiLM skill conditioning instead of the skill FFN."
 base: base.yaml
-policy: {skill_cond: film}
+policy: {model: {skill_cond: film}}

@@ -4,4 +4,6 @@ description: >-
   load-balancing term.
 base: base.yaml
 data: {aux_blocks: false, instructed_target: false}
-policy: {skill_label_weight: 0, orth_form: cos, aux_condition: false, router_balance_weight: 0}
+policy:
+  model: {aux_condition: false}
+  optim: {skill_label_weight: 0, orth_form: cos, router_balance_weight: 0}
