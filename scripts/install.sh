@@ -5,6 +5,7 @@
 #   bash scripts/install.sh          # the package, its Python dependencies and the system libraries
 #   bash scripts/install.sh --test   # also the test extras (.[test]) and headless Chromium
 #   bash scripts/install.sh --freeze # rewrite constraints.txt from this environment's versions
+#   bash scripts/install.sh --interop  # also .venv-interop: LeRobot's and robomimic's readers (--test does too)
 #
 # Python: $PYTHON if set, else the project's .venv if an earlier run made one, else python3 (or
 # python). One that refuses `pip install` (PEP 668: an EXTERNALLY-MANAGED file in its standard
@@ -78,14 +79,31 @@ print("\n".join(f"{k}=={v}" for k, v in sorted(pins.items())))
 EOF
 }
 
+# interop_env PYTHON: .venv-interop, made with PYTHON, holding lerobot-dataset (sdp-drake export
+# --format lerobot writes through it) and robomimic, which tests/test_interop.py reads our files
+# with. Its own environment: lerobot-dataset pins huggingface-hub<0.36, av<16 and an older numpy,
+# against the main environment's transformers and diffusers. sdp-drake goes in without its
+# dependencies (the export imports neither Drake nor torch's users). torchvision and robomimic
+# without theirs: PyPI's torchvision requires one exact (CUDA) torch; robomimic requires torchvision
+# and trainers that reading files does not need.
+interop_env() {
+  local ipy=$PWD/.venv-interop/bin/python
+  [ -x "$ipy" ] || "$1" -m venv .venv-interop
+  "$ipy" -c "import torch" 2>/dev/null || "$ipy" -m pip install -q "torch==2.13.0"
+  "$ipy" -m pip install -q "lerobot-dataset==0.4.4" "h5py==3.16.0" "six==1.17.0" "matplotlib==3.11.2"
+  "$ipy" -m pip install -q --no-deps "torchvision==0.21.0" "robomimic==0.3.0" -e .
+  echo "install.sh: LeRobot and robomimic are in $PWD/.venv-interop (sdp-drake export runs there)"
+}
+
 main() {
-  local with_test=0 freeze=0 arg
+  local with_test=0 freeze=0 with_interop=0 arg
   for arg in "$@"; do
     case "$arg" in
-      --test) with_test=1 ;;
+      --test) with_test=1; with_interop=1 ;;
       --freeze) freeze=1 ;;
-      -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-      *) echo "install.sh: unknown argument: $arg (usage: bash scripts/install.sh [--test] [--freeze])" >&2; exit 2 ;;
+      --interop) with_interop=1 ;;
+      -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+      *) echo "install.sh: unknown argument: $arg (usage: bash scripts/install.sh [--test] [--interop] [--freeze])" >&2; exit 2 ;;
     esac
   done
   cd "$(dirname "$0")/.."
@@ -126,6 +144,10 @@ main() {
   # requirement would otherwise pull a multi-GB CUDA build. Users with GPUs install their own.
   "$py" -c "import torch" 2>/dev/null || "$py" -m pip install -q -c constraints.txt "torch==2.13.0"
   "$py" -m pip install -q -c constraints.txt -e "$([ "$with_test" = 1 ] && echo ".[test]" || echo ".")"
+
+  if [ "$with_interop" = 1 ]; then
+    interop_env "$py"
+  fi
 
   if [ "$py" = "$PWD/.venv/bin/python" ]; then
     # The Quick start's `sdp-drake` works without activating the environment.

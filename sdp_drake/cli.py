@@ -23,6 +23,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "compare": "sdp_drake.comparison",
     "skill-report": "sdp_drake.systems.skill_report",
     "diagnose": "sdp_drake.systems.diagnose",
+    "export": "sdp_drake.lerobot_export",
 }
 
 

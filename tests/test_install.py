@@ -81,6 +81,7 @@ def test_bad_arguments_are_refused():
     assert out.returncode == 2 and "unknown argument: --nope" in out.stderr
     usage = subprocess.run(["bash", str(INSTALL), "--help"], capture_output=True, text=True)
     assert usage.returncode == 0 and "--test" in usage.stdout and "EXTERNALLY-MANAGED" in usage.stdout
+    assert "--interop" in usage.stdout
 
 
 def _pins() -> dict[str, Version]:
