@@ -17,6 +17,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -123,6 +124,8 @@ def import_torchvision() -> Any:
     and its import then fails registering a fake ``torchvision::nms`` on an undefined operator.
     Defining that one schema first lets it import.
     """
+    # its warning that torchvision.io's image codecs did not load says the same: expected here
+    warnings.filterwarnings("ignore", message="Failed to load image Python extension")
     try:
         import torchvision
     except RuntimeError as exc:
@@ -154,17 +157,30 @@ def lerobot_dataset_class() -> Any:
     return LeRobotDataset
 
 
+def _quiet_libraries() -> None:
+    """Errors only from SVT-AV1 and FFmpeg (some 20 lines of settings per video), no progress bar
+    per episode from datasets, and not numpy's note on histogramming next.done's bools."""
+    import av
+    import datasets
+
+    os.environ.setdefault("SVT_LOG", "1")
+    av.logging.set_libav_level(av.logging.ERROR)  # FFmpeg's own level: kept when LeRobot resets the callback
+    datasets.disable_progress_bars()
+    warnings.filterwarnings("ignore", message="Converting input from bool", category=RuntimeWarning)
+
+
 def export_lerobot(files: list[Path], out: Path, fps: int, repo_id: str, progress: bool = True) -> int:
     """Write every demo of ``files`` as one episode of a LeRobotDataset at ``out``; returns the
     number of episodes. Written into a hidden folder beside ``out`` and renamed at the end, so
     ``out`` is either whole or absent."""
     LeRobotDataset = lerobot_dataset_class()
+    _quiet_libraries()
     sizes = image_sizes(files)
     episodes = [(f, i) for f in files for i in range(num_demos(f))]
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features(sizes),
-                                   root=work / "dataset", robot_type="ur5e", use_videos=True)
+                                   root=work / "dataset", robot_type="ur5e", use_videos=True, video_backend="pyav")
         sources = []
         for f, i in tqdm(episodes, desc=f"export {out.name}", unit="ep", disable=not progress, dynamic_ncols=True):
             ep = read_episode(f, i)
@@ -186,6 +202,7 @@ def export_lerobot(files: list[Path], out: Path, fps: int, repo_id: str, progres
             sources.append({"episode_index": len(sources), "file": str(f), "demo": f"demo_{i}",
                             "task": ep.get("task"), "seed": ep.get("seed")})
         ds.finalize()
+        shutil.rmtree(work / "dataset" / "images", ignore_errors=True)  # the frames' PNGs, now in the videos
         # what LeRobot's meta has no field for: where each episode came from, the skill ids' names
         (work / "dataset" / "meta" / "sdp_drake.json").write_text(json.dumps(
             {"skills": list(SKILLS), "action": "absolute TCP target: position (m), rotation vector from "
