@@ -47,7 +47,8 @@ point at unwritten structures); SWMR mode would help only for appending to exist
 datasets, not for creating new groups. A file that is only ever replaced whole avoids that.
 Temporary files live in the parts folder, so ``path``'s folder never holds half-written files.
 
-Readers (:func:`num_demos`, :func:`read_episode`, :func:`demo_keys`) work on both the
+Readers (:func:`num_demos`, :func:`read_demos`, which :func:`read_episode` and the policy's
+training reader both use, :func:`demo_keys`) work on both the
 consolidated file and the linked index, and on LIBERO files written by others.
 """
 
@@ -58,6 +59,7 @@ import os
 import shutil
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import h5py
@@ -440,6 +442,48 @@ def _py(value: Any) -> Any:
     return value
 
 
+@dataclass
+class StoredDemo:
+    """One demo of a file as stored, read by :func:`read_demos` (the one reader of demo groups)."""
+
+    key: str  # data/<key>
+    datasets: dict[str, np.ndarray]  # those of actions, skills, states, rewards, dones it has
+    obs: dict[str, np.ndarray]  # obs/<name> for the names asked for that it has
+    obs_names: tuple[str, ...]  # every name under its obs/
+    attrs: dict[str, Any]  # its attrs, decoded (bytes to str, numpy scalars to Python)
+    instruction: str | None  # its language_instruction, else the file's problem_info's (stripped)
+
+
+def read_demos(path: str | os.PathLike[str], obs_names: Sequence[str],
+               indices: Sequence[int] | None = None) -> Iterator[StoredDemo]:
+    """The demos of ``path`` (all in numeric order, or demo_i for i in ``indices``), with the
+    ``obs_names`` arrays each has, the file opened once. FileNotFoundError, KeyError (no
+    ``data`` group) or IndexError (no such demo) name the file."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"dataset file {path} does not exist")
+    with h5py.File(path, "r") as f:
+        if "data" not in f:
+            raise KeyError(f"{path}: no 'data' group (expected the LIBERO/robomimic layout)")
+        keys = demo_keys(f)
+        wanted = keys if indices is None else [f"demo_{i}" for i in indices]
+        info = f["data"].attrs.get("problem_info")
+        file_instruction = json.loads(_py(info)).get("language_instruction") if info is not None else None
+        for key in wanted:
+            if key not in keys:
+                raise IndexError(f"{path} has no data/{key} ({len(keys)} demos)")
+            g = f["data"][key]
+            attrs = {k: _py(v) for k, v in g.attrs.items()}
+            instruction = attrs.get("language_instruction")
+            if instruction is None and file_instruction is not None:
+                instruction = str(file_instruction).strip()
+            yield StoredDemo(key, {n: g[n][()] for n in _DEMO_DATASETS if n in g},
+                             {n: g["obs"][n][()] for n in obs_names if n in g["obs"]}, tuple(g["obs"]), attrs,
+                             None if instruction is None else str(instruction))
+
+
+_DEMO_DATASETS = ("actions", "skills", "states", "rewards", "dones")
+
+
 def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> dict[str, Any]:
     """Demo ``i`` of ``path`` as a dict keyed like :class:`Episode`'s fields.
 
@@ -448,40 +492,24 @@ def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> d
     left out, and ``ee_pos``/``ee_ori`` come from ``ee_states`` if needed. ``images=False``
     skips the (large) camera arrays.
     """
-    with h5py.File(path, "r") as f:
-        keys = demo_keys(f)
-        key = f"demo_{i}"
-        if key not in keys:
-            raise IndexError(f"{path} has no data/{key} ({len(keys)} demos)")
-        g = f["data"][key]
-        obs = g["obs"]
-        out: dict[str, Any] = {}
-        attrs = {k: _py(v) for k, v in g.attrs.items()}
-        if "task" in attrs:
-            out["task"] = attrs["task"]
-        instruction = attrs.get("language_instruction")
-        if instruction is None:
-            info = f["data"].attrs.get("problem_info")
-            if info is not None:
-                instruction = json.loads(_py(info)).get("language_instruction")
-        if instruction is not None:
-            out["instruction"] = instruction
-        if "seed" in attrs:
-            out["seed"] = int(attrs["seed"])
-        out["named_blocks"] = tuple(json.loads(attrs["named_blocks"])) if "named_blocks" in attrs else ()
-        for name in ("actions", "skills", "states", "rewards", "dones"):
-            if name in g:
-                out[name] = g[name][()]
-        names = ["joint_states", "gripper_states", "ee_pos", "ee_ori"] + (list(IMAGE_KEYS) if images else [])
-        for name in names:
-            if name in obs:
-                out[name] = obs[name][()]
-        if "ee_states" in obs and ("ee_pos" not in out or "ee_ori" not in out):
-            ee = obs["ee_states"][()]
-            out.setdefault("ee_pos", ee[:, :3])
-            out.setdefault("ee_ori", ee[:, 3:6])
-        if "init_state" in g.attrs:
-            out["init_state"] = np.asarray(g.attrs["init_state"])
+    names = ["joint_states", "gripper_states", "ee_pos", "ee_ori", "ee_states"] + (list(IMAGE_KEYS) if images else [])
+    (demo,) = read_demos(path, names, [i])
+    out: dict[str, Any] = {}
+    if "task" in demo.attrs:
+        out["task"] = demo.attrs["task"]
+    if demo.instruction is not None:
+        out["instruction"] = demo.instruction
+    if "seed" in demo.attrs:
+        out["seed"] = int(demo.attrs["seed"])
+    out["named_blocks"] = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else ()
+    out |= demo.datasets
+    ee = demo.obs.pop("ee_states", None)
+    out |= demo.obs
+    if ee is not None:
+        out.setdefault("ee_pos", ee[:, :3])
+        out.setdefault("ee_ori", ee[:, 3:6])
+    if "init_state" in demo.attrs:
+        out["init_state"] = np.asarray(demo.attrs["init_state"])
     return out
 
 

@@ -1,6 +1,7 @@
 """Demonstrations in the LIBERO / robomimic HDF5 layout -> training samples.
 
-Reads ``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` (and the
+Reads, through ``sdp_drake.demos.read_demos`` (the one reader of demo files),
+``data/demo_i/{actions, obs/<camera>, obs/<proprio keys>, skills?}`` (and the
 ``cfg.model.aux_state_columns`` of ``states``, the auxiliary targets, when asked for) and the
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
@@ -27,7 +28,7 @@ import cv2
 import numpy as np
 import torch
 
-from sdp_drake.demos import CAMERA_FILE_KEYS
+from sdp_drake.demos import CAMERA_FILE_KEYS, read_demos
 
 from .config import TARGET_SLOTS, PolicyConfig
 
@@ -104,69 +105,45 @@ class Episode:
     named_blocks: tuple[str, ...] | None = None  # bodies the instruction names, as recorded (None: not recorded)
 
 
-def demo_instruction(data_group: Any, demo: Any, path: Path | str = "") -> str:
-    """The instruction of one demo: its own `language_instruction` attribute, else the file's
-    LIBERO-style `problem_info`."""
-    if "language_instruction" in demo.attrs:
-        return str(demo.attrs["language_instruction"])
-    info = data_group.attrs.get("problem_info")
-    if info is None:
-        raise KeyError(f"{path}: data.attrs has no 'problem_info' with the language instruction")
-    if isinstance(info, bytes):
-        info = info.decode()
-    return str(json.loads(info)["language_instruction"]).strip()
-
-
 def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episode]:
-    """Every demo of every file, images resized to ``cfg.model.image_size``."""
-    import h5py
-
+    """Every demo of every file (read by ``sdp_drake.demos.read_demos``), images resized to
+    ``cfg.model.image_size``."""
+    model = cfg.model
+    cameras = [CAMERA_FILE_KEYS[c] for c in model.cameras]
     episodes: list[Episode] = []
-    for p in paths:
-        path = Path(p)
-        if not path.is_file():
-            raise FileNotFoundError(f"dataset file {path} does not exist")
-        with h5py.File(path, "r") as f:
-            if "data" not in f:
-                raise KeyError(f"{path}: no 'data' group (expected the LIBERO/robomimic layout)")
-            data = f["data"]
-            demos = sorted((k for k in data if k.startswith("demo")), key=lambda k: int(k.split("_")[-1]))
-            for name in demos:
-                demo = data[name]
-                obs = demo["obs"]
-                cameras = [CAMERA_FILE_KEYS[c] for c in cfg.model.cameras]
-                for key in (*cameras, *cfg.model.proprio_keys):
-                    if key not in obs:
-                        raise KeyError(f"{path}:{name}/obs has no {key!r} (has {sorted(obs)})")
-                actions = np.asarray(demo["actions"], dtype=np.float32)
-                if actions.ndim != 2 or actions.shape[1] != cfg.model.action_dim:
-                    raise ValueError(f"{path}:{name}/actions has shape {actions.shape}, expected (T, {cfg.model.action_dim})")
-                t = actions.shape[0]
-                cams = [np.stack([resize_image(im, cfg.model.image_size) for im in np.asarray(obs[k])]) for k in cameras]
-                proprio = np.concatenate(
-                    [np.asarray(obs[k], dtype=np.float32).reshape(t, -1) for k in cfg.model.proprio_keys], axis=1
-                )
-                skills = (
-                    np.asarray(demo["skills"], dtype=np.int64) if "skills" in demo else np.full(t, -1, dtype=np.int64)
-                )
-                finished = "dones" not in demo or bool(np.asarray(demo["dones"])[-1])
-                where = f"{path}:{name}"
-                named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
-                episodes.append(Episode(cams[0], cams[1], proprio, actions, skills, demo_instruction(data, demo, path),
-                                        where, _state_columns(demo, cfg.model.aux_state_columns, where), finished,
-                                        block_yaw_features(_state_columns(demo, cfg.model.target_yaw_columns, where)), named))
+    for path in map(Path, paths):
+        for demo in read_demos(path, (*cameras, *model.proprio_keys)):
+            where = f"{path}:{demo.key}"
+            for key in (*cameras, *model.proprio_keys):
+                if key not in demo.obs:
+                    raise KeyError(f"{where}/obs has no {key!r} (has {sorted(demo.obs_names)})")
+            if demo.instruction is None:
+                raise KeyError(f"{path}: data.attrs has no 'problem_info' with the language instruction")
+            actions = np.asarray(demo.datasets["actions"], dtype=np.float32)
+            if actions.ndim != 2 or actions.shape[1] != model.action_dim:
+                raise ValueError(f"{where}/actions has shape {actions.shape}, expected (T, {model.action_dim})")
+            t = actions.shape[0]
+            static, wrist = (np.stack([resize_image(im, model.image_size) for im in demo.obs[k]]) for k in cameras)
+            proprio = np.concatenate([demo.obs[k].astype(np.float32).reshape(t, -1) for k in model.proprio_keys], axis=1)
+            skills = demo.datasets["skills"].astype(np.int64) if "skills" in demo.datasets else np.full(t, -1, np.int64)
+            finished = "dones" not in demo.datasets or bool(demo.datasets["dones"][-1])
+            named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
+            states = demo.datasets.get("states")
+            episodes.append(Episode(static, wrist, proprio, actions, skills, demo.instruction, where,
+                                    _state_columns(states, model.aux_state_columns, where), finished,
+                                    block_yaw_features(_state_columns(states, model.target_yaw_columns, where)), named))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
 
 
-def _state_columns(demo: Any, columns: Sequence[int], where: str) -> np.ndarray | None:
+def _state_columns(states: np.ndarray | None, columns: Sequence[int], where: str) -> np.ndarray | None:
     """The ``columns`` of a demo's ``states`` (T, K) float32, or None when none are asked for."""
     if not columns:
         return None
-    if "states" not in demo:
+    if states is None:
         raise KeyError(f"{where} has no 'states' dataset, which aux_state_columns reads")
-    states = np.asarray(demo["states"], dtype=np.float32)
+    states = np.asarray(states, dtype=np.float32)
     if max(columns) >= states.shape[1]:
         raise ValueError(f"{where}/states has {states.shape[1]} columns; aux_state_columns asks for {max(columns)}")
     return states[:, list(columns)]
