@@ -4,7 +4,11 @@ Prints a Markdown table, then one JSON object as its last line:
   {"episodes": N, "success": {task: rate, ...}, "min_success": ..., "wall_s": ...}
 Target: at least 0.95 on every task with 50 episodes.
 
-    python benchmarks/expert_success.py [--episodes 50] [--workers 2] [--tasks T ...]
+With ``--excursions N`` the expert also executes N single skills per episode from states along
+its plan (systems/excursions.py), and the JSON adds "excursions": per skill, how many excursion
+chunks meet the skill's written definition (systems/steer.py), with a 95% interval.
+
+    python benchmarks/expert_success.py [--episodes 50] [--workers 2] [--tasks T ...] [--excursions 3]
 """
 
 import argparse
@@ -15,7 +19,7 @@ import time
 _LOOP = None
 
 
-def _attempt(job: tuple[str, int]) -> tuple[str, int, bool, float]:
+def _attempt(job: tuple[str, int, int]) -> tuple[str, int, bool, float, list[tuple[str, bool]]]:
     global _LOOP
     from sdp_drake.systems.rollout import build_closed_loop, run_episode
     from sdp_drake.systems.scenario import load_scenario, scenario_with
@@ -23,9 +27,12 @@ def _attempt(job: tuple[str, int]) -> tuple[str, int, bool, float]:
 
     if _LOOP is None:
         _LOOP = build_closed_loop(scenario_with(load_scenario(), render_cameras=False))
-    task, seed = job
-    result = run_episode(_LOOP, sample_instance(load_task(task), seed), record=False)
-    return task, seed, result.success, result.duration
+    from sdp_drake.systems.excursions import excursion_motions
+
+    task, seed, excursions = job
+    result = run_episode(_LOOP, sample_instance(load_task(task), seed), record=excursions > 0, excursions=excursions)
+    motions = [(m["skill"], m["steered"]) for m in excursion_motions(result)] if excursions else []
+    return task, seed, result.success, result.duration, motions
 
 
 def main() -> None:
@@ -37,14 +44,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tasks", nargs="*", default=None)
     ap.add_argument("--seed", type=int, default=1000, help="run seed (default 1000: not the demonstrations' seeds)")
+    ap.add_argument("--excursions", type=int, default=0, help="single skills per episode (default 0: the plan alone)")
     args = ap.parse_args()
     tasks = args.tasks or task_names()
-    jobs = [(t, episode_seed(args.seed, i)) for t in tasks for i in range(args.episodes)]
+    jobs = [(t, episode_seed(args.seed, i), args.excursions) for t in tasks for i in range(args.episodes)]
     start = time.perf_counter()
     wins: dict[str, list[bool]] = {t: [] for t in tasks}
+    motions: list[tuple[str, bool]] = []
     durations: dict[str, list[float]] = {t: [] for t in tasks}
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        for i, (task, seed, ok, duration) in enumerate(pool.imap_unordered(_attempt, jobs), 1):
+        for i, (task, seed, ok, duration, found) in enumerate(pool.imap_unordered(_attempt, jobs), 1):
+            motions += found
             wins[task].append(ok)
             durations[task].append(duration)
             if not ok:
@@ -57,8 +67,17 @@ def main() -> None:
         rate = sum(wins[t]) / len(wins[t])
         print(f"| {t} | {rate:.0%} | {len(wins[t])} | {sum(durations[t]) / len(durations[t]):.1f} |")
     rates = {t: round(sum(w) / len(w), 3) for t, w in wins.items()}
-    print(json.dumps({"episodes": args.episodes, "success": rates, "min_success": min(rates.values()),
-                      "wall_s": round(wall, 1)}))
+    out = {"episodes": args.episodes, "success": rates, "min_success": min(rates.values()), "wall_s": round(wall, 1)}
+    if args.excursions:
+        from sdp_drake.stats import rate_with_interval
+
+        per_skill = {s: [ok for name, ok in motions if name == s] for s in sorted({name for name, _ in motions})}
+        out["excursions"] = {s: rate_with_interval(sum(v), len(v)) for s, v in per_skill.items()}
+        out["excursions"]["all"] = rate_with_interval(sum(ok for _, ok in motions), len(motions))
+        print("\n| skill | excursion chunks that are the skill |\n|---|---|")
+        for s, r in out["excursions"].items():
+            print(f"| {s} | {r} |")
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":

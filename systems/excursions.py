@@ -89,26 +89,30 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     """Per gap of ``plan`` (before segment i; the last after the plan ends), the skills an
     excursion there may execute; an empty list where none may go: from a descent onto an object
-    until the next lift (the fingers are at it), and while the fingers hold a fixed handle."""
+    until the next lift (the fingers are at it), and while the fingers hold a fixed handle.
+    Of the gripper skills only the one that changes the gripper (it starts open) is allowed."""
     out: list[list[str]] = []
     near = holding = carrying = False  # fingers at an object; something held; lifted clear
+    gripper_open = True
     previous: str | None = None
     for i in range(len(plan) + 1):
+        no_op = "open the gripper" if gripper_open else "close the gripper"
         if near or (holding and not carrying):
             out.append([])
         elif holding:
             out.append([s for s in SKILLS if s not in GRIPPER_SKILLS])
         else:
-            out.append(list(SKILLS))
+            out.append([s for s in SKILLS if s != no_op])
         if i == len(plan):
             break
         skill = plan[i].skill
         if skill == "move down":
             near = True
-        elif skill == "close the gripper" and near:
-            holding, carrying = True, False
+        elif skill == "close the gripper":
+            holding, carrying, gripper_open = near or holding, False, False
         elif skill == "open the gripper":
             holding = carrying = False
+            gripper_open = True
         elif skill == "move up":
             carrying = holding and previous == "close the gripper" or carrying  # a lift off the grasp: a block
             near = False

@@ -10,6 +10,7 @@ next ``k`` waypoints of that stream, so the expert's chunks look exactly like a 
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -347,7 +348,9 @@ class ScriptedExpert(ChunkedPolicySystem):
         if self.excursions:
             from sdp_drake.systems.excursions import with_excursions
 
-            rng = np.random.default_rng(np.random.SeedSequence([self._instance.seed, 0xE5C]))
+            # the task is in the stream: the tasks' instances of one evaluation seed share their seed
+            task_key = zlib.crc32(self._instance.spec.name.encode())
+            rng = np.random.default_rng(np.random.SeedSequence([self._instance.seed, task_key, 0xE5C]))
             self._segments = with_excursions(self._segments, self.excursions, rng)
         self.excursion_ticks: dict[int, int] = {}  # policy tick -> the excursion segment its action is of
         self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0

@@ -16,13 +16,14 @@ def _plan(*skills: str) -> list[Segment]:
 
 
 def test_no_excursion_at_an_object_or_holding_a_handle() -> None:
+    open_, closed = [s for s in SKILLS if s != "open the gripper"], [s for s in SKILLS if s != "close the gripper"]
     pick = _plan("translate", "move down", "close the gripper", "move up", "translate")
-    assert allowed_skills(pick) == [list(SKILLS), list(SKILLS), [], [], NO_GRIPPER, NO_GRIPPER]
+    assert allowed_skills(pick) == [open_, open_, [], [], NO_GRIPPER, NO_GRIPPER]
     # a handle: closed on after a descent and pulled sideways, never lifted: nothing until released
     drawer = _plan("move down", "close the gripper", "translate", "open the gripper", "move up")
-    assert allowed_skills(drawer) == [list(SKILLS), [], [], [], [], list(SKILLS)]
-    # closing in free space (push_block's first move) holds nothing
-    assert allowed_skills(_plan("close the gripper", "translate")) == [list(SKILLS)] * 3
+    assert allowed_skills(drawer) == [open_, [], [], [], [], open_]
+    # closing in free space (push_block's first move) holds nothing; then only opening changes the gripper
+    assert allowed_skills(_plan("close the gripper", "translate")) == [open_, closed, closed]
 
 
 def test_with_excursions_inserts_pairs_at_allowed_gaps_and_keeps_the_plan() -> None:
