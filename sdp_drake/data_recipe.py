@@ -15,7 +15,7 @@ configs/data/NAME.yaml --out data/NAME`` runs them into ``data/NAME/GROUP/TASK.h
         action_noise: 0.02
 
 Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_offset``,
-``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``), and so is
+``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``, ``excursions``), and so is
 ``randomize``: the per-episode scene randomisation of systems/randomize.py (``colours``,
 ``distractors``, ``camera_jitter_m``, ``camera_jitter_deg``, ``lighting``, ``phrasings``). Re-running a
 recipe skips each file collected to the end with the same options, collects again one that was
@@ -78,6 +78,7 @@ class CollectJob:
     block_region: tuple[float, float, float, float] | None = None
     scenario: str | None = None
     randomize: SceneRandomization = SceneRandomization()
+    excursions: int = 0
 
     @property
     def path(self) -> Path:
@@ -101,7 +102,8 @@ class CollectJob:
                 "skill_onset": self.skill_onset if self.from_skill is not None else None,
                 "block_region": None if self.block_region is None else list(self.block_region),
                 "episodes": self.episodes,
-                "randomize": asdict(self.randomize) if self.randomize.active else None}
+                "randomize": asdict(self.randomize) if self.randomize.active else None,
+                "excursions": self.excursions}
 
 
 # A recipe entry as written: one group, several tasks (a list, or {task: episodes}), and the
@@ -187,6 +189,8 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
             raise ConfigError(f"{where}: from_skill needs max_seconds: how long to record from the skill's onset")
     if spec.skill_onset < 1:
         raise ConfigError(f"{where}: skill_onset must be >= 1, got {spec.skill_onset}")
+    if spec.excursions < 0 or (spec.excursions and spec.from_skill is not None):
+        raise ConfigError(f"{where}: excursions must be >= 0, and cannot be combined with from_skill")
     region = spec.block_region
     if region is not None and not (region[0] < region[1] and region[2] < region[3]):
         raise ConfigError(f"{where}: block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
@@ -206,7 +210,8 @@ def job_state(job: CollectJob, out: Path) -> str:
         return "todo"
     recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
-    differ = [k for k, v in wanted.items() if recorded.get(k, v if k == "episodes" else None) != v]
+    absent = {"episodes": wanted["episodes"], "excursions": 0}  # files from before these were recorded
+    differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     if differ:
         k = differ[0]
         raise ConfigError(f"{target} exists but was collected with {k}={recorded.get(k)!r}, the recipe asks for "

@@ -121,6 +121,9 @@ class Episode:
     # the task blocks the instruction names, in the order it names them (bodies); written so that
     # training need not parse colour words, which randomised scenes change
     named_blocks: tuple[str, ...] = ()
+    # (T,) int64: the skill of each action the expert executed outside its plan (a skill
+    # excursion, systems/excursions.py), -1 for the plan's; None: none were (all -1)
+    forced_skills: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.named_blocks = tuple(str(b) for b in self.named_blocks)
@@ -153,6 +156,13 @@ class Episode:
         if skills.size and (skills.min() < 0 or skills.max() >= NUM_SKILLS):
             raise ValueError(f"Episode.skills must lie in [0, {NUM_SKILLS}), got {skills.min()}..{skills.max()}")
         self.skills = skills.astype(np.int64)
+        if self.forced_skills is not None:
+            forced = np.asarray(self.forced_skills)
+            if forced.dtype.kind not in "iu" or forced.shape != (T,):
+                raise ValueError(f"Episode.forced_skills must be ({T},) integer skill ids, got {forced.shape} {forced.dtype}")
+            if not np.all((forced == -1) | (forced == self.skills)):
+                raise ValueError("Episode.forced_skills must be -1 or the tick's own skill")
+            self.forced_skills = forced.astype(np.int64)
 
         dones = np.asarray(self.dones)
         if dones.dtype.kind not in "iubf" or dones.shape != (T,) or not np.isin(dones, (0, 1)).all():
@@ -191,6 +201,8 @@ def _write_demo(group: h5py.Group, ep: Episode) -> None:
     group.create_dataset("rewards", data=ep.rewards)
     group.create_dataset("dones", data=ep.dones)
     group.create_dataset("skills", data=ep.skills)
+    if ep.forced_skills is not None:
+        group.create_dataset("forced_skills", data=ep.forced_skills)
     obs = group.create_group("obs")
     for name in IMAGE_KEYS:
         img = getattr(ep, name)
@@ -447,7 +459,7 @@ class StoredDemo:
     """One demo of a file as stored, read by :func:`read_demos` (the one reader of demo groups)."""
 
     key: str  # data/<key>
-    datasets: dict[str, np.ndarray]  # those of actions, skills, states, rewards, dones it has
+    datasets: dict[str, np.ndarray]  # those of actions, skills, forced_skills, states, rewards, dones it has
     obs: dict[str, np.ndarray]  # obs/<name> for the names asked for that it has
     obs_names: tuple[str, ...]  # every name under its obs/
     attrs: dict[str, Any]  # its attrs, decoded (bytes to str, numpy scalars to Python)
@@ -481,7 +493,7 @@ def read_demos(path: str | os.PathLike[str], obs_names: Sequence[str],
                              None if instruction is None else str(instruction))
 
 
-_DEMO_DATASETS = ("actions", "skills", "states", "rewards", "dones")
+_DEMO_DATASETS = ("actions", "skills", "forced_skills", "states", "rewards", "dones")
 
 
 def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> dict[str, Any]:
@@ -503,6 +515,7 @@ def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> d
         out["seed"] = int(demo.attrs["seed"])
     out["named_blocks"] = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else ()
     out |= demo.datasets
+    out.setdefault("forced_skills", None)  # written only where the expert made skill excursions
     ee = demo.obs.pop("ee_states", None)
     out |= demo.obs
     if ee is not None:

@@ -55,6 +55,16 @@ def episode_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1, dtype=np.uint32)[0])
 
 
+def check_excursions(excursions: int, from_skill: str | None) -> int:
+    """``excursions`` if valid: an integer >= 0, not with a mid-task scene (whose rows start at a
+    skill's onset, not at the tick the expert counts excursions from)."""
+    if isinstance(excursions, bool) or not isinstance(excursions, int) or excursions < 0:
+        raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
+    if excursions and from_skill is not None:
+        raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
+    return excursions
+
+
 def check_block_region(region: list[float]) -> list[float]:
     """``region`` as four floats [x_min, x_max, y_min, y_max] (m, world); ValueError otherwise."""
     values = [float(v) for v in region]
@@ -193,6 +203,7 @@ def collect_demos(
     skill_onset: int = 1,
     block_region: list[float] | None = None,
     randomize: dict[str, Any] | None = None,
+    excursions: int = 0,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -207,8 +218,9 @@ def collect_demos(
     instead (mid-task scenes); ``block_region`` (only when given) as ``block_region=``: draw the
     blocks from this [x_min, x_max, y_min, y_max] instead of the task file's region;
     ``randomize`` (only when given: the fields of ``SceneRandomization``) as ``randomize=``: each
-    episode's scene drawn from its seed (systems/randomize.py). ``out`` must not exist; its
-    folder must.
+    episode's scene drawn from its seed (systems/randomize.py); ``excursions`` (> 0 only) as
+    ``excursions=``: single skills the expert executes from states along its plan
+    (systems/excursions.py). ``out`` must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -220,6 +232,7 @@ def collect_demos(
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
     if not grasp_offset >= 0.0:
         raise ValueError(f"grasp_offset must be >= 0, got {grasp_offset}")
+    check_excursions(excursions, from_skill)
     if max_seconds is not None and not max_seconds > 0.0:
         raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
     if from_skill is not None:
@@ -244,6 +257,8 @@ def collect_demos(
         common["action_noise"] = float(action_noise)
     if grasp_offset:
         common["grasp_offset"] = float(grasp_offset)
+    if excursions:
+        common["excursions"] = int(excursions)
     if max_seconds is not None:
         common["max_seconds"] = float(max_seconds)
     if from_skill is not None:
@@ -264,7 +279,7 @@ def collect_demos(
     env_args = {"type": ROBOMIMIC_GYM_TYPE, "env_name": ENV_ID,
                 "env_kwargs": {"task": task, **({"scenario": str(scenario)} if scenario else {})},
                 "collection": {"task": task, "seed": seed, "action_noise": float(action_noise),
-                               "grasp_offset": float(grasp_offset),
+                               "grasp_offset": float(grasp_offset), "excursions": int(excursions),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
@@ -346,7 +361,7 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     given = [f"--{k.replace('_', '-')}" for k in ("task", "episodes", "scenario", "max_seconds", "from_skill",
                                                   "block_region", "meshcat_html")
              if getattr(args, k) is not None]
-    given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset") if getattr(args, k)]
+    given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset", "excursions") if getattr(args, k)]
     if given:
         raise CliError(f"--recipe sets every collection option itself; drop {', '.join(given)}")
     if args.workers < 1:
@@ -383,6 +398,10 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--action-noise must be >= 0, got {args.action_noise}")
     if not args.grasp_offset >= 0.0:
         raise CliError(f"--grasp-offset must be >= 0, got {args.grasp_offset}")
+    try:
+        check_excursions(args.excursions, args.from_skill)
+    except ValueError as exc:
+        raise CliError(f"--{exc}") from None
     if args.max_seconds is not None and not args.max_seconds > 0.0:
         raise CliError(f"--max-seconds must be > 0, got {args.max_seconds}")
     if args.from_skill is not None and args.from_skill not in SKILL_INDEX:
@@ -434,6 +453,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         from_skill=args.from_skill,
         skill_onset=args.skill_onset,
         block_region=args.block_region,
+        excursions=args.excursions,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -490,6 +510,9 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--skill-onset", type=int, default=1, metavar="N",
                    help="with --from-skill: the N-th time the expert starts that skill (default 1)")
+    p.add_argument("--excursions", type=int, default=0, metavar="N",
+                   help="per episode, N single skills the expert executes from states along its plan and "
+                   "undoes, recorded with their skill in forced_skills (teaches each skill everywhere; default 0)")
     p.add_argument(
         "--block-region",
         type=float,

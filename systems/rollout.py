@@ -264,13 +264,18 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
     if result.success:
         rewards[-1] = 1.0
     dones[-1] = 1.0 if finished else 0.0
+    forced = None
+    if result.excursion_ticks:
+        forced = np.full(T, -1, np.int64)
+        ticks = [t for t in result.excursion_ticks if t < T]
+        forced[ticks] = result.skills[ticks]
     return Episode(
         task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
         actions=stack("action"), skills=result.skills,
         agentview_rgb=stack("static_rgb"), eye_in_hand_rgb=stack("wrist_rgb"),
         joint_states=proprio[:, :6], gripper_states=proprio[:, 6:8], ee_pos=ee[:, :3], ee_ori=ee[:, 3:6],
         states=stack("plant_state"), rewards=rewards, dones=dones, init_state=result.init_state,
-        named_blocks=named_blocks(result.instance, result.colour_words),
+        named_blocks=named_blocks(result.instance, result.colour_words), forced_skills=forced,
     )
 
 
@@ -278,12 +283,14 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       action_noise: float = 0.0, grasp_offset: float = 0.0,
+                       action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
                        max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
                        block_region: list[float] | None = None, randomize: dict | None = None, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
-    recorded actions are not (:meth:`ScriptedExpert.set_task`).
+    recorded actions are not (:meth:`ScriptedExpert.set_task`). ``excursions``: that many single
+    skills executed from states along the plan and undone, their ticks marked in the Episode's
+    ``forced_skills`` (:mod:`sdp_drake.systems.excursions`).
     With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
     scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
     expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
@@ -307,7 +314,7 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         loop, colour_words = _WORKER_LOOPS[key], None
         instance = sample_instance(load_task(task), seed, block_region=block_region)
     result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
-                             skill_onset)
+                             skill_onset, excursions)
     if result is not None:
         result.colour_words = colour_words
     return None if result is None else episode_from_result(result, finished=result.finished)
@@ -338,7 +345,7 @@ def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneR
 
 def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str | None, action_noise: float,
                     grasp_offset: float, max_seconds: float | None, from_skill: str | None,
-                    skill_onset: int) -> EpisodeResult | None:
+                    skill_onset: int, excursions: int = 0) -> EpisodeResult | None:
     """The expert's rollout of ``instance`` as :func:`run_expert_episode` records it, or None
     when it is not kept; ``finished`` set on the result."""
     if from_skill is not None:
@@ -348,14 +355,15 @@ def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str 
             raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
         rows = max(1, round(max_seconds / loop.station.scenario.policy_period))
         result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                             grasp_offset=grasp_offset, stop_on_success=False,
+                             grasp_offset=grasp_offset, excursions=excursions, stop_on_success=False,
                              from_skill=(SKILL_INDEX[from_skill], skill_onset), max_rows=rows)
         kept = len(result.rows) == rows and not loop.policy.failed
         result.finished = False
         return result if kept else None
     cut_short = max_seconds is not None
     result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                         grasp_offset=grasp_offset, time_limit=max_seconds, stop_on_success=not cut_short)
+                         grasp_offset=grasp_offset, excursions=excursions, time_limit=max_seconds,
+                         stop_on_success=not cut_short)
     if cut_short:
         result.finished = False
         return None if loop.policy.failed else result

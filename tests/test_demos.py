@@ -208,6 +208,8 @@ def test_consolidate_recovers_a_linked_file(tmp_path: Path) -> None:
         ({"instruction": ""}, TypeError),
         ({"seed": 1.5}, TypeError),
         ({"states": np.zeros((4, 9), complex)}, TypeError),
+        ({"forced_skills": np.full(3, -1)}, ValueError),
+        ({"forced_skills": np.full(4, NUM_SKILLS + 1)}, ValueError),  # neither -1 nor the tick's skill
     ],
 )
 def test_episode_validation(change: dict, error: type) -> None:
@@ -215,6 +217,15 @@ def test_episode_validation(change: dict, error: type) -> None:
     fields.update(change)
     with pytest.raises(error, match="Episode"):
         Episode(**fields)
+
+
+def test_forced_skills_round_trip_and_default_to_none(tmp_path: Path) -> None:
+    ep = make_episode(1, T=5)
+    forced = np.where(np.arange(5) % 2 == 0, ep.skills, -1)
+    marked = Episode(**(vars(ep) | {"forced_skills": forced}))
+    write(tmp_path / "d.hdf5", [marked, make_episode(2, T=4)])
+    assert_episode_equal(read_episode(tmp_path / "d.hdf5", 0), marked)
+    assert read_episode(tmp_path / "d.hdf5", 1)["forced_skills"] is None
 
 
 # -- crash safety --------------------------------------------------------------------------

@@ -63,3 +63,48 @@ def test_expert_excursions_execute_their_skills_and_still_solve_the_task() -> No
     # is its skill by SKILL_DEFINITIONS, bar at most one (the arm still moving from before)
     assert len(motions) >= 10
     assert sum(m["steered"] for m in motions) >= len(motions) - 1, [m for m in motions if not m["steered"]]
+
+
+def test_excursions_are_collected_marked_and_condition_the_denoiser(tmp_path) -> None:
+    """Collected with excursions, a file marks their ticks with their skill (forced_skills); a
+    training batch conditions the denoiser on that skill and keeps it out of the router's labels."""
+    import torch
+
+    from sdp_drake.demos import read_episode
+    from sdp_drake.policy.config import make_config
+    from sdp_drake.policy.data import DemoDataset, load_episodes
+    from sdp_drake.policy.train import initial_model
+    from sdp_drake.systems.collect import collect_demos
+
+    out = tmp_path / "pick.hdf5"
+    summary = collect_demos("pick_block", 1, out, seed=3, progress=False, excursions=2)
+    assert summary.successes == 1
+    demo = read_episode(out, 0, images=False)
+    forced, skills = demo["forced_skills"], demo["skills"]
+    marked = forced >= 0
+    assert 20 <= marked.sum() <= 60  # two excursions and their ways back, each at least a chunk of 10 ticks
+    assert np.array_equal(forced[marked], skills[marked])
+
+    cfg = make_config("tiny", "sdp")
+    ds = DemoDataset(load_episodes([out], cfg), cfg)
+    on_plan = [forced[t] < 0 for _, t in ds.index]
+    index = np.flatnonzero(np.logical_not(on_plan))[:4].tolist() + [int(np.argmax(on_plan))]
+    batch = ds.batch(index)
+    assert batch["forced_skill"].tolist() == [int(forced[ds.index[i][1]]) for i in index]
+    assert (batch["skills"][:4] == -1).all() and batch["skills"][4] == skills[ds.index[index[4]][1]] >= 0
+    model = initial_model(cfg, ds._proprio[0].shape[1])
+    losses = model(batch, torch.full((5,), 0.5), torch.randn_like(batch["actions"]))
+    assert losses["skill_index"][:4].tolist() == batch["forced_skill"][:4].tolist()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--excursions", "-1"], "--excursions must be an integer >= 0"),
+    (["--excursions", "2", "--from-skill", "move up", "--max-seconds", "2"], "cannot be combined with from_skill"),
+])
+def test_collect_refuses_bad_excursions_in_one_line(tmp_path, capsys, flags, message) -> None:
+    from sdp_drake.cli import main
+
+    out = tmp_path / "x.hdf5"
+    assert main(["collect", "--task", "pick_block", "--episodes", "1", "--out", str(out), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and not out.exists()

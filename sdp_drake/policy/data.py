@@ -103,6 +103,7 @@ class Episode:
     finished: bool = True  # False: cut short (dones end in 0); chunks must not be padded
     yaw4: np.ndarray | None = None  # (T, 2 blocks) float32: (cos 4 yaw, sin 4 yaw) of cfg.model.target_yaw_columns' blocks
     named_blocks: tuple[str, ...] | None = None  # bodies the instruction names, as recorded (None: not recorded)
+    forced: np.ndarray | None = None  # (T,) int64: the skill of an expert's skill excursion, -1 elsewhere
 
 
 def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episode]:
@@ -129,9 +130,11 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
             finished = "dones" not in demo.datasets or bool(demo.datasets["dones"][-1])
             named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
             states = demo.datasets.get("states")
+            forced = demo.datasets.get("forced_skills")
             episodes.append(Episode(static, wrist, proprio, actions, skills, demo.instruction, where,
                                     _state_columns(states, model.aux_state_columns, where), finished,
-                                    block_yaw_features(_state_columns(states, model.target_yaw_columns, where)), named))
+                                    block_yaw_features(_state_columns(states, model.target_yaw_columns, where)), named,
+                                    None if forced is None else forced.astype(np.int64)))
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
@@ -288,6 +291,12 @@ class DemoDataset:
             "skills": torch.from_numpy(np.array([ep.skills[t] for ep, (_, t) in zip(eps, rows)], dtype=np.int64)),
             "instruction": [ep.instruction for ep in eps],
         }
+        forced = np.array([-1 if ep.forced is None else ep.forced[t] for ep, (_, t) in zip(eps, rows)], dtype=np.int64)
+        if (forced >= 0).any():
+            # an excursion's skill was chosen from outside, not by what the robot sees: the denoiser
+            # is conditioned on it, and the router is not taught to predict it
+            out["forced_skill"] = torch.from_numpy(forced)
+            out["skills"][forced >= 0] = -1
         if self._aux is not None:
             out["aux"] = torch.from_numpy(np.stack([self._aux[e][t] for e, t in rows]))
         if self._target is not None:

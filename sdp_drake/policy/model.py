@@ -220,7 +220,9 @@ class SdpModel(nn.Module):
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict[str, Any], sigma: torch.Tensor, noise: torch.Tensor) -> dict[str, torch.Tensor]:
         """Training losses of a batch (normalised proprio/actions) at the given sigma/noise."""
-        cond = self.encode(batch["static"], batch["wrist"], batch["proprio"], batch.get("instruction"))
+        # a skill excursion's samples condition the denoiser on the skill executed (policy/data.py)
+        cond = self.encode(batch["static"], batch["wrist"], batch["proprio"], batch.get("instruction"),
+                           batch.get("forced_skill") if self.router is not None else None)
         sm = edm_loss(lambda xi, cn: self.network(xi, cn, cond), batch["actions"], sigma, noise, self.cfg.model.sigma_data)
         out: dict[str, torch.Tensor] = {"sm": sm.mean()}
         loss = out["sm"]

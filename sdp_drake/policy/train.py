@@ -395,7 +395,7 @@ def train(
                 batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, ga)
             batch[cam] = batch[cam].to(device)
         batch["proprio"] = jitter_proprio(batch["proprio"], cfg.data.aug_proprio, ga)
-        for key in ("proprio", "actions", "skills", "aux", "target", "target_mask"):
+        for key in ("proprio", "actions", "skills", "forced_skill", "aux", "target", "target_mask"):
             if key in batch:
                 batch[key] = batch[key].to(device)
         losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
