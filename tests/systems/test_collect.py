@@ -24,7 +24,7 @@ from sdp_drake.skills import NUM_SKILLS
 from sdp_drake.systems.collect import collect_demos, episode_seed
 
 TESTS = Path(__file__).resolve().parent
-REPO = TESTS.parent
+REPO = TESTS.parents[1]
 
 
 def fake_episode(

@@ -10,7 +10,7 @@ import pytest
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.systems.skill_plan import PICK_BLOCK_PLAN, PlanStep, parse_plan, plan_schedule, run_skill_plan
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_parse_and_schedule() -> None:
