@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import re
 import types
 import typing
 from pathlib import Path
@@ -80,6 +81,9 @@ def _type_name(tp: Any) -> str:
     return "null" if tp is type(None) else getattr(tp, "__name__", str(tp))
 
 
+_FLOAT_LITERAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")
+
+
 def coerce(value: Any, tp: Any, where: str) -> Any:
     """``value`` checked against the annotation ``tp`` (int, float, bool, str, None, Optional,
     a dataclass, list / tuple / dict of those); lists become tuples where ``tp`` is a tuple. ConfigError if
@@ -108,6 +112,8 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
     elif tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str) and _FLOAT_LITERAL.fullmatch(value.strip()):
+            return float(value)  # YAML 1.1 reads 1e-4 (no dot before the exponent) as text
     elif tp is str:
         if isinstance(value, str):
             return value

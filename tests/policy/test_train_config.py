@@ -228,3 +228,16 @@ def test_every_ablation_row_trains(row: str, demo_file: Path, tmp_path: Path) ->
                  "preset=tiny", "steps=1", "data.recipe=null", f"data.files=[{demo_file}]",
                  "policy.optim.batch_size=4", "fp16_export=false", "threads=1"]) == 0
     assert load_policy(out / "policy.safetensors").cfg.variant == (ROWS[row].get("variant") or "sdp")
+
+
+@pytest.mark.parametrize("text, want", [("1e-4", 1e-4), ("3E+2", 300.0), ("-2.5e-3", -2.5e-3)])
+def test_floats_in_exponent_notation_are_numbers(text: str, want: float) -> None:
+    """YAML 1.1 (PyYAML) reads 1e-4 as text; a float field takes it as the number it spells."""
+    from sdp_drake.typed_config import ConfigError, coerce, parse_override
+
+    _, value = parse_override(f"policy.optim.lr={text}")
+    assert coerce(value, float, "lr") == want
+    with pytest.raises(ConfigError):
+        coerce("fast", float, "lr")
+    with pytest.raises(ConfigError):
+        coerce("nan", float, "lr")  # text that float() reads, but no number written out
