@@ -91,7 +91,10 @@ class Normalizer:
 
 
 @dataclass
-class Episode:
+class TrainingEpisode:
+    """A stored demonstration (``sdp_drake.demos``) as training uses it: images resized, the
+    proprioception keys joined, the auxiliary and target columns picked from ``states``."""
+
     static: np.ndarray  # (T, S, S, 3) uint8, resized
     wrist: np.ndarray
     proprio: np.ndarray  # (T, P) float32, raw
@@ -106,12 +109,12 @@ class Episode:
     forced: np.ndarray | None = None  # (T,) int64: the skill of an expert's skill excursion, -1 elsewhere
 
 
-def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episode]:
+def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[TrainingEpisode]:
     """Every demo of every file (read by ``sdp_drake.demos.read_demos``), images resized to
     ``cfg.model.image_size``."""
     model = cfg.model
     cameras = [CAMERA_FILE_KEYS[c] for c in model.cameras]
-    episodes: list[Episode] = []
+    episodes: list[TrainingEpisode] = []
     for path in map(Path, paths):
         for demo in read_demos(path, (*cameras, *model.proprio_keys)):
             where = f"{path}:{demo.key}"
@@ -131,7 +134,7 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Episod
             named = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else None
             states = demo.datasets.get("states")
             forced = demo.datasets.get("forced_skills")
-            episodes.append(Episode(static, wrist, proprio, actions, skills, demo.instruction, where,
+            episodes.append(TrainingEpisode(static, wrist, proprio, actions, skills, demo.instruction, where,
                                     _state_columns(states, model.aux_state_columns, where), finished,
                                     block_yaw_features(_state_columns(states, model.target_yaw_columns, where)), named,
                                     None if forced is None else forced.astype(np.int64)))
@@ -196,7 +199,7 @@ def instructed_targets(aux: np.ndarray, instruction: str, colours: Sequence[str]
     return target, mask
 
 
-def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 0) -> dict[str, Normalizer]:
+def fit_normalizers(episodes: Sequence[TrainingEpisode], kind: str, target_slots: int = 0) -> dict[str, Normalizer]:
     """Statistics of actions and proprioception, and of the auxiliary targets if loaded. With
     ``target_slots``, also the instructed target's: one (x, y) normaliser fitted over every
     block's positions (the aux columns, pair by pair), followed, when the episodes carry
@@ -219,7 +222,7 @@ def fit_normalizers(episodes: Sequence[Episode], kind: str, target_slots: int = 
 class DemoDataset:
     """All (episode, t) samples; :meth:`batch` gathers a batch of normalised tensors."""
 
-    def __init__(self, episodes: list[Episode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
+    def __init__(self, episodes: list[TrainingEpisode], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):
         self.cfg = cfg
         self.episodes = episodes
         slots = TARGET_SLOTS if cfg.model.target_blocks else 0
@@ -247,7 +250,7 @@ class DemoDataset:
                 self._target.append((self.normalizers["target"].normalize(target) * mask, mask))
         self.instructions = sorted({e.instruction for e in episodes})
 
-    def _sample_steps(self, episode: Episode) -> int:
+    def _sample_steps(self, episode: TrainingEpisode) -> int:
         """How many of the episode's first steps are samples (all, unless it was cut short)."""
         steps = len(episode.actions)
         return steps if episode.finished else max(0, steps - self.cfg.model.chunk_size + 1)

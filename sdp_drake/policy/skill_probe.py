@@ -28,14 +28,14 @@ import torch
 
 from sdp_drake.analysis import skill_agreement
 from sdp_drake.policy.checkpoint import load_policy
-from sdp_drake.policy.data import Episode, load_episodes
+from sdp_drake.policy.data import TrainingEpisode, load_episodes
 from sdp_drake.skills import NUM_SKILLS
 
 
-def split_frames(episodes: Sequence[Episode], stride: int, holdout: float) -> tuple[list, list]:
+def split_frames(episodes: Sequence[TrainingEpisode], stride: int, holdout: float) -> tuple[list, list]:
     """(episode, tick) pairs of labelled ticks, every ``stride``-th; the last ``holdout`` of each
     source file's episodes are the held-out set, so no held-out scene was probed in fitting."""
-    by_file: dict[str, list[Episode]] = {}
+    by_file: dict[str, list[TrainingEpisode]] = {}
     for ep in episodes:
         by_file.setdefault(ep.source.rsplit(":", 1)[0], []).append(ep)
     fit, held = [], []
@@ -86,7 +86,7 @@ def probe_accuracy(x_fit: np.ndarray, y_fit: np.ndarray, x_held: np.ndarray, y_h
 
 
 @torch.inference_mode()
-def policy_features(model, frames: Sequence[tuple[Episode, int]], batch: int = 64) -> tuple[np.ndarray, np.ndarray | None]:
+def policy_features(model, frames: Sequence[tuple[TrainingEpisode, int]], batch: int = 64) -> tuple[np.ndarray, np.ndarray | None]:
     """The mean VLM token of each frame and, where the policy routes skills, its top-1 skill."""
     pooled, chosen = [], []
     for i in range(0, len(frames), batch):
@@ -109,7 +109,7 @@ def probe_checkpoints(checkpoints: Sequence[str | Path], data: Sequence[str | Pa
     if not data:
         raise ValueError("no demonstrations to probe: pass labelled HDF5 files")
     results: dict[str, object] = {}
-    loaded: dict[tuple, list[Episode]] = {}  # the demos once per image size and observation layout
+    loaded: dict[tuple, list[TrainingEpisode]] = {}  # the demos once per image size and observation layout
     for checkpoint in map(str, checkpoints):
         model = load_policy(checkpoint).eval()
         m = model.cfg.model

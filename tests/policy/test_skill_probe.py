@@ -10,7 +10,7 @@ import torch
 from sdp_drake.cli import main
 from sdp_drake.policy import skill_probe as probe
 from sdp_drake.policy.checkpoint import load_policy
-from sdp_drake.policy.data import Episode
+from sdp_drake.policy.data import TrainingEpisode
 
 from conftest import write_demo_file
 
@@ -34,10 +34,10 @@ def test_probe_reads_a_linearly_coded_skill_and_no_more_than_chance_of_an_absent
     assert probe.probe_accuracy(noise(y_fit), y_fit, noise(y_held), y_held, classes) < bound
 
 
-def _episode(source: str, skills: list[int]) -> Episode:
+def _episode(source: str, skills: list[int]) -> TrainingEpisode:
     t = len(skills)
     image = np.zeros((t, 8, 8, 3), np.uint8)
-    return Episode(image, image, np.zeros((t, 8), np.float32), np.zeros((t, 7), np.float32),
+    return TrainingEpisode(image, image, np.zeros((t, 8), np.float32), np.zeros((t, 7), np.float32),
                    np.array(skills), "pick up the red block", source)
 
 
