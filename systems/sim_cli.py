@@ -46,7 +46,7 @@ def _run(args: argparse.Namespace) -> int:
     from pydrake.geometry import Meshcat
 
     from sdp_drake.analysis import plot_skill_timeline
-    from sdp_drake.provenance import provenance
+    from sdp_drake.provenance import project_relative, provenance
     from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
     from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
     from sdp_drake.systems.sdp_policy import sdp_policy_factory
@@ -97,7 +97,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = {"instruction": args.instruction, "task": spec.name, "success": result.success,
                "matched": None if matched is None else "phrasing" if closest is None else "meaning",
                "similarity": None if closest is None else round(closest.similarity, 4),
-               "duration_s": result.duration, "checkpoint": str(checkpoint), "seed": args.seed,
+               "duration_s": result.duration, "checkpoint": project_relative(checkpoint), "seed": args.seed,
                "execute_steps": executed_steps(scenario), "denoise_steps": args.denoise_steps,
                "sigma_range": args.sigma_range,
                "skills": [{"skill": SKILLS[s] if s >= 0 else None, "start_s": a, "end_s": b + period}
