@@ -17,7 +17,7 @@ from sdp_drake.demos import data_attrs, num_demos, parts_dir, read_episode
 from sdp_drake.systems.tasks import task_names
 
 REPO = Path(__file__).resolve().parent.parent
-FAKE = "tests.test_collect:fake_episode"
+FAKE = "tests.systems.test_collect:fake_episode"
 
 
 def _recipe(tmp_path: Path, text: str) -> Path:

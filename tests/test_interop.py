@@ -181,7 +181,7 @@ READ_ROBOMIMIC = """\
 def test_robomimic_reads_a_collected_file(tmp_path: Path) -> None:
     path = tmp_path / "demos.hdf5"
     assert cli.main(["collect", "--task", "fake", "--episodes", "3", "--out", str(path), "--seed", "4",
-                     "--run-episode", "tests.test_collect:fake_episode", "--no-progress"]) == 0
+                     "--run-episode", "tests.systems.test_collect:fake_episode", "--no-progress"]) == 0
     got = in_interop(READ_ROBOMIMIC, str(path), "fake")
     episodes = [read_episode(path, i) for i in range(3)]
     assert got["gym"] and got["env_name"] == "sdp_drake/Station-v0" and got["env_kwargs"] == {"task": "fake"}
