@@ -58,9 +58,9 @@ def episode_seed(seed: int, index: int) -> int:
 def check_excursions(excursions: int, from_skill: str | None) -> int:
     """``excursions`` if valid: an integer >= 0, not with a mid-task scene (whose rows start at a
     skill's onset, not at the tick the expert counts excursions from)."""
-    if isinstance(excursions, bool) or not isinstance(excursions, int) or excursions < 0:
-        raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
-    if excursions and from_skill is not None:
+    from sdp_drake.systems.expert import check_excursion_count
+
+    if check_excursion_count(excursions) and from_skill is not None:
         raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
     return excursions
 

@@ -10,7 +10,6 @@ next ``k`` waypoints of that stream, so the expert's chunks look exactly like a 
 from __future__ import annotations
 
 import math
-import zlib
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -24,7 +23,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from sdp_drake.actions import GRIPPER_MAX_OPENING, R_DOWN, pose_to_action
 from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX, SKILLS
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
-from sdp_drake.systems.tasks import BLOCK_SIZE, TaskInstance, WorldView, yaw_mod_90
+from sdp_drake.systems.tasks import BLOCK_SIZE, TaskInstance, WorldView, task_rng, yaw_mod_90
 
 # Nominal speeds (per second) of the skills; well inside the arm's limits.
 LINEAR_SPEED = {"translate": 0.15, "move up": 0.08, "move down": 0.08}
@@ -292,6 +291,13 @@ def plan_skills(expert: str) -> list[str]:
     return seen
 
 
+def check_excursion_count(excursions: int) -> int:
+    """``excursions`` if it is an integer >= 0 (not a bool): skill excursions per episode."""
+    if isinstance(excursions, bool) or not isinstance(excursions, int) or excursions < 0:
+        raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
+    return excursions
+
+
 class ScriptedExpert(ChunkedPolicySystem):
     """The expert as a policy-shaped LeafSystem (ports: :mod:`sdp_drake.systems.policy_system`),
     plus the privileged ``plant_state`` input. Set the episode with :meth:`set_task`."""
@@ -316,7 +322,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         self.action_noise = 0.0
         self.grasp_offset = 0.0
         self.excursions = 0
-        self.excursion_ticks: dict[int, int] = {}
+        self.excursion_ticks: dict[int, int] = {}  # policy tick -> the excursion segment its action is of
         self._rng = np.random.default_rng(0)
         self._offset = np.zeros(3)
         self._holding = False   # the last chunk held a grasp offset
@@ -329,8 +335,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         ``excursions``: that many single skills inserted into the plan, each executed from where
         the arm is and undone (:mod:`sdp_drake.systems.excursions`); their ticks are
         :attr:`excursion_ticks`."""
-        if not (isinstance(excursions, int) and excursions >= 0):
-            raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
+        check_excursion_count(excursions)
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
         for name, value in (("action_noise", action_noise), ("grasp_offset", grasp_offset)):
@@ -348,11 +353,9 @@ class ScriptedExpert(ChunkedPolicySystem):
         if self.excursions:
             from sdp_drake.systems.excursions import with_excursions
 
-            # the task is in the stream: the tasks' instances of one evaluation seed share their seed
-            task_key = zlib.crc32(self._instance.spec.name.encode())
-            rng = np.random.default_rng(np.random.SeedSequence([self._instance.seed, task_key, 0xE5C]))
+            rng = task_rng(self._instance.seed, self._instance.spec.name, 0xE5C)
             self._segments = with_excursions(self._segments, self.excursions, rng)
-        self.excursion_ticks: dict[int, int] = {}  # policy tick -> the excursion segment its action is of
+        self.excursion_ticks = {}
         self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0
         self._last = self._measured_waypoint(self._world(context))
         self._rng = np.random.default_rng([self._instance.seed, 1])

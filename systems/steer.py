@@ -16,7 +16,6 @@ staying closed, open and staying open) counts: the motion is what the skill asks
 from __future__ import annotations
 
 import math
-import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -281,7 +280,9 @@ def steer_times(rng: np.random.Generator, duration: float, k: int, period: float
 def steer_rng(task: str, instance_seed: int) -> np.random.Generator:
     """The stream that draws an episode's fork moments: the task's name is in it, so tasks whose
     instances share a seed are not forked at the same fractions of their episodes."""
-    return np.random.default_rng(np.random.SeedSequence([instance_seed, zlib.crc32(task.encode()), 0x57EE]))
+    from sdp_drake.systems.tasks import task_rng
+
+    return task_rng(instance_seed, task, 0x57EE)
 
 
 def run_steer_job(spec, task: str, seed: int, index: int, k: int) -> dict:

@@ -8,6 +8,7 @@ into a plant context; :func:`check_success` evaluates the task's predicate.
 
 
 import math
+import zlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -191,6 +192,12 @@ def match_instruction_by_meaning(text: str, blocks: list[str] | None = None,
             best = MeaningMatch(spec, {r: colours[c] for r, c in roles.items()}, choices, score,
                                 ps[max(range(len(ps)), key=own.__getitem__)])
     return best
+
+
+def task_rng(seed: int, task: str, stream: int) -> np.random.Generator:
+    """A random stream of an instance seed and its task's name: the protocol's tasks share their
+    instance seeds, so a draw keyed by the seed alone would fall alike in every task."""
+    return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(task.encode()), stream]))
 
 
 def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
