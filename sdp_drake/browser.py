@@ -2,11 +2,11 @@
 evaluated in a page as it runs (e.g. a page playing a video).
 
 Standard library only, so notebooks, benchmarks and tests can use it without Drake or torch.
-A Meshcat recording (``Meshcat.StaticHtml()``) is self-contained: it loads without a network
-and plays its animation on load. Chromium's ``--virtual-time-budget`` lets the page's clock
-(timers, ``requestAnimationFrame``, so the animation) run that many milliseconds of virtual
-time before the screenshot, as fast as the machine allows, so a screenshot shows the animation
-at a chosen moment instead of whenever a real-time wait happened to end.
+Chromium is driven over its DevTools pipe, in real time: a page is opened, a script puts it in
+the state to show (a Meshcat recording (``Meshcat.StaticHtml()``, self-contained, no network)
+paused at a chosen time of its animation), and the screenshot is taken after it has drawn, so
+the picture does not depend on how fast the machine is. (``--virtual-time-budget`` screenshots
+were tried first: on a loaded 2-core machine Chromium sometimes never returned, twice in a row.)
 
 WebGL is drawn in software (SwiftShader through ANGLE), so no GPU or display is needed.
 """
@@ -25,7 +25,7 @@ import signal
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -71,46 +71,54 @@ def find_chromium() -> str | None:
     return None
 
 
-def screenshot_html(html: Path, png: Path, *, width: int = 800, height: int = 600,
-                    virtual_time_ms: int = 5000, timeout_s: float = 60.0,
-                    user_data_dir: Path | None = None, chromium: str | None = None) -> None:
-    """Open ``html`` in headless Chromium and write a ``width`` x ``height`` PNG screenshot.
+def screenshot_page(html: Path, shots: Mapping[Path, str], *, ready: str, width: int = 800,
+                    height: int = 600, timeout_s: float = 60.0, user_data_dir: Path | None = None,
+                    chromium: str | None = None) -> None:
+    """Open ``html`` in headless Chromium, in real time, wait until the JavaScript ``ready`` is
+    truthy, then for each ``png -> script`` of ``shots`` in order: run ``script`` (awaited when
+    it gives a promise), let the page draw two frames and write a ``width`` x ``height`` PNG.
 
-    The screenshot is taken after ``virtual_time_ms`` milliseconds of the page's virtual time
-    (must be > 0: Chromium waits forever on a zero budget). ``user_data_dir`` is Chromium's
-    profile folder (default: a fresh temporary one, removed afterwards), so runs never share
-    state; ``chromium`` the binary (default: :func:`find_chromium`).
+    The scripts put the page in the state to show (e.g. :func:`meshcat_seek` stops a Meshcat
+    recording at a chosen time), so what is drawn does not depend on how fast the machine is.
+    ``user_data_dir`` is Chromium's profile folder (default: a fresh temporary one); ``chromium``
+    the binary (default: :func:`find_chromium`).
 
-    Raises FileNotFoundError when no Chromium is found or ``html`` does not exist, and
-    RuntimeError when Chromium fails, runs past ``timeout_s`` (its whole process group is
-    then killed) or writes no PNG; the message carries the end of Chromium's output.
+    Raises FileNotFoundError when no Chromium is found or ``html`` does not exist, TimeoutError
+    when ``ready`` is still falsy or a step has not finished after ``timeout_s`` in all, and
+    RuntimeError when a script throws or Chromium fails (with the end of its output).
     """
-    html, png = Path(html).resolve(), Path(png).resolve()
+    html = Path(html).resolve()
     if not html.is_file():
         raise FileNotFoundError(f"no HTML file at {html}")
-    if virtual_time_ms <= 0:
-        raise ValueError(f"virtual_time_ms must be > 0, not {virtual_time_ms}")
-    binary = _chromium_binary(chromium)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    png.unlink(missing_ok=True)
-    with tempfile.TemporaryDirectory(prefix="sdp-chromium-") as tmp:
-        profile = Path(user_data_dir) if user_data_dir is not None else Path(tmp)
-        profile.mkdir(parents=True, exist_ok=True)
-        cmd = [binary, *HEADLESS_FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}",
-               f"--virtual-time-budget={int(virtual_time_ms)}", f"--screenshot={png}", html.as_uri()]
-        # A session of its own, so a timeout kills the renderer and GPU processes too.
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                errors="replace", start_new_session=True)
-        try:
-            output, _ = proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            output, _ = proc.communicate()
-            raise RuntimeError(f"chromium ran past {timeout_s:g} s on {html}:\n{_tail(output)}") from None
-    if proc.returncode != 0:
-        raise RuntimeError(f"chromium exited with {proc.returncode} on {html}:\n{_tail(output)}")
-    if not png.is_file() or png.stat().st_size == 0:
-        raise RuntimeError(f"chromium wrote no screenshot of {html}:\n{_tail(output)}")
+    with _devtools(html, _chromium_binary(chromium), user_data_dir, time.monotonic() + timeout_s,
+                   (f"--window-size={width},{height}",)) as devtools:
+        session = _page_session(devtools)
+        devtools.call("Emulation.setDeviceMetricsOverride", session, width=width, height=height,
+                      deviceScaleFactor=1, mobile=False)
+        _wait_truthy(devtools, session, ready, 0.2, html)
+        for png, script in shots.items():
+            _evaluate(devtools, session, f"(async () => {{ await ({script}); {_TWO_FRAMES} }})()")
+            data = devtools.call("Page.captureScreenshot", session, format="png")["data"]
+            png = Path(png)
+            png.parent.mkdir(parents=True, exist_ok=True)
+            png.write_bytes(base64.b64decode(data))
+
+
+# Two animation frames: whatever the last script changed has been drawn.
+_TWO_FRAMES = "for (let i = 0; i < 2; i++) await new Promise(r => requestAnimationFrame(r));"
+
+# A Meshcat recording (``Meshcat.StaticHtml()``) is ready once its animation is loaded: the
+# animation is the second-last of its commands, the camera target the last, one frame later.
+MESHCAT_READY = ("typeof viewer !== 'undefined' && viewer.animator.duration > 0 && "
+                 "document.readyState === 'complete'")
+
+
+def meshcat_seek(seconds: float | None) -> str:
+    """A script for :func:`screenshot_page`: the Meshcat recording paused at ``seconds`` of its
+    animation (None: at its end), and two frames drawn so the last camera command has landed."""
+    at = "viewer.animator.duration" if seconds is None else f"{float(seconds)!r}"
+    return (f"(async () => {{ {_TWO_FRAMES} viewer.animator.pause(); viewer.animator.seek({at}); "
+            f"viewer.set_dirty(); }})()")
 
 
 def evaluate_until(html: Path, expression: str, *, timeout_s: float = 60.0, poll_s: float = 0.2,
@@ -128,19 +136,38 @@ def evaluate_until(html: Path, expression: str, *, timeout_s: float = 60.0, poll
     if not html.is_file():
         raise FileNotFoundError(f"no HTML file at {html}")
     with _devtools(html, _chromium_binary(chromium), user_data_dir, time.monotonic() + timeout_s) as devtools:
-        page = None
-        while page is None:  # the tab opened on the command line appears shortly after start
-            page = next((t["targetId"] for t in devtools.call("Target.getTargets")["targetInfos"]
-                         if t["type"] == "page"), None)
-        session = devtools.call("Target.attachToTarget", targetId=page, flatten=True)["sessionId"]
-        while True:
-            reply = devtools.call("Runtime.evaluate", session, expression=expression, returnByValue=True)
-            value = reply["result"].get("value")  # an exception (e.g. the page still loading): no value
-            if value:
-                return value
-            if time.monotonic() + poll_s > devtools.deadline:
-                raise TimeoutError(f"{expression!r} still {value!r} after {timeout_s:g} s on {html}")
-            time.sleep(poll_s)
+        return _wait_truthy(devtools, _page_session(devtools), expression, poll_s, html)
+
+
+def _page_session(devtools: _DevTools) -> str:
+    """A DevTools session on the tab opened on the command line (it appears shortly after start)."""
+    while True:
+        page = next((t["targetId"] for t in devtools.call("Target.getTargets")["targetInfos"]
+                     if t["type"] == "page"), None)
+        if page is not None:
+            return devtools.call("Target.attachToTarget", targetId=page, flatten=True)["sessionId"]
+        time.sleep(0.05)
+
+
+def _wait_truthy(devtools: _DevTools, session: str, expression: str, poll_s: float, html: Path) -> Any:
+    """The value of ``expression`` once it is truthy, polled every ``poll_s`` seconds."""
+    while True:
+        reply = devtools.call("Runtime.evaluate", session, expression=expression, returnByValue=True)
+        value = reply["result"].get("value")  # an exception (e.g. the page still loading): no value
+        if value:
+            return value
+        if time.monotonic() + poll_s > devtools.deadline:
+            raise TimeoutError(f"{expression!r} still {value!r} on {html}")
+        time.sleep(poll_s)
+
+
+def _evaluate(devtools: _DevTools, session: str, expression: str) -> Any:
+    """The value of ``expression``, its promise awaited; RuntimeError when it throws."""
+    reply = devtools.call("Runtime.evaluate", session, expression=expression, returnByValue=True,
+                          awaitPromise=True)
+    if "exceptionDetails" in reply:
+        raise RuntimeError(f"{expression!r} threw: {reply['exceptionDetails'].get('exception', {}).get('description')}")
+    return reply["result"].get("value")
 
 
 class _DevTools:
@@ -177,7 +204,8 @@ class _DevTools:
 
 
 @contextlib.contextmanager
-def _devtools(html: Path, binary: str, user_data_dir: Path | None, deadline: float) -> Iterator[_DevTools]:
+def _devtools(html: Path, binary: str, user_data_dir: Path | None, deadline: float,
+              flags: tuple[str, ...] = ()) -> Iterator[_DevTools]:
     """Headless Chromium on ``html`` with its DevTools pipe open; closed and ended on exit (a
     RuntimeError raised inside carries the end of Chromium's output)."""
     # The child's ends first go to fds >= 10, so that moving them to 3 and 4 overwrites neither
@@ -192,7 +220,7 @@ def _devtools(html: Path, binary: str, user_data_dir: Path | None, deadline: flo
         profile.mkdir(parents=True, exist_ok=True)
         # A session of its own, so that a kill reaches the renderer and GPU processes too.
         proc = subprocess.Popen(["bash", "-c", move, binary, *HEADLESS_FLAGS, f"--user-data-dir={profile}",
-                                 "--remote-debugging-pipe", html.as_uri()],
+                                 *flags, "--remote-debugging-pipe", html.as_uri()],
                                 stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                 pass_fds=(cmd_r, out_w), start_new_session=True)
         os.close(cmd_r)

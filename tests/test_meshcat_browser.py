@@ -2,14 +2,14 @@
 the canvas, in its own colour) and the recorded animation advances.
 
 The recording is a few simulated seconds of the scripted expert opening the drawer, written by
-``run_episode(..., meshcat_html=...)`` (Drake's self-contained ``Meshcat.StaticHtml()``). It
-plays once on load and then holds its last frame, and Chromium's ``--virtual-time-budget``
-decides how far it has played when the screenshot is taken, so:
+``run_episode(..., meshcat_html=...)`` (Drake's self-contained ``Meshcat.StaticHtml()``). It is
+opened once in headless Chromium and paused at chosen times of its animation
+(``browser.meshcat_seek``), so:
 
-* an early screenshot (300 ms of virtual time) shows the arm near its start pose,
-* a late one (8 s, past the end of the 3 s animation) shows its final pose, and
-* a second late one is the control: it must be (nearly) identical to the first, so the
-  difference between early and late is the arm moving, not rendering noise.
+* an early screenshot (0.3 s) shows the arm near its start pose,
+* a late one (the end of the 3 s animation) shows its final pose, and
+* the same two moments again are the control: each must be (nearly) identical to the first,
+  so the difference between early and late is the arm moving, not rendering noise.
 
 What counts as "the arm": pixels whose colour is nearest to the URDF's ``ur_blue`` material
 (the UR5e's blue joint housings and forearm) among every material in the scene, and within
@@ -47,18 +47,18 @@ import cv2
 import numpy as np
 import pytest
 
-from sdp_drake.browser import find_chromium, screenshot_html
+from sdp_drake.browser import MESHCAT_READY, find_chromium, meshcat_seek, screenshot_page
 from sdp_drake.models import ARM_URDF, MODELS_DIR
 from sdp_drake.systems.station import MESHCAT_CAMERA
 
 WIDTH, HEIGHT = 800, 600
-EARLY_MS, LATE_MS = 300, 8000   # virtual time before each screenshot; the animation lasts 3 s
+EARLY_S = 0.3                   # the early screenshot's time in the animation; the late one is its end
 RECORDING_S = 3.0               # simulated seconds: the expert translates towards the drawer from t=0
 MATCH_DEG = 8.0                 # a pixel is arm-blue within this angle of ur_blue (half the gap to the blue block)
-MIN_ARM_PX = 300                # arm-blue pixels each screenshot must show (measured: ~1840 early, 1045 late)
-MIN_MOVED_PX = 300              # arm-blue pixels that must differ between early and late (measured: ~2130)
+MIN_ARM_PX = 300                # arm-blue pixels each screenshot must show (measured: 1982 early, 1045 late)
+MIN_MOVED_PX = 300              # arm-blue pixels that must differ between early and late (measured: 2139)
 MAX_CONTROL_PX = 20             # pixels two late screenshots may differ by (measured: 0)
-FRAMING_GAIN = 2.0              # framed / default-view arm-blue pixels, at least (measured: 1838 / 477 = 3.9)
+FRAMING_GAIN = 2.0              # framed / default-view arm-blue pixels, at least (measured: 1982 / 486 = 4.1)
 # One command of a Meshcat recording: msgpack bytes in a data URL, handed to the viewer.
 COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)\s*'
                      r'\.then\(res => res\.arrayBuffer\(\)\)\s*'
@@ -156,27 +156,19 @@ def _msgpack_floats(values) -> bytes:
     return bytes([0x90 | len(values)]) + b"".join(b"\xcb" + struct.pack(">d", v) for v in values)
 
 
-def _shot(html: Path, png: Path, ms: int, profile: Path, chromium: str) -> np.ndarray:
-    # Chromium hung past the timeout once in four full-suite runs here (nothing else running;
-    # the same file rendered in seconds right after), so a hang gets one retry in a fresh
-    # profile. A page that renders wrongly still fails the assertions below.
-    for attempt in range(2):
-        try:
-            screenshot_html(html, png, width=WIDTH, height=HEIGHT, virtual_time_ms=ms, timeout_s=90,
-                            user_data_dir=profile.with_name(f"{profile.name}_{attempt}"), chromium=chromium)
-            break
-        except RuntimeError as exc:
-            if attempt or "ran past" not in str(exc):
-                raise
-    return _read_rgb(png)
+def _shots(html: Path, times: dict[str, float | None], out: Path, chromium: str) -> dict[str, np.ndarray]:
+    """Screenshots of the recording paused at each of ``times`` (seconds; None: its end), in order."""
+    pngs = {name: out / f"{name}.png" for name in times}
+    screenshot_page(html, {pngs[name]: meshcat_seek(t) for name, t in times.items()}, ready=MESHCAT_READY,
+                    width=WIDTH, height=HEIGHT, timeout_s=120, user_data_dir=out / "profile", chromium=chromium)
+    return {name: _read_rgb(png) for name, png in pngs.items()}
 
 
 @pytest.fixture(scope="module")
 def shots(chromium, recording, tmp_path_factory) -> dict[str, np.ndarray]:
-    """The recording at EARLY_MS and twice at LATE_MS, each in its own Chromium profile."""
-    out = tmp_path_factory.mktemp("shots")
-    return {name: _shot(recording, out / f"{name}.png", ms, out / f"profile_{name}", chromium)
-            for name, ms in (("early", EARLY_MS), ("late", LATE_MS), ("late_again", LATE_MS))}
+    """The recording paused early, at its end, back early and at its end again: the control."""
+    times = {"early": EARLY_S, "late": None, "early_again": EARLY_S, "late_again": None}
+    return _shots(recording, times, tmp_path_factory.mktemp("shots"), chromium)
 
 
 def test_ur_blue_is_the_arms_own_colour():
@@ -200,12 +192,13 @@ def test_the_scene_and_the_arm_are_drawn(shots):
 
 def test_the_animation_advances(shots):
     early, late, again = (shots[k] for k in ("early", "late", "late_again"))
-    control = _changed(late, again)
-    assert control <= MAX_CONTROL_PX, f"two screenshots of the final frame differ in {control} pixels"
+    for a, b in ((early, shots["early_again"]), (late, again)):
+        control = _changed(a, b)
+        assert control <= MAX_CONTROL_PX, f"two screenshots of the same moment differ in {control} pixels"
     moved = int((_arm_mask(early) ^ _arm_mask(late)).sum())
     changed = _changed(early, late)
     assert moved >= MIN_MOVED_PX and changed >= 5 * MIN_MOVED_PX, (
-        f"the arm did not move between {EARLY_MS} and {LATE_MS} ms: {moved} arm-blue pixels and "
+        f"the arm did not move between {EARLY_S} s and the end: {moved} arm-blue pixels and "
         f"{changed} pixels in all changed (control: {control})")
 
 
@@ -226,7 +219,7 @@ def test_the_view_is_framed_on_the_arm(chromium, recording, shots, tmp_path):
     assert len(default_view) < len(text)
     control = tmp_path / "default_view.html"
     control.write_text(default_view)
-    image = _shot(control, tmp_path / "default_view.png", EARLY_MS, tmp_path / "profile", chromium)
+    image = _shots(control, {"default_view": EARLY_S}, tmp_path, chromium)["default_view"]
     framed, default = int(_arm_mask(shots["early"]).sum()), int(_arm_mask(image).sum())
     assert default >= 50, f"the default view shows no arm ({default} arm-blue pixels)"
     assert framed >= FRAMING_GAIN * default, f"{framed} arm-blue pixels framed, {default} in the default view"
