@@ -62,6 +62,10 @@ class CameraConfig:
     height: int = 128
     fov_y_deg: float = 60.0
     depth: bool = True
+    # Hold the depth image at the policy rate like the RGB: rendered every tick, read or not.
+    # False: rendered only when something reads the port, from the state at that moment
+    # (no policy here reads depth, and its render costs as much as the RGB's: docs/decisions.md).
+    sample_depth: bool = False
     near: float = 0.02
     far: float = 3.0
 

@@ -9,9 +9,9 @@ port                      kind    meaning
 ``action_chunk``          input   7k vector, the chunk of TCP targets (``sdp_drake.actions``)
 ``chunk_id``              input   1-vector, incremented by the producer for every new chunk
 ``static_rgb``            output  ImageRgba8U of the static camera, sampled at the policy rate
-``static_depth``          output  ImageDepth32F of the static camera (if ``depth``)
+``static_depth``          output  ImageDepth32F of the static camera (if ``depth``; see below)
 ``wrist_rgb``             output  ImageRgba8U of the wrist camera
-``wrist_depth``           output  ImageDepth32F of the wrist camera (if ``depth``)
+``wrist_depth``           output  ImageDepth32F of the wrist camera (if ``depth``; see below)
 ``proprioception``        output  8-vector: 6 arm joint angles (rad), left and right finger (m)
 ``arm_state``             output  16-vector: the 8 positions above, then their velocities
 ``gripper_state``         output  2-vector: opening (m, left + right finger) and its rate (m/s)
@@ -23,7 +23,9 @@ port                      kind    meaning
 
 Cameras sample (and so render) only at the policy rate, never at the plant rate; they sample at
 ``t = n * policy_period`` and policy-shaped systems update just after, at
-``n * policy_period + POLICY_OFFSET``, so that they see the frame of the current tick.
+``n * policy_period + POLICY_OFFSET``, so that they see the frame of the current tick. Depth
+images are rendered only when read, from the state of that moment, unless a camera's
+``sample_depth`` holds them at the policy rate like the RGB (rendered every tick, read or not).
 """
 
 from __future__ import annotations
@@ -129,14 +131,17 @@ def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: Sce
                    DepthRenderCamera(core, DepthRange(cam.near * 1.01, cam.far * 0.99))),
     )
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    ports = {}
-    images = [("rgb", sensor.color_image_output_port(), ImageRgba8U(cam.width, cam.height))]
-    if cam.depth:
-        images.append(("depth", sensor.depth_image_32F_output_port(), ImageDepth32F(cam.width, cam.height)))
-    for kind, port, model in images:
+
+    def held(kind: str, port, model) -> object:
         hold = builder.AddNamedSystem(f"{cam.name}_{kind}_hold", ZeroOrderHold(period, AbstractValue.Make(model)))
         builder.Connect(port, hold.get_input_port())
-        ports[f"{cam.name}_{kind}"] = hold.get_output_port()
+        return hold.get_output_port()
+
+    ports = {f"{cam.name}_rgb": held("rgb", sensor.color_image_output_port(), ImageRgba8U(cam.width, cam.height))}
+    if cam.depth:  # a hold renders at every tick, read or not; the bare port only when read
+        depth = sensor.depth_image_32F_output_port()
+        ports[f"{cam.name}_depth"] = (held("depth", depth, ImageDepth32F(cam.width, cam.height))
+                                      if cam.sample_depth else depth)
     return ports
 
 

@@ -76,6 +76,43 @@ def test_static_camera_sees_the_scene(station):
     assert 0.3 < np.median(finite) < 1.5  # metres from a camera ~0.8 m from the table
 
 
+def _with_sampled_depth(sample: bool):
+    scenario = load_scenario()
+    for cam in scenario.cameras:
+        cam.sample_depth = sample
+    return scenario
+
+
+def test_depth_rendered_on_read_leaves_what_policies_see_unchanged():
+    """A depth image held every tick (``sample_depth``) or rendered only when read: the expert's
+    episode, its RGB frames and plant states, is bit for bit the same; read at a tick, the
+    unheld depth is the held one (the world at rest at t = 0)."""
+    from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
+
+    instance = sample_instance(load_task("pick_block"), seed=0)
+    runs = {}
+    for sample in (True, False):
+        loop = build_closed_loop(_with_sampled_depth(sample), expert_factory)
+        assert loop.station.diagram.HasSubsystemNamed("static_depth_hold") == sample
+        runs[sample] = run_episode(loop, instance, time_limit=1.0).rows
+        ctx = loop.diagram.CreateDefaultContext()
+        set_initial_state(loop.station.plant, loop.station.plant.GetMyMutableContextFromRoot(ctx), instance,
+                          np.asarray(loop.station.scenario.home_q))
+        if sample:  # the hold's state is its sample: take it at t = 0, as the first tick does
+            hold = loop.station.diagram.GetSubsystemByName("static_depth_hold")
+            camera = loop.station.diagram.GetSubsystemByName("static_camera")
+            value = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(ctx))
+            hold.GetMyMutableContextFromRoot(ctx).SetAbstractState(0, value)
+        runs[f"depth_{sample}"] = _image(loop.station, loop.station.diagram.GetMyContextFromRoot(ctx), "static_depth")
+    held, lazy = runs[True], runs[False]
+    assert len(held) == len(lazy) == 10
+    for a, b in zip(held, lazy):
+        for key in ("static_rgb", "wrist_rgb", "plant_state", "action"):
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    np.testing.assert_array_equal(runs["depth_True"], runs["depth_False"])
+    assert np.isfinite(runs["depth_False"]).mean() > 0.5  # the table, 0.68 of the view: a real depth image
+
+
 def test_proprioception_and_ee_pose_agree_with_pinocchio(station):
     d, plant = station.diagram, station.plant
     ctx = d.CreateDefaultContext()
