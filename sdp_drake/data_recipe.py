@@ -220,11 +220,13 @@ def job_state(job: CollectJob, out: Path) -> str:
 
 
 def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: bool = True,
-               run_episode: Any = None) -> list[dict[str, Any]]:
+               run_episode: Any = None, ray_address: str | None = None) -> list[dict[str, Any]]:
     """Collect every job of ``recipe`` not yet done into ``out`` (with ``run_episode``, default
-    the scripted expert: see ``collect_demos``); returns one summary per job."""
+    the scripted expert, and ``ray_address``: see ``collect_demos``); returns one summary per job."""
+    from sdp_drake.parallel import check_workers, ray_session
     from sdp_drake.systems.collect import collect_demos
 
+    check_workers(workers, ray_address)
     out = Path(out)
     states = [job_state(job, out) for job in recipe.jobs]  # every mismatch refused before any work
     out.mkdir(parents=True, exist_ok=True)
@@ -232,21 +234,22 @@ def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: 
         {"recipe": recipe.path.as_posix(), "description": recipe.description,
          "jobs": [_job_dict(j) for j in recipe.jobs]}, sort_keys=False))
     summaries = []
-    for job, state in zip(recipe.jobs, states):
-        target = out / job.path
-        if state == "done":
-            summaries.append({"file": str(job.path), "skipped": True})
-            continue
-        if state == "interrupted":
-            target.unlink(missing_ok=True)
-            shutil.rmtree(parts_dir(target))
-        target.parent.mkdir(parents=True, exist_ok=True)
-        start = time.perf_counter()
-        summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
-                                run_episode=run_episode, **job.collect_kwargs())
-        print(f"{job.path}: {summary.line()}", flush=True)
-        summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
-                          "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})
+    with ray_session(ray_address, workers):  # one Ray instance (or connection) for every file
+        for job, state in zip(recipe.jobs, states):
+            target = out / job.path
+            if state == "done":
+                summaries.append({"file": str(job.path), "skipped": True})
+                continue
+            if state == "interrupted":
+                target.unlink(missing_ok=True)
+                shutil.rmtree(parts_dir(target))
+            target.parent.mkdir(parents=True, exist_ok=True)
+            start = time.perf_counter()
+            summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
+                                    run_episode=run_episode, ray_address=ray_address, **job.collect_kwargs())
+            print(f"{job.path}: {summary.line()}", flush=True)
+            summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
+                              "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})
     return summaries
 
 

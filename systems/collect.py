@@ -3,7 +3,8 @@
 Episode ``i`` of a run with seed ``s`` always uses the seed :func:`episode_seed` ``(s, i)``
 and successful episodes are written in episode-index order, so a seed gives the same file
 (the same arrays) whatever the number of workers. With ``workers > 1`` the attempts run in a
-``spawn`` multiprocessing pool; the episode function builds its own simulation inside the
+``spawn`` multiprocessing pool, and with ``ray_address`` on Ray actors, locally or on a cluster
+(:mod:`sdp_drake.parallel`); the episode function builds its own simulation inside the
 worker, since Drake diagrams do not pickle.
 
 The file is written by :class:`sdp_drake.demos.DemoWriter`: killed at any moment, it still
@@ -16,15 +17,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
-import multiprocessing
-import os
 import pickle
-import signal
 import sys
-import threading
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,10 +32,11 @@ from tqdm import tqdm
 
 from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir
 from sdp_drake.gym import ENV_ID
+from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import SKILL_INDEX, SKILLS
 
 RunEpisode = Callable[..., Any]
-"""``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle when ``workers > 1``."""
+"""``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle to run in worker processes."""
 
 DEFAULT_RUN_EPISODE = "sdp_drake.systems.rollout:run_expert_episode"
 ROBOMIMIC_GYM_TYPE = 2  # robomimic's EnvType.GYM_TYPE (robomimic.envs.env_base)
@@ -128,20 +126,6 @@ def _run_attempt(job: tuple[RunEpisode, str, int, int, dict[str, Any]]) -> _Atte
         return _Attempt(index, None, traceback.format_exc())
 
 
-def _worker_init(parent_pid: int) -> None:
-    # Ctrl-C reaches the whole process group: the parent handles it and terminates the pool.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    # If the parent is killed (SIGKILL: no chance to terminate the pool), a worker would only
-    # notice when it returns its episode, which may be minutes away: exit once orphaned.
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="orphan-watch", daemon=True).start()
-
-
 @dataclass
 class CollectSummary:
     task: str
@@ -172,20 +156,6 @@ class CollectSummary:
         )
 
 
-def _attempts(
-    jobs: list[tuple[RunEpisode, str, int, int, dict[str, Any]]], workers: int
-) -> Iterator[_Attempt]:
-    """Attempts in completion order (any order when pooled)."""
-    if workers == 1:
-        for job in jobs:
-            yield _run_attempt(job)
-        return
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(os.getpid(),)) as pool:
-        # terminate() on exit: on Ctrl-C the workers are killed rather than waited for.
-        yield from pool.imap_unordered(_run_attempt, jobs, chunksize=1)
-
-
 def collect_demos(
     task: str,
     episodes: int,
@@ -204,6 +174,7 @@ def collect_demos(
     block_region: list[float] | None = None,
     randomize: dict[str, Any] | None = None,
     excursions: int = 0,
+    ray_address: str | None = None,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -220,12 +191,13 @@ def collect_demos(
     ``randomize`` (only when given: the fields of ``SceneRandomization``) as ``randomize=``: each
     episode's scene drawn from its seed (systems/randomize.py); ``excursions`` (> 0 only) as
     ``excursions=``: single skills the expert executes from states along its plan
-    (systems/excursions.py). ``out`` must not exist; its folder must.
+    (systems/excursions.py). ``ray_address`` (``"local"``, ``"auto"``, ``"HOST:6379"``,
+    ``"ray://HOST:10001"``) runs the attempts on ``workers`` Ray actors instead of a local pool
+    (:func:`sdp_drake.parallel.run_unordered`): the same file. ``out`` must not exist; its folder must.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    check_workers(workers, ray_address)
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
     if not action_noise >= 0.0:
@@ -245,12 +217,12 @@ def collect_demos(
     region = None if block_region is None else check_block_region(block_region)
     out = Path(out)
     fn = _default_run_episode if run_episode is None else run_episode
-    if workers > 1:
+    if workers > 1 or ray_address is not None:
         try:
             pickle.dumps(fn)
         except Exception as exc:  # a lambda or closure: fails late and obscurely in the pool
             raise ValueError(
-                f"run_episode must pickle to run with workers > 1 (use a module-level function): {exc}"
+                f"run_episode must pickle to run in worker processes (use a module-level function): {exc}"
             ) from None
     common: dict[str, Any] = {"scenario": str(scenario)} if scenario else {}
     if action_noise:
@@ -299,8 +271,9 @@ def collect_demos(
     next_index = 0
     bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, dynamic_ncols=True)
     try:
-        # closing(): the pool is terminated before the writer consolidates, on any exception too
-        with DemoWriter(out, task, problem_info, env_args, block_columns) as writer, closing(_attempts(jobs, workers)) as results:
+        finished = run_unordered(_run_attempt, jobs, workers, ray_address=ray_address)  # starts on first use
+        # closing(): the workers are stopped before the writer consolidates, on any exception too
+        with DemoWriter(out, task, problem_info, env_args, block_columns) as writer, closing(finished) as results:
             for attempt in results:
                 attempts += 1
                 if attempt.error is not None:
@@ -353,6 +326,16 @@ def _check_task(task: str) -> None:
         raise CliError(exc.args[0] if exc.args else f"unknown task {task!r}") from None
 
 
+def _check_workers_cli(args: argparse.Namespace) -> None:
+    """--workers and --ray, checked before any work (both modes)."""
+    from sdp_drake.cli import CliError
+
+    try:
+        check_workers(args.workers, args.ray)
+    except ValueError as exc:
+        raise CliError(f"--{exc}" if args.workers < 1 else str(exc)) from None
+
+
 def _run_recipe_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
     from sdp_drake.data_recipe import load_recipe, run_recipe
@@ -364,8 +347,7 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset", "excursions") if getattr(args, k)]
     if given:
         raise CliError(f"--recipe sets every collection option itself; drop {', '.join(given)}")
-    if args.workers < 1:
-        raise CliError(f"--workers must be >= 1, got {args.workers}")
+    _check_workers_cli(args)
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file; a recipe collects into a folder")
     if args.run_episode is None:
@@ -374,7 +356,8 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     else:  # a custom episode function owns its task names
         fn, known = resolve_run_episode(args.run_episode), None
     recipe = load_recipe(args.recipe, known_tasks=known)
-    summaries = run_recipe(recipe, args.out, workers=args.workers, progress=not args.no_progress, run_episode=fn)
+    summaries = run_recipe(recipe, args.out, workers=args.workers, progress=not args.no_progress, run_episode=fn,
+                           ray_address=args.ray)
     done = sum(s["skipped"] for s in summaries)
     print(f"{recipe.path}: {len(summaries)} files in {args.out} ({done} already collected, "
           f"{len(summaries) - done} collected now)")
@@ -390,8 +373,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError("give --recipe FILE, or --task and --episodes")
     if args.episodes < 1:
         raise CliError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.workers < 1:
-        raise CliError(f"--workers must be >= 1, got {args.workers}")
+    _check_workers_cli(args)
     if args.seed < 0:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if not args.action_noise >= 0.0:
@@ -454,6 +436,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         skill_onset=args.skill_onset,
         block_region=args.block_region,
         excursions=args.excursions,
+        ray_address=args.ray,
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -473,6 +456,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist), or with --recipe a folder")
     p.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    add_ray_argument(p)
     p.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the packaged default scene)")
     p.add_argument(
         "--action-noise",

@@ -16,7 +16,8 @@
   skills and the expert's; forced-skill experiments through the ``skill_override`` input
   (:mod:`.steer`).
 
-Workers (``spawn`` processes) each build their own diagrams, as in :mod:`.collect`.
+Workers (``spawn`` processes, or Ray actors with ``ray_address``: :mod:`sdp_drake.parallel`) each
+build their own diagrams once and reuse them across episodes, as in :mod:`.collect`.
 """
 
 from __future__ import annotations
@@ -24,8 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
-import os
 import re
 import time
 from collections.abc import Sequence
@@ -40,6 +39,7 @@ from sdp_drake.analysis import (
     skill_agreement, write_video,
 )
 from sdp_drake.models import MODELS_DIR
+from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.provenance import project_relative
 from sdp_drake.stats import rate_with_interval
@@ -309,25 +309,20 @@ def _chain_job(spec: PolicySpec, seed: int, index: int, allowed: Sequence[str]) 
     return record
 
 
-def _run_jobs(jobs: list[tuple], workers: int, progress: bool) -> list[tuple[int, dict | None, str | None]]:
-    from tqdm import tqdm
+def _run_jobs(jobs: list[tuple], workers: int, progress: bool,
+              ray_address: str | None = None) -> list[tuple[int, dict | None, str | None]]:
+    from contextlib import closing
 
-    from sdp_drake.systems.collect import _worker_init
+    from tqdm import tqdm
 
     bar = tqdm(total=len(jobs), desc="eval", unit="job", disable=not progress, dynamic_ncols=True)
     results = []
     try:
-        if workers == 1 or len(jobs) == 1:
-            for job in jobs:
-                results.append(_job(job))
+        # closing(): the workers are stopped on Ctrl-C too
+        with closing(run_unordered(_job, jobs, workers, ray_address=ray_address)) as done:
+            for r in done:
+                results.append(r)
                 bar.update(1)
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            # the pool's __exit__ terminates the workers, on Ctrl-C too
-            with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(os.getpid(),)) as pool:
-                for r in pool.imap_unordered(_job, jobs, chunksize=1):
-                    results.append(r)
-                    bar.update(1)
     finally:
         bar.close()
     return sorted(results, key=lambda r: r[0])
@@ -376,7 +371,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
              execute_steps: int | None = None, denoise_steps: int | None = None,
              sigma_range: tuple[float, float] | None = None, progress: bool = True,
              policy: str | None = None, steer: int = 0, steer_episodes: int = 1,
-             skill_plan: str | None = None) -> dict:
+             skill_plan: str | None = None, ray_address: str | None = None) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``), or instead ``policy``, a callable
     ``obs -> chunk`` named ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (docs/gym.md); write
     ``out/results.json`` and ``out/results.md`` (and artefacts under ``out/episodes/``); return
@@ -389,7 +384,9 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     ((sigma_min, sigma_max)) over that noise range (None: the checkpoint's). ``steer`` K > 0
     forces every skill at K moments of each of the first ``steer_episodes`` episodes of each
     task and seed and scores the motion (:mod:`.steer`); ``skill_plan`` (``"skill:seconds,
-    ..."``) runs every episode as that plan instead of the router's choices.
+    ..."``) runs every episode as that plan instead of the router's choices. ``ray_address``
+    (``"local"``, ``"auto"``, ``"HOST:6379"``, ``"ray://HOST:10001"``) runs the jobs on ``workers``
+    Ray actors instead of a local pool (:func:`sdp_drake.parallel.run_unordered`): the same results.
     """
     from sdp_drake.systems.scenario import executed_steps
 
@@ -398,6 +395,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if episodes < 0 or (episodes == 0 and not chains) or chains < 0 or workers < 1 or not seeds:
         raise ValueError(f"need episodes >= 1 (or chains >= 1), workers >= 1 and at least one seed; got "
                          f"episodes={episodes}, chains={chains}, workers={workers}, seeds={list(seeds)}")
+    check_workers(workers, ray_address)
     if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct and non-negative, got {list(seeds)}")
     if generalization not in GENERALIZATIONS:
@@ -469,7 +467,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
                     jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
 
     start = time.perf_counter()
-    done = _run_jobs(jobs, workers, progress)
+    done = _run_jobs(jobs, workers, progress, ray_address)
     wall = time.perf_counter() - start
     errors = [(jobs[i], err) for i, rec, err in done if err is not None]
     if errors and len(errors) == len(jobs):
@@ -649,7 +647,7 @@ def _run_cli(args: argparse.Namespace) -> int:
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
                        denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
                        progress=not args.no_progress, policy=args.policy, steer=args.steer,
-                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan)
+                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan, ray_address=args.ray)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -673,6 +671,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--episodes", type=int, default=None, help="episodes per task and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    add_ray_argument(p)
     p.add_argument("--out", type=Path, required=True, help="output directory (must not exist or be empty)")
     p.add_argument("--chains", type=int, default=0, help="chains of 5 instructions per seed (CALVIN-style)")
     p.add_argument("--chain-tasks", nargs="+", default=None,
