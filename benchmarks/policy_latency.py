@@ -115,7 +115,7 @@ def main() -> None:
     result["sdp_over_lcdp"] = round(result["sdp_ms"] / result["lcdp_ms"], 3)
     if args.train_steps > 0:
         result["train_samples_per_s"] = round(train_throughput(args.preset, args.train_steps, parse_overrides(args.set)), 1)
-        result["train_batch_size"] = make_config(args.preset, "sdp").batch_size
+        result["train_batch_size"] = make_config(args.preset, "sdp").optim.batch_size
     print(json.dumps(result))
 
 

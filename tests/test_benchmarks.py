@@ -1,0 +1,41 @@
+"""The benchmark scripts still run against today's code (nothing here is timed): each answers
+``--help``, and the cheap ones run at their smallest size and print one JSON object last."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _run(script: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(BENCHMARKS / script), *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def _last_json(proc: subprocess.CompletedProcess) -> dict:
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in BENCHMARKS.glob("*.py")))
+def test_every_benchmark_answers_help(script):
+    proc = _run(script, "--help")
+    assert proc.returncode == 0 and "usage:" in proc.stdout, proc.stderr[-2000:]
+
+
+def test_policy_latency_at_the_tiny_preset():
+    result = _last_json(_run("policy_latency.py", "--preset", "tiny", "--repeats", "1", "--train-steps", "1"))
+    params = result["params_m"]
+    assert params["sdp"] > params["lcdp"] > params["dp"]  # the router and skill FFN; the language branch
+    assert result["train_samples_per_s"] > 0 and result["train_batch_size"] == 8
+    assert all(result["min_ms"][v] > 0 for v in ("dp", "lcdp", "sdp"))
+
+
+def test_closed_loop_speed_for_half_a_second():
+    result = _last_json(_run("closed_loop_speed.py", "--seconds", "0.5"))
+    assert result["rtf_sdp"] > 0 and result["rtf_expert"] > 0
+    assert result["chunks"] >= 1  # the policy computed at least its first chunk
