@@ -490,7 +490,7 @@ def register(subparsers: Any) -> None:
         metavar="SKILL",
         help="with --max-seconds: record the S seconds from the moment the expert starts SKILL "
         "(mid-task scenes, e.g. 'move up' in stack_blocks: the lift before the move to the base; "
-        "nothing before it is rendered)",
+        "nothing before it is recorded)",
     )
     p.add_argument("--skill-onset", type=int, default=1, metavar="N",
                    help="with --from-skill: the N-th time the expert starts that skill (default 1)")

@@ -65,7 +65,8 @@ class StepRecorder(LeafSystem):
     def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None) -> None:
         """Empty the rows for a new episode. ``from_skill = (skill, n)``: record nothing before
         the tick at which the policy's skill becomes ``skill`` for the n-th time (n >= 1), and
-        every tick from it on. Ticks before it read no camera, so they render nothing."""
+        every tick from it on. (The cameras' holds still render every tick before it: a hold
+        samples its input whether or not anything reads it.)"""
         self.rows, self.enabled, self.from_skill = [], enabled, from_skill
         self._onsets, self._previous_skill = 0, -1
 
