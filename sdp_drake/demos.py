@@ -425,6 +425,12 @@ def num_demos(path: str | os.PathLike[str]) -> int:
         return len(demo_keys(f))
 
 
+def demo_lengths(path: str | os.PathLike[str]) -> dict[str, int]:
+    """Each demo's tick count (the rows of its actions), in numeric order, reading no arrays."""
+    with h5py.File(path, "r") as f:
+        return {key: int(f["data"][key]["actions"].shape[0]) for key in demo_keys(f)} if "data" in f else {}
+
+
 def data_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The ``data`` attrs, with ``problem_info``, ``env_args`` and ``block_columns`` decoded from JSON."""
     with h5py.File(path, "r") as f:

@@ -39,3 +39,16 @@ def test_closed_loop_speed_for_half_a_second():
     result = _last_json(_run("closed_loop_speed.py", "--seconds", "0.5"))
     assert result["rtf_sdp"] > 0 and result["rtf_expert"] > 0
     assert result["chunks"] >= 1  # the policy computed at least its first chunk
+
+
+def test_data_loading_on_two_small_files(tmp_path):
+    from policy.conftest import write_demo_file
+
+    for name in ("a", "b"):
+        write_demo_file(tmp_path / f"{name}.hdf5", n_demos=2, length=12, size=48)
+    result = _last_json(_run("data_loading.py", "--data", str(tmp_path / "*.hdf5"), "--preset", "tiny",
+                             "--batches", "2"))
+    assert result["episodes"] == 4 and result["ticks"] == 48
+    # 48 ticks x two 32 x 32 x 3 frames, held or mapped alike
+    assert result["held"]["frames_gb"] == result["mapped"]["frames_gb"] == 48 * 2 * 32 * 32 * 3 / 2**30
+    assert result["cache_disk_gb"] >= result["held"]["frames_gb"]

@@ -6,7 +6,8 @@ Reads, through ``sdp_drake.demos.read_demos`` (the one reader of demo files),
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
 chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
-instruction. Images are resized once at load time and kept in memory as uint8. An episode
+instruction. Images are resized once and kept as uint8, memory-mapped from a cache beside the
+file (``FILE.hdf5.cache``, :mod:`.image_cache`), or held in memory (``image_cache=False``). An episode
 whose ``dones`` end in 0 was cut short (``sdp-drake collect --max-seconds``: a start scene), so
 nothing says the arm stops after its last action: only its steps with a whole chunk of
 recorded actions are samples, never padded ones.
@@ -22,15 +23,16 @@ import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import cv2
 import numpy as np
 import torch
 
-from sdp_drake.demos import CAMERA_FILE_KEYS, read_demos
+from sdp_drake.demos import CAMERA_FILE_KEYS, demo_lengths, parts_dir, read_demos
 
 from .config import TARGET_SLOTS, PolicyConfig
+from .image_cache import cached_frames
 
 
 def resize_image(image: np.ndarray, size: int) -> np.ndarray:
@@ -109,25 +111,29 @@ class TrainingEpisode:
     forced: np.ndarray | None = None  # (T,) int64: the skill of an expert's skill excursion, -1 elsewhere
 
 
-def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[TrainingEpisode]:
+def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig, image_cache: bool = True) -> list[TrainingEpisode]:
     """Every demo of every file (read by ``sdp_drake.demos.read_demos``), images resized to
-    ``cfg.model.image_size``."""
+    ``cfg.model.image_size``: memory-mapped from each file's cache with ``image_cache`` (built
+    on first use), else held in memory."""
     model = cfg.model
     cameras = [CAMERA_FILE_KEYS[c] for c in model.cameras]
     episodes: list[TrainingEpisode] = []
     for path in map(Path, paths):
-        for demo in read_demos(path, (*cameras, *model.proprio_keys)):
+        frames = None
+        if image_cache and path.is_file() and not parts_dir(path).exists():  # a file being written: not cached
+            frames = cached_frames(path, cameras, model.image_size, lambda: _resized_frames(path, cameras, model.image_size),
+                                   demo_lengths(path))
+        for demo in read_demos(path, model.proprio_keys if frames is not None else (*cameras, *model.proprio_keys)):
             where = f"{path}:{demo.key}"
-            for key in (*cameras, *model.proprio_keys):
-                if key not in demo.obs:
-                    raise KeyError(f"{where}/obs has no {key!r} (has {sorted(demo.obs_names)})")
+            _check_obs(where, demo.obs_names, (*cameras, *model.proprio_keys))
             if demo.instruction is None:
                 raise KeyError(f"{path}: data.attrs has no 'problem_info' with the language instruction")
             actions = np.asarray(demo.datasets["actions"], dtype=np.float32)
             if actions.ndim != 2 or actions.shape[1] != model.action_dim:
                 raise ValueError(f"{where}/actions has shape {actions.shape}, expected (T, {model.action_dim})")
             t = actions.shape[0]
-            static, wrist = (np.stack([resize_image(im, model.image_size) for im in demo.obs[k]]) for k in cameras)
+            static, wrist = ((frames[demo.key][k] for k in cameras) if frames is not None else
+                             (_resized(demo.obs[k], model.image_size) for k in cameras))
             proprio = np.concatenate([demo.obs[k].astype(np.float32).reshape(t, -1) for k in model.proprio_keys], axis=1)
             skills = demo.datasets["skills"].astype(np.int64) if "skills" in demo.datasets else np.full(t, -1, np.int64)
             finished = "dones" not in demo.datasets or bool(demo.datasets["dones"][-1])
@@ -141,6 +147,23 @@ def load_episodes(paths: Sequence[str | Path], cfg: PolicyConfig) -> list[Traini
     if not episodes:
         raise ValueError(f"no demonstrations found in {', '.join(map(str, paths))}")
     return episodes
+
+
+def _resized(images: np.ndarray, size: int) -> np.ndarray:
+    return np.stack([resize_image(im, size) for im in images])
+
+
+def _check_obs(where: str, names: Sequence[str], keys: Sequence[str]) -> None:
+    for key in keys:
+        if key not in names:
+            raise KeyError(f"{where}/obs has no {key!r} (has {sorted(names)})")
+
+
+def _resized_frames(path: Path, cameras: Sequence[str], size: int) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
+    """What the image cache stores: each demo's frames of ``cameras``, resized, in file order."""
+    for demo in read_demos(path, cameras):
+        _check_obs(f"{path}:{demo.key}", demo.obs_names, cameras)
+        yield demo.key, {k: _resized(demo.obs[k], size) for k in cameras}
 
 
 def _state_columns(states: np.ndarray | None, columns: Sequence[int], where: str) -> np.ndarray | None:

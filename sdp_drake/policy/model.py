@@ -281,6 +281,8 @@ class SdpModel(nn.Module):
         if img.dtype != np.uint8:
             raise ValueError(f"expected a uint8 image, got {img.dtype}")
         img = resize_image(img, self.image_size)
+        if not img.flags.writeable:  # a memory-mapped cache frame: torch wants memory it may write
+            img = img.copy()
         return torch.from_numpy(img).permute(2, 0, 1).unsqueeze(0).to(self.action_offset.device)
 
     def observation_tensors(

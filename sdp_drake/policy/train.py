@@ -237,6 +237,7 @@ def train(
     progress: bool = True,
     run_config: dict[str, Any] | None = None,
     tensorboard: bool = False,
+    image_cache: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary dict.
 
@@ -244,7 +245,8 @@ def train(
     episodes ``val_fraction`` holds out; a resumed run keeps the seed it was started with (giving
     another one is an error). ``run_config`` (a training config's record) is written to
     ``OUT/config.yaml`` once the data has loaded. ``tensorboard`` also writes the log's entries
-    to ``OUT/tensorboard``."""
+    to ``OUT/tensorboard``. ``image_cache`` memory-maps the resized frames from a cache beside
+    each data file (:mod:`.image_cache`; the same frames, not held in the process's memory)."""
     rank, world = _dist_info()
     if tensorboard:
         _check_tensorboard()
@@ -294,7 +296,7 @@ def train(
         torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
 
-    episodes = load_episodes(data, cfg)
+    episodes = load_episodes(data, cfg, image_cache=image_cache)
     held = held_out_episodes(len(episodes), cfg.data.val_fraction, seed)
     dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, normalizers)
     model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
@@ -493,6 +495,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--tensorboard", action="store_true",
                    help="also log to OUT/tensorboard (pip install 'sdp-drake[tensorboard]'; with --config: or "
                    "its tensorboard: true)")
+    p.add_argument("--no-image-cache", action="store_true",
+                   help="hold the resized frames in memory instead of memory-mapping them from a cache beside each "
+                   "data file (FILE.hdf5.cache/; with --config: image_cache=false)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: torch's; use 1 per run when runs share the cores)")
     p.add_argument("--no-progress", action="store_true")
@@ -509,7 +514,7 @@ def _run_config(args: argparse.Namespace) -> int:
              "--seed": args.seed, "--batch-size": args.batch_size, "--init": args.init, "--threads": args.threads,
              "--set": args.set or None, "--aux-blocks": args.aux_blocks or None,
              "--instructed-target": args.instructed_target or None, "--target-yaw": args.target_yaw or None,
-             "--fp16-export": args.fp16_export or None}
+             "--fp16-export": args.fp16_export or None, "--no-image-cache": args.no_image_cache or None}
     given = [k for k, v in flags.items() if v is not None]
     if given:
         raise CliError(f"--config sets {', '.join(given)} itself: override its entries as KEY=VALUE instead")
@@ -531,7 +536,7 @@ def _run_config(args: argparse.Namespace) -> int:
     summary = train(files, out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
                     resume=args.resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
                     progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
-                    tensorboard=cfg.tensorboard or args.tensorboard)
+                    tensorboard=cfg.tensorboard or args.tensorboard, image_cache=cfg.image_cache)
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))
     return 0
@@ -599,6 +604,7 @@ def run(args: argparse.Namespace) -> int:
         fp16_export=args.fp16_export,
         progress=not args.no_progress,
         tensorboard=args.tensorboard,
+        image_cache=not args.no_image_cache,
     )
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))

@@ -66,6 +66,7 @@ class TrainConfig:
     threads: int | None = None  # torch threads (default: torch's)
     fp16_export: bool = True  # policy.safetensors in float16 (half the size, same closed loop)
     tensorboard: bool = False  # also log to OUT/tensorboard (the tensorboard extra); like --tensorboard
+    image_cache: bool = True  # memory-map the resized frames from FILE.hdf5.cache/ (false: hold them in memory)
     description: str = ""
     policy: dict[str, Any] = field(default_factory=dict)  # {section: {field: value}} of PolicyConfig, checked
 
