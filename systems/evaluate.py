@@ -49,6 +49,7 @@ EXPERT = "expert"
 GENERALIZATIONS: dict[str, str | None] = {
     "none": None,
     "unseen": str(MODELS_DIR / "scenarios" / "unseen_object.yaml"),
+    "unseen_shape": str(MODELS_DIR / "scenarios" / "unseen_shape.yaml"),
     "distractors": str(MODELS_DIR / "scenarios" / "distractors.yaml"),
     "camera": str(MODELS_DIR / "scenarios" / "moved_camera.yaml"),
     "phrasing": None,  # the default scene, instructions from HELD_OUT_PHRASINGS
@@ -95,6 +96,25 @@ def _swap_colours(text: str, a: str, b: str) -> str:
 
     ca, cb = colour_of(a), colour_of(b)
     return re.sub(rf"\b({re.escape(ca)}|{re.escape(cb)})\b", lambda m: cb if m.group(1) == ca else ca, text)
+
+
+def _shape_named(text: str, name: str) -> str:
+    """``text`` calling object ``name`` by its shape where the task's phrasing says block: the
+    name's colour then shape (orange_cylinder: "orange block" -> "orange cylinder")."""
+    colour, _, shape = name.partition("_")
+    return re.sub(rf"\b{re.escape(colour)} block\b", f"{colour} {shape}", text) if shape and shape != "block" else text
+
+
+def _resting(poses: dict, name: str) -> dict:
+    """``poses`` with object ``name``'s raised to where it rests on the table, if it is not a
+    block (REST_Z): instances are sampled for blocks."""
+    from pydrake.math import RigidTransform
+
+    if name not in REST_Z or name not in poses:
+        return poses
+    xyz = poses[name].translation().copy()
+    xyz[2] = REST_Z[name]
+    return {**poses, name: RigidTransform(poses[name].rotation(), xyz)}
 
 
 def place_distractors(inst, names: Sequence[str], seed: int, keep_clear: Sequence[tuple[float, float, float]] = (),
@@ -145,6 +165,9 @@ def make_instance(spec, seed: int, scene: Scene):
         poses = dict(inst.block_poses)
         poses[u], poses[old] = inst.block_poses[old], inst.block_poses[u]
         inst = replace(inst, roles=roles, block_poses=poses, instruction=_swap_colours(inst.instruction, old, u))
+    if scene.unseen:
+        u = scene.unseen[0]
+        inst = replace(inst, block_poses=_resting(inst.block_poses, u), instruction=_shape_named(inst.instruction, u))
     if scene.distractors:
         inst = replace(inst, block_poses={**inst.block_poses, **place_distractors(inst, scene.distractors, seed)})
     return inst
@@ -677,7 +700,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--chain-tasks", nargs="+", default=None,
                    help=f"tasks chains draw from (default: {' '.join(CHAIN_TASKS)})")
     p.add_argument("--generalization", choices=list(GENERALIZATIONS), default="none",
-                   help="none, unseen (purple block as the task's block), distractors, camera (the static "
+                   help="none, unseen (purple block as the task's block), unseen_shape (an orange cylinder, "
+                        "named so), distractors, camera (the static "
                         "camera moved 4 cm and turned 5 degrees) or phrasing (held-out instruction wordings)")
     p.add_argument("--scenario", type=Path, default=None, help="a scenario YAML instead of --generalization")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per episode/subtask (default: the task's)")

@@ -162,6 +162,16 @@ def test_generalization_instances():
         inst = ev.make_instance(load_task("stack_blocks"), seed, unseen)
         assert inst.roles["block"] == "purple_block" and "purple" in inst.instruction
         assert len(set(inst.roles.values())) == 2
+    shape = ev.scene_of(load_scenario(ev.GENERALIZATIONS["unseen_shape"]))
+    assert shape.unseen == ("orange_cylinder",) and "red_block" not in shape.blocks
+    for task in ("pick_block", "push_block", "stack_blocks", "open_drawer"):
+        for seed in range(5):
+            inst = ev.make_instance(load_task(task), seed, shape)
+            # resting on the table: half the cylinder's 5 cm length, not a 4.5 cm block's half side
+            assert inst.block_poses["orange_cylinder"].translation()[2] == pytest.approx(0.025, abs=2e-4)
+            if "block" in inst.roles:  # named by its colour and its shape
+                assert inst.roles["block"] == "orange_cylinder" and "orange cylinder" in inst.instruction
+                assert "red" not in inst.instruction and "orange block" not in inst.instruction
     distract = ev.scene_of(load_scenario(ev.GENERALIZATIONS["distractors"]))
     assert distract.distractors == ("purple_block", "orange_cylinder") and not distract.unseen
     for seed in range(10):
@@ -172,10 +182,11 @@ def test_generalization_instances():
             assert min(np.linalg.norm(p - inst.block_poses[b].translation()[:2]) for b in distract.blocks) >= 0.09
 
 
-def test_expert_picks_the_unseen_object():
-    spec = ev.PolicySpec("expert", ev.GENERALIZATIONS["unseen"])
+@pytest.mark.parametrize("generalization, block", [("unseen", "purple_block"), ("unseen_shape", "orange_cylinder")])
+def test_expert_picks_the_unseen_object(generalization, block):
+    spec = ev.PolicySpec("expert", ev.GENERALIZATIONS[generalization])
     rec = ev.run_eval_episode(spec, "pick_block", 0, 0)
-    assert rec["roles"]["block"] == "purple_block" and rec["success"], rec
+    assert rec["roles"]["block"] == block and rec["success"], rec
 
 
 def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
