@@ -134,12 +134,22 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
         ["", f"{first} successes", "its successes", "both", f"{first} only", "it only", "p"], rows)
 
 
+def only_tasks(res: dict[str, Any], tasks: list[str], name: str) -> dict[str, Any]:
+    """``res`` restricted to ``tasks`` (e.g. the protocol's block tasks, against a scene that
+    has only those); ValueError naming the column that lacks one."""
+    if missing := [t for t in tasks if t not in res["tasks"]]:
+        raise ValueError(f"{name} has no results for {', '.join(missing)}")
+    return {**res, "tasks": {t: res["tasks"][t] for t in tasks}}
+
+
 def _run(args: argparse.Namespace) -> int:
     names = [Path(column_parts(d)[0]).name for d in args.folders]
     if dup := sorted({n for n in names if names.count(n) > 1}):
         raise ValueError(f"columns are named after their folders, and {dup} name more than one: "
                          "copy a folder under another name")
     results = {name: load_column(d) for name, d in zip(names, args.folders)}
+    if args.tasks:
+        results = {name: only_tasks(r, args.tasks, name) for name, r in results.items()}
     text = comparison_markdown(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -154,4 +164,7 @@ def register(subparsers: Any) -> None:
                                           "over disjoint tasks, named after its first folder.")
     p.add_argument("folders", nargs="+", metavar="DIR")
     p.add_argument("--out", metavar="FILE", help="also write the table to FILE")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", default=None,
+                   help="compare on these tasks only (every column must have them): e.g. the protocol's block "
+                        "tasks against a scene evaluated on those alone, paired episode by episode")
     p.set_defaults(run=_run)

@@ -132,3 +132,23 @@ def test_parts_of_different_evaluations_are_refused():
         merge_results([_part(whole, ["pick"]), ranged])
     ranged["config"]["sigma_range"] = None
     assert set(merge_results([_part(whole, ["pick"]), ranged])["tasks"]) == {"pick", "push"}
+
+
+def test_a_subset_of_tasks_pairs_a_scene_with_the_protocol_on_its_episodes(tmp_path, capsys):
+    protocol = _with_episodes(_results({"pick": (False, [0.5, 0.5]), "push": (False, [1.0, 1.0]),
+                                        "two": (True, [0.0, 0.0])}), [True, False] * 4 + [True] * 8 + [False] * 8)
+    scene = _with_episodes(_results({"pick": (False, [0.0, 0.5]), "push": (False, [0.5, 0.5])}),
+                           [False] * 4 + [True, False] * 2 + [True, False] * 4)
+    for name, res in (("protocol", protocol), ("scene", scene)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps(res))
+    assert main(["compare", str(tmp_path / "protocol"), str(tmp_path / "scene")]) == 0
+    assert "Paired" not in capsys.readouterr().out  # other episodes: no pairing
+    assert main(["compare", str(tmp_path / "protocol"), str(tmp_path / "scene"), "--tasks", "pick", "push"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    # pick: protocol T F T F | T F T F, scene F F F F | T F T F; push: protocol all 8, scene T F x4
+    assert "Paired with protocol on the same 16 episodes (exact McNemar test on the episodes only one solves)." in lines
+    assert f"| scene | 12 / 16 | 6 / 16 | 6 | 6 | 0 | {mcnemar_exact_p(6, 0):.2f} |" in lines
+    assert not any(line.startswith("| two") for line in lines)
+    assert main(["compare", str(tmp_path / "protocol"), str(tmp_path / "scene"), "--tasks", "two"]) == 2
+    assert "scene has no results for two" in capsys.readouterr().err
