@@ -3,19 +3,22 @@
 # (configs/data/), the training configs (configs/train/) and the evaluation protocol (21
 # episodes per task on seeds 100-102), then the paired comparison of the runs.
 #
-#   bash scripts/reproduce_results.sh                       # sdp, lcdp and dp on configs/data/sdp.yaml
-#   CONFIGS="sdp_random" bash scripts/reproduce_results.sh  # any configs/train/NAME.yaml
+#   bash scripts/reproduce_results.sh                        # sdp, lcdp and dp (configs/train/sdp.yaml's data)
+#   CONFIGS="sdp_scratch" bash scripts/reproduce_results.sh  # any configs/train/NAME.yaml
 #
 # Every step skips what is done: collection skips finished files and redoes interrupted ones,
 # training resumes from its last checkpoint, evaluations whose results.json exists are kept.
-# On 2 cores: about 2.5 h of collection for configs/data/sdp.yaml, 1 h 45 min of training per
-# config, 25 min of evaluation per config.
+# Each config is trained and then evaluated before the next starts; the first also on every
+# scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 2 h 15 min
+# of training for configs/train/sdp.yaml and 25 min of evaluation per config; the collection
+# times are in docs/data.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CONFIGS=${CONFIGS:-"sdp lcdp dp"}
 SEEDS=${SEEDS:-"100 101 102"}
 EPISODES=${EPISODES:-7}  # per task and seed
 OUT=${OUT:-results/recipe_protocol}
+SUITE=${SUITE:-1}  # 1: scripts/evaluate_suite.sh for the first config, before the next is trained
 
 recipes=$(python - $CONFIGS <<'EOF'
 import sys
@@ -28,16 +31,16 @@ for recipe in $recipes; do
   sdp-drake collect --recipe "$recipe" --out "data/$(basename "$recipe" .yaml)" --workers 2 --no-progress
 done
 
+cols=()
 for c in $CONFIGS; do
   if [ -f "runs/$c/train_state.pt" ]; then resume=--resume; else resume=; fi
   sdp-drake train --config "configs/train/$c.yaml" --out "runs/$c" --no-progress $resume
-done
-
-cols=()
-for c in $CONFIGS; do
   name=${c##*/}  # results/.../NAME: compare names each column after its folder
   [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "$OUT/$name"
   cols+=("$OUT/$name")
+  if [ "$SUITE" = 1 ] && [ "$c" = "${CONFIGS%% *}" ]; then  # every scene of the targets, for the first config
+    PROTOCOL="$OUT/$name" bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "results/suite/$name"
+  fi
 done
 sdp-drake compare "${cols[@]}" --out "$OUT/comparison.md"

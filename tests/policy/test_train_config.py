@@ -148,12 +148,17 @@ def test_config_refuses_the_flags_it_sets(demo_file: Path, tmp_path: Path, capsy
 def test_shipped_configs_differ_from_sdp_only_where_they_say() -> None:
     """lcdp and dp are the sdp config with the variant changed: same data, budget and fields."""
     sdp, sdp_raw = load_train_config(REPO / "configs" / "train" / "sdp.yaml")
-    assert sdp.variant == "sdp" and sdp.data.recipe == "configs/data/sdp.yaml"
+    assert sdp.variant == "sdp" and sdp.recipes == [f"configs/data/{r}.yaml" for r in ("sdp", "random", "excursions")]
     for name in ("lcdp", "dp"):
         cfg, raw = load_train_config(REPO / "configs" / "train" / f"{name}.yaml")
         assert cfg.variant == name
         differ = {k for k in set(raw) | set(sdp_raw) if raw.get(k) != sdp_raw.get(k)}
         assert differ == {"variant", "description"}
+    # sdp_scratch's run: the same config on the plain demonstrations alone, for 15,000 steps
+    scratch, raw = load_train_config(REPO / "configs" / "train" / "sdp_scratch.yaml")
+    assert scratch.recipes == ["configs/data/sdp.yaml"] and scratch.steps == 15000
+    assert {k for k in set(raw) | set(sdp_raw) if raw.get(k) != sdp_raw.get(k)} == {"data", "steps", "description"}
+    assert {k for k in raw["data"] if raw["data"][k] != sdp_raw["data"][k]} == {"recipe"}
 
 
 def test_several_recipes_feed_their_files_in_order(tmp_path: Path, demo_file: Path, capsys) -> None:
