@@ -2,6 +2,11 @@
 training throughput of sdp, at a preset (default: ``default``).
 
     python benchmarks/policy_latency.py [--preset default] [--threads 2] [--repeats 50]
+    python benchmarks/policy_latency.py --configs configs/train/ablation/*.yaml --train-steps 0
+
+``--configs`` measures the models of training configs instead (each row of the ablation table,
+named after its file, built as the config trains it, untrained: latency does not depend on the
+weights), their calls interleaved as the variants' are.
 
 The last line printed is one JSON object. Latency: batch 1, both cameras (128 x 128 uint8
 inputs, resized to the preset's size), N_d = 4, median over ``--repeats`` calls of
@@ -57,6 +62,26 @@ def gflops(model: SdpModel) -> float:
     return counter.get_total_flops() / 1e9
 
 
+def config_models(paths: list[str], overrides: dict) -> dict[str, SdpModel]:
+    """The model each training config trains (untrained), named after its file; the block
+    columns its data section asks for come from the default station, so no data is needed."""
+    from pathlib import Path
+
+    from sdp_drake.policy.train_config import load_train_config
+    from sdp_drake.systems.station import block_state_layout  # Drake: the layout collection records
+
+    blocks = block_state_layout()
+    models = {}
+    for path in paths:
+        cfg, _ = load_train_config(path)
+        name = Path(path).stem
+        if name in models:
+            raise SystemExit(f"two configs are named {name}: the rows are named after their files")
+        values = cfg.policy_overrides([], blocks) | overrides
+        models[name] = SdpModel(make_config(cfg.preset, cfg.variant, **values), proprio_dim=8).eval()
+    return models
+
+
 def train_throughput(preset: str, steps: int, overrides: dict) -> float:
     cfg = make_config(preset, "sdp", **overrides)
     model = SdpModel(cfg, 8).train()
@@ -94,6 +119,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=50)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
     ap.add_argument("--train-steps", type=int, default=10, help="0 skips the throughput measurement")
+    ap.add_argument("--configs", nargs="+", default=None, metavar="YAML",
+                    help="training configs whose models to measure instead of the preset's variants")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -101,8 +128,12 @@ def main() -> None:
     load = open("/proc/loadavg").read().split()[0] if __import__("os").path.exists("/proc/loadavg") else "?"
     result: dict = {"preset": args.preset, "overrides": args.set, "threads": args.threads, "load_avg_1min": float(load) if load != "?" else None,
                     "params_m": {}, "gflops": {}}
-    models = {v: SdpModel(make_config(args.preset, v, **parse_overrides(args.set)), proprio_dim=8).eval()
-              for v in ("dp", "lcdp", "sdp")}
+    if args.configs:
+        models = config_models(args.configs, parse_overrides(args.set))
+        result["configs"] = {name: path for name, path in zip(models, args.configs)}
+    else:
+        models = {v: SdpModel(make_config(args.preset, v, **parse_overrides(args.set)), proprio_dim=8).eval()
+                  for v in ("dp", "lcdp", "sdp")}
     for variant, (med, best, cpu) in latency_ms(models, args.repeats, rng).items():
         model = models[variant]
         result[f"{variant}_ms"] = round(med, 2)
@@ -112,7 +143,8 @@ def main() -> None:
         result["gflops"][variant] = round(gflops(model), 4)
         print(f"{variant}: {result[f'{variant}_ms']} ms, {result['params_m'][variant]} M params, "
               f"{result['gflops'][variant]} GFLOPs", flush=True)
-    result["sdp_over_lcdp"] = round(result["sdp_ms"] / result["lcdp_ms"], 3)
+    if "sdp_ms" in result and "lcdp_ms" in result:
+        result["sdp_over_lcdp"] = round(result["sdp_ms"] / result["lcdp_ms"], 3)
     if args.train_steps > 0:
         result["train_samples_per_s"] = round(train_throughput(args.preset, args.train_steps, parse_overrides(args.set)), 1)
         result["train_batch_size"] = make_config(args.preset, "sdp").optim.batch_size

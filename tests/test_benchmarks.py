@@ -52,3 +52,12 @@ def test_data_loading_on_two_small_files(tmp_path):
     # 48 ticks x two 32 x 32 x 3 frames, held or mapped alike
     assert result["held"]["frames_gb"] == result["mapped"]["frames_gb"] == 48 * 2 * 32 * 32 * 3 / 2**30
     assert result["cache_disk_gb"] >= result["held"]["frames_gb"]
+
+
+def test_policy_latency_of_training_configs():
+    rows = ["configs/train/ablation/dp.yaml", "configs/train/ablation/sdp_film.yaml", "configs/train/ablation/sdp.yaml"]
+    result = _last_json(_run("policy_latency.py", "--configs", *rows, "--repeats", "1", "--train-steps", "0"))
+    params = result["params_m"]
+    assert set(params) == {"dp", "sdp_film", "sdp"} and result["configs"]["sdp_film"] == rows[1]
+    # FiLM's per-skill scale and shift are smaller than the skill FFN's generated weights; dp has no router
+    assert params["sdp"] > params["sdp_film"] > params["dp"]

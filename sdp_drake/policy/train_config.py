@@ -100,11 +100,12 @@ class TrainConfig:
         recipe = self.data.recipe
         return [] if recipe is None else [recipe] if isinstance(recipe, str) else list(recipe)
 
-    def policy_overrides(self, files: list[Path]) -> dict[str, Any]:
-        """PolicyConfig fields: ``policy`` plus the block columns the data section asks for."""
+    def policy_overrides(self, files: list[Path], blocks: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+        """PolicyConfig fields: ``policy`` plus the block columns the data section asks for, from
+        the ``files``' metadata, or from ``blocks`` in its layout (a station's: no data needed)."""
         values = {name: value for fields in self.policy.values() for name, value in fields.items()}
         if self.data.aux_blocks:
-            blocks = block_columns(files)
+            blocks = block_columns(files) if blocks is None else blocks
             values["aux_state_columns"] = tuple(c for b in blocks for c in b["xy"])
             if self.data.instructed_target:
                 values["target_blocks"] = tuple(b["colour"] for b in blocks)
