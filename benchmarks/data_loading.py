@@ -10,7 +10,9 @@ after loading (RssAnon: what the OS cannot drop under pressure) and its file-bac
 (RssFile: page cache, shared with another training on the same data and dropped under
 pressure), and milliseconds per gathered batch (``DemoDataset.batch`` at the preset's batch
 size). ``full_recipe_gb`` scales the held frames to the tick count of the full recipe named by
-``--recipe-ticks``. The last line printed is one JSON object.
+``--recipe-ticks``. ``--train-steps N`` then times N training steps (gather, forward, backward,
+AdamW) of one model on batches from the held and the mapped frames in turn, in one process, so
+that a change in the machine's load falls on both. The last line printed is one JSON object.
 """
 
 from __future__ import annotations
@@ -53,12 +55,47 @@ print(json.dumps({"load_s": load_s, "batch_ms": batch_ms, "rss_anon_gb": kb("Rss
 """
 
 
-def run_mode(files: list[str], preset: str, batches: int, cache: bool) -> dict:
-    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps([files, preset, batches, cache])],
-                          capture_output=True, text=True, check=False)
+_ALTERNATE = r"""
+import json, statistics, sys, time
+import numpy as np, torch
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.data import DemoDataset, load_episodes
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.train import make_optimizer, training_sigmas
+
+files, preset, steps = json.loads(sys.argv[1])
+cfg = make_config(preset, "sdp")
+sets = {m: DemoDataset(load_episodes(files, cfg, image_cache=m == "mapped"), cfg) for m in ("held", "mapped")}
+torch.manual_seed(0)
+model = SdpModel(cfg, sets["held"].proprio_dim, sets["held"].normalizers).train()
+opt, b, k = make_optimizer(model, cfg), cfg.optim.batch_size, cfg.model.chunk_size
+rng, g = np.random.default_rng(0), torch.Generator().manual_seed(0)
+times = {m: [] for m in sets}
+for i in range(steps + 2):
+    for m, ds in sets.items():
+        t0 = time.perf_counter()
+        batch = ds.batch(rng.integers(0, len(ds), b).tolist())
+        for cam in ("static", "wrist"):
+            batch[cam] = batch[cam].float()
+        loss = model(batch, training_sigmas(cfg, b, g), torch.randn(b, k, cfg.model.action_dim, generator=g))["loss"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if i >= 2:  # warm-up steps excluded
+            times[m].append(time.perf_counter() - t0)
+print(json.dumps({m: 1000 * statistics.median(t) for m, t in times.items()}))
+"""
+
+
+def run_child(code: str, payload: list) -> dict:
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(payload)], capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise SystemExit(proc.stderr[-3000:])
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_mode(files: list[str], preset: str, batches: int, cache: bool) -> dict:
+    return run_child(_CHILD, [files, preset, batches, cache])
 
 
 def main() -> None:
@@ -67,6 +104,7 @@ def main() -> None:
     p.add_argument("--preset", default="default", help="the policy preset (its image size and batch size)")
     p.add_argument("--batches", type=int, default=50, help="batches gathered per mode")
     p.add_argument("--recipe-ticks", type=int, default=FULL_RECIPE_TICKS, help="ticks to scale the memory to")
+    p.add_argument("--train-steps", type=int, default=0, help="training steps timed on each, alternating (0: none)")
     args = p.parse_args()
     from sdp_drake.policy.image_cache import cache_dir
 
@@ -83,12 +121,14 @@ def main() -> None:
     build = run_mode(files, args.preset, args.batches, cache=True)
     mapped = run_mode(files, args.preset, args.batches, cache=True)
     gb_per_tick = held["frames_gb"] / held["ticks"]
+    steps = run_child(_ALTERNATE, [files, args.preset, args.train_steps]) if args.train_steps > 0 else {}
     print(json.dumps({
         "files": len(files), "episodes": held["episodes"], "ticks": held["ticks"], "preset": args.preset,
         "held": held, "build": build, "mapped": mapped,
         "anon_gb_saved": held["rss_anon_gb"] - mapped["rss_anon_gb"],
         "load_speedup_mapped": held["load_s"] / mapped["load_s"],
         "batch_ms_ratio_mapped_to_held": mapped["batch_ms"] / held["batch_ms"],
+        "train_step_ms": steps, "train_steps": args.train_steps,
         "full_recipe_ticks": args.recipe_ticks, "full_recipe_frames_gb": gb_per_tick * args.recipe_ticks,
         "cache_disk_gb": sum(f.stat().st_size for d in map(cache_dir, files) for f in Path(d).glob("*.npy")) / 2**30,
     }))

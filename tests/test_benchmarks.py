@@ -47,11 +47,12 @@ def test_data_loading_on_two_small_files(tmp_path):
     for name in ("a", "b"):
         write_demo_file(tmp_path / f"{name}.hdf5", n_demos=2, length=12, size=48)
     result = _last_json(_run("data_loading.py", "--data", str(tmp_path / "*.hdf5"), "--preset", "tiny",
-                             "--batches", "2"))
+                             "--batches", "2", "--train-steps", "1"))
     assert result["episodes"] == 4 and result["ticks"] == 48
     # 48 ticks x two 32 x 32 x 3 frames, held or mapped alike
     assert result["held"]["frames_gb"] == result["mapped"]["frames_gb"] == 48 * 2 * 32 * 32 * 3 / 2**30
     assert result["cache_disk_gb"] >= result["held"]["frames_gb"]
+    assert set(result["train_step_ms"]) == {"held", "mapped"} and min(result["train_step_ms"].values()) > 0
 
 
 def test_policy_latency_of_training_configs():
