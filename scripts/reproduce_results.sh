@@ -18,6 +18,7 @@ CONFIGS=${CONFIGS:-"sdp lcdp dp"}
 SEEDS=${SEEDS:-"100 101 102"}
 EPISODES=${EPISODES:-7}  # per task and seed
 OUT=${OUT:-results/recipe_protocol}
+EVAL_ARGS=${EVAL_ARGS:-}  # more sdp-drake eval options, e.g. --skill-analysis (the router against the expert)
 SUITE=${SUITE:-1}  # 1: scripts/evaluate_suite.sh for the first config, before the next is trained
 
 recipes=$(python - $CONFIGS <<'EOF'
@@ -37,7 +38,7 @@ for c in $CONFIGS; do
   sdp-drake train --config "configs/train/$c.yaml" --out "runs/$c" --no-progress $resume
   name=${c##*/}  # results/.../NAME: compare names each column after its folder
   [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
-    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --out "$OUT/$name"
+    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $EVAL_ARGS --out "$OUT/$name"
   cols+=("$OUT/$name")
   if [ "$SUITE" = 1 ] && [ "$c" = "${CONFIGS%% *}" ]; then  # every scene of the targets, for the first config
     PROTOCOL="$OUT/$name" bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "results/suite/$name"

@@ -90,6 +90,14 @@ def comparison_markdown(results: dict[str, dict[str, Any]]) -> str:
     for label, group in (("single-step episodes", False), ("long-horizon episodes", True), ("all episodes", None)):
         cells = [rate_with_interval(*group_counts(r, group, c["episodes"])) for r, c in zip(results.values(), configs)]
         rows.append([f"{label}: successes, 95% interval", *cells])
+    if any("skill_analysis" in r for r in results.values()):  # eval --skill-analysis: the router against the expert
+        for label, key, fmt in (("router skills: agreement with the expert (%)", "agreement", "{:.1f}"),
+                                ("router skills: NMI with the expert", "nmi", "{:.3f}")):
+            cells = []
+            for r in results.values():
+                value = r.get("skill_analysis", {}).get(key, math.nan)
+                cells.append("-" if math.isnan(value) else fmt.format(100 * value if key == "agreement" else value))
+            rows.append([label, *cells])
     c = configs[0]
     head = (f"Success rate (%), mean ± std over seeds {c['seeds']}, {c['episodes']} episodes per task and seed "
             f"({c['episodes'] * len(c['seeds'])} per task); the last rows pool the episodes, with 95% Wilson "
@@ -139,7 +147,8 @@ def only_tasks(res: dict[str, Any], tasks: list[str], name: str) -> dict[str, An
     has only those); ValueError naming the column that lacks one."""
     if missing := [t for t in tasks if t not in res["tasks"]]:
         raise ValueError(f"{name} has no results for {', '.join(missing)}")
-    return {**res, "tasks": {t: res["tasks"][t] for t in tasks}}
+    # the pooled skill analysis is over every task's ticks: not this subset's
+    return {k: v for k, v in res.items() if k != "skill_analysis"} | {"tasks": {t: res["tasks"][t] for t in tasks}}
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -530,6 +530,18 @@ def _stat(per_seed: dict[int, float]) -> dict:
     return {"mean": m, "std": s, "per_seed": {str(k): v for k, v in per_seed.items()}}
 
 
+def _skill_match(eps: list[dict]) -> dict:
+    """Agreement (after the best one-to-one matching) and NMI of the router's skills with the
+    expert's over the ticks of ``eps`` that have both."""
+    mine = [e for e in eps if "gt_skills" in e]
+    pred = np.concatenate([e["skills"] for e in mine]) if mine else np.zeros(0, int)
+    gt = np.concatenate([e["gt_skills"] for e in mine]) if mine else np.zeros(0, int)
+    acc, mapping = skill_agreement(pred, gt)
+    return {"agreement": acc, "nmi": normalized_mutual_information(pred, gt),
+            "mapping": {SKILLS[p] if p < NUM_SKILLS else str(p): SKILLS[g] for p, g in mapping.items()},
+            "ticks": int(((pred >= 0) & (gt >= 0)).sum())}
+
+
 def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_analysis) -> dict:
     res: dict[str, Any] = {"tasks": {}, "errors": [{"job": list(j[2][1:]) if j[1] != "episode" else
                                                     [j[2][1], j[2][2], j[2][3]], "kind": j[1],
@@ -549,16 +561,10 @@ def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_
                  "episodes": [{k: v for k, v in e.items() if k not in ("skills", "gt_skills")}
                               for e in eps if e["task"] == task]}
         if skill_analysis:
-            mine = [e for e in eps if e["task"] == task and "gt_skills" in e]
-            pred = np.concatenate([e["skills"] for e in mine]) if mine else np.zeros(0, int)
-            gt = np.concatenate([e["gt_skills"] for e in mine]) if mine else np.zeros(0, int)
-            acc, mapping = skill_agreement(pred, gt)
-            entry["skill_analysis"] = {
-                "agreement": acc, "nmi": normalized_mutual_information(pred, gt),
-                "mapping": {SKILLS[p] if p < NUM_SKILLS else str(p): SKILLS[g] for p, g in mapping.items()},
-                "ticks": int(((pred >= 0) & (gt >= 0)).sum()),
-            }
+            entry["skill_analysis"] = _skill_match([e for e in eps if e["task"] == task])
         res["tasks"][task] = entry
+    if skill_analysis and task_list:  # pooled over every task's ticks: one figure per policy
+        res["skill_analysis"] = _skill_match(eps)
     if task_list:
         res["average"] = _stat({s: float(np.mean([res["tasks"][t]["success_rate"]["per_seed"][str(s)]
                                                   for t in task_list])) for s in seeds})
@@ -631,6 +637,8 @@ def results_markdown(res: dict) -> str:
     if analysed:
         lines += ["## Router skills vs the expert's ground truth", "",
                   "Agreement after the best one-to-one matching of skills, and normalised mutual information.", ""]
+        if "skill_analysis" in res:
+            analysed["**all tasks**"] = res["skill_analysis"]
         rows = [[t, "-" if math.isnan(a["agreement"]) else f"{100 * a['agreement']:.1f}",
                  "-" if math.isnan(a["nmi"]) else f"{a['nmi']:.3f}", a["ticks"]] for t, a in analysed.items()]
         lines += [markdown_table(["Task", "Agreement (%)", "NMI", "Ticks"], rows)]

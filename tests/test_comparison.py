@@ -152,3 +152,17 @@ def test_a_subset_of_tasks_pairs_a_scene_with_the_protocol_on_its_episodes(tmp_p
     assert not any(line.startswith("| two") for line in lines)
     assert main(["compare", str(tmp_path / "protocol"), str(tmp_path / "scene"), "--tasks", "two"]) == 2
     assert "scene has no results for two" in capsys.readouterr().err
+
+
+def test_the_router_against_the_expert_is_a_row_where_any_column_has_it(tmp_path, capsys):
+    with_skills = {**A, "skill_analysis": {"agreement": 0.8125, "nmi": 0.61234, "ticks": 160}}
+    lines = comparison_markdown({"sdp": with_skills, "dp": B}).splitlines()
+    assert "| router skills: agreement with the expert (%) | 81.2 | - |" in lines
+    assert "| router skills: NMI with the expert | 0.612 | - |" in lines
+    assert not any("router skills" in line for line in comparison_markdown({"sdp": A, "dp": B}).splitlines())
+    for name, res in (("sdp", with_skills), ("dp", B)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps(res))
+    # on a subset of tasks the pooled figure is not that subset's: left out
+    assert main(["compare", str(tmp_path / "sdp"), str(tmp_path / "dp"), "--tasks", "pick"]) == 0
+    assert "router skills" not in capsys.readouterr().out

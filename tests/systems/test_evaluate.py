@@ -209,6 +209,7 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
     cap.release()
     # the expert labels all 15 ticks (it runs as long as the policy did); agreement counts whole ticks
     sa = res["tasks"]["pick_block"]["skill_analysis"]
+    assert res["skill_analysis"] == sa  # one task: pooled over all tasks is that task's
     assert sa["ticks"] == 15 and (15 * sa["agreement"]) == pytest.approx(round(15 * sa["agreement"]))
     (forced,) = res["forced_skill"]
     branches = forced["branches"]
