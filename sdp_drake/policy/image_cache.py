@@ -1,8 +1,8 @@
 """Resized camera frames of a demo file, kept on disk and memory-mapped by training.
 
 Training samples any tick of any episode, so it needs every frame at hand; held in memory,
-the frames of the full recipe (~400,000 ticks, two 96 x 96 cameras) need ~22 GB, more than a
-24 GB machine has beside the model. The cache holds them resized once, as uint8 ``.npy`` files
+the frames of the full recipe (~400,000 ticks, two 96 x 96 cameras) need ~20 GB, nearly all a
+24 GB machine has. The cache holds them resized once, as uint8 ``.npy`` files
 beside the demo file (``FILE.hdf5.cache/``), and :func:`cached_frames` maps them read-only:
 the pages live in the OS page cache, which two trainings on the same data share and which is
 dropped under pressure instead of killing the run. The frames are exactly those that
