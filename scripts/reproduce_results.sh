@@ -6,7 +6,7 @@
 #   bash scripts/reproduce_results.sh                        # sdp, lcdp and dp (configs/train/sdp.yaml's data)
 #   CONFIGS="sdp_scratch" bash scripts/reproduce_results.sh  # any configs/train/NAME.yaml
 #
-# Every step skips what is done: collection skips finished files and redoes interrupted ones,
+# Every step skips what is done: collection skips finished files and goes on with interrupted ones,
 # training resumes from its last checkpoint, evaluations whose results.json exists are kept.
 # Each config is trained and then evaluated before the next starts; the first also on every
 # scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 2 h 15 min

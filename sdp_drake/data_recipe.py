@@ -18,9 +18,10 @@ Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_of
 ``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``, ``excursions``), and so is
 ``randomize``: the per-episode scene randomisation of systems/randomize.py (``colours``,
 ``distractors``, ``camera_jitter_m``, ``camera_jitter_deg``, ``lighting``, ``phrasings``). Re-running a
-recipe skips each file collected to the end with the same options, collects again one that was
-interrupted (its ``FILE.parts`` beside it), and refuses a finished file collected with other
-options, so that a folder never mixes two recipes.
+recipe skips each file collected to the end with the same options, goes on with one that was
+interrupted (its ``FILE.parts`` beside it, marked after every attempt) from its first attempt not
+finished, collects again one interrupted under other options, and refuses a finished file
+collected with other options, so that a folder never mixes two recipes.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from typing import Any
 
 import yaml
 
-from sdp_drake.demos import collection_options, data_attrs, parts_dir
+from sdp_drake.demos import collection_options, data_attrs, parts_dir, read_progress
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping, unknown_key_message
 
@@ -200,22 +201,29 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
     return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
 
 
-def job_state(job: CollectJob, out: Path) -> str:
-    """"done", "todo" or "interrupted" (a FILE.parts beside it); ConfigError for a finished
-    file collected with other options than the job's."""
-    target = out / job.path
-    if parts_dir(target).exists():
-        return "interrupted"
-    if not target.exists():
-        return "todo"
+def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any] | None:
+    """The first collection option ``target`` records otherwise than ``job`` asks, with its value."""
     recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
     absent = {"episodes": wanted["episodes"], "excursions": 0}  # files from before these were recorded
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
-    if differ:
-        k = differ[0]
-        raise ConfigError(f"{target} exists but was collected with {k}={recorded.get(k)!r}, the recipe asks for "
-                          f"{wanted[k]!r}; move it away or use another --out")
+    return (differ[0], recorded.get(differ[0])) if differ else None
+
+
+def job_state(job: CollectJob, out: Path) -> str:
+    """"done", "todo", "resume" (a FILE.parts beside it, marked by the same job) or "interrupted"
+    (one left by other options or by a writer without marks: collected again); ConfigError for a
+    finished file collected with other options than the job's."""
+    target = out / job.path
+    if parts_dir(target).exists():
+        resumable = read_progress(target) is not None and target.exists() and _first_other_option(job, target) is None
+        return "resume" if resumable else "interrupted"
+    if not target.exists():
+        return "todo"
+    if other := _first_other_option(job, target):
+        k, value = other
+        raise ConfigError(f"{target} exists but was collected with {k}={value!r}, the recipe asks for "
+                          f"{job.recorded_options()[k]!r}; move it away or use another --out")
     return "done"
 
 
@@ -246,7 +254,8 @@ def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: 
             target.parent.mkdir(parents=True, exist_ok=True)
             start = time.perf_counter()
             summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
-                                    run_episode=run_episode, ray_address=ray_address, **job.collect_kwargs())
+                                    run_episode=run_episode, ray_address=ray_address, resume=state == "resume",
+                                    **job.collect_kwargs())
             print(f"{job.path}: {summary.line()}", flush=True)
             summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
                               "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})

@@ -39,7 +39,10 @@ after the writer is created, and holds every episode whose ``add`` returned):
 - on ``close`` (also on an exception such as ``KeyboardInterrupt``) the shards are copied into
   one self-contained file, again written to a temporary name and ``os.replace``d onto
   ``path``; only then is the parts folder removed. Killed during consolidation, ``path`` is
-  still the valid linked index. :func:`consolidate` finishes that job for a file left linked.
+  still the valid linked index. :func:`consolidate` finishes that job for a file left linked;
+- :meth:`DemoWriter.mark` records (``progress.json`` in the parts folder, fsynced and replaced
+  like the rest) how far its caller got; ``DemoWriter(..., resume=True)`` on a killed writer's
+  path keeps the shards up to the last mark and goes on from there.
 
 Why shards rather than appending to one HDF5 file: HDF5 makes no promise that a file
 killed mid-write opens again (its metadata cache is written lazily and the superblock can
@@ -236,6 +239,9 @@ def _json_attr(value: dict[str, Any] | str, what: str) -> dict[str, Any]:
     return dict(value)
 
 
+_PROGRESS = "progress.json"
+
+
 def parts_dir(path: str | os.PathLike[str]) -> Path:
     """The sibling folder holding the shards of a file being written."""
     p = Path(path)
@@ -259,6 +265,7 @@ class DemoWriter:
         problem_info: dict[str, Any] | str,
         env_args: dict[str, Any] | str,
         block_columns: list[dict[str, Any]] | None = None,
+        resume: bool = False,
     ) -> None:
         self.path = Path(path)
         self.block_columns = block_columns
@@ -268,6 +275,10 @@ class DemoWriter:
         self._parts = parts_dir(self.path)
         self._num_samples: list[int] = []
         self._closed = False
+        self.progress: dict[str, Any] = {}  # what the caller marked last (mark()); restored by resume
+        if resume and self._parts.is_dir():
+            self._adopt()
+            return
         if self.path.exists():
             raise FileExistsError(f"{self.path} already exists; refusing to overwrite it")
         if not self.path.parent.is_dir():
@@ -312,6 +323,16 @@ class DemoWriter:
             raise
         return i
 
+    def mark(self, **progress: Any) -> None:
+        """Record, durably, how far the caller got with the episodes added so far (e.g. the next
+        attempt's index): ``resume=True`` on the same path continues from this mark, keeping
+        these episodes and dropping any added after it."""
+        self.progress = {**progress, "demos": self.num_demos}
+        tmp = self._parts / f"{_PROGRESS}.tmp"
+        tmp.write_text(json.dumps(self.progress))
+        _fsync(tmp)
+        os.replace(tmp, self._parts / _PROGRESS)
+
     def close(self) -> None:
         """Consolidate into one self-contained file at ``path`` and remove the shards."""
         if self._closed:
@@ -327,6 +348,23 @@ class DemoWriter:
         self.close()
 
     # -- internals ----------------------------------------------------------------------------
+    def _adopt(self) -> None:
+        """Continue an interrupted writer's shards, up to its last mark."""
+        progress = read_progress(self.path)
+        if progress is None:
+            raise FileExistsError(f"{self._parts} holds no progress mark to resume from; remove it first")
+        kept = int(progress["demos"])
+        for i in range(kept):
+            with h5py.File(self._shard(i), "r") as f:
+                self._num_samples.append(int(f[f"data/demo_{i}"].attrs["num_samples"]))
+        for stray in self._parts.glob("demo_*"):  # added after the mark, or half-written: collected again
+            if stray.name.endswith(".tmp") or _demo_index(stray.name.split(".")[0]) >= kept:
+                stray.unlink()
+        if self.path.exists():  # the instruction the first episode gave the index
+            self.problem_info = data_attrs(self.path).get("problem_info", self.problem_info)
+        self.progress = progress
+        self._write_index()
+
     def _shard(self, i: int) -> Path:
         return self._parts / f"demo_{i}.hdf5"
 
@@ -423,6 +461,14 @@ def num_demos(path: str | os.PathLike[str]) -> int:
     """Number of demonstrations stored in ``path``."""
     with h5py.File(path, "r") as f:
         return len(demo_keys(f))
+
+
+def read_progress(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The last :meth:`DemoWriter.mark` of an interrupted writer of ``path``, or None."""
+    try:
+        return json.loads((parts_dir(path) / _PROGRESS).read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def demo_lengths(path: str | os.PathLike[str]) -> dict[str, int]:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir
+from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir, read_progress
 from sdp_drake.gym import ENV_ID
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import SKILL_INDEX, SKILLS
@@ -175,6 +175,7 @@ def collect_demos(
     randomize: dict[str, Any] | None = None,
     excursions: int = 0,
     ray_address: str | None = None,
+    resume: bool = False,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -194,6 +195,9 @@ def collect_demos(
     (systems/excursions.py). ``ray_address`` (``"local"``, ``"auto"``, ``"HOST:6379"``,
     ``"ray://HOST:10001"``) runs the attempts on ``workers`` Ray actors instead of a local pool
     (:func:`sdp_drake.parallel.run_unordered`): the same file. ``out`` must not exist; its folder must.
+    ``resume`` continues a collection of ``out`` that was interrupted (its ``OUT.parts`` left,
+    with the same options: the caller checks them) from the first attempt it had not finished in
+    order: the same file as an uninterrupted run.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -241,9 +245,11 @@ def collect_demos(
         from sdp_drake.data_recipe import SceneRandomization
 
         common["randomize"] = dataclasses.asdict(SceneRandomization(**randomize))  # checked here, not per worker
+    mark = read_progress(out) if resume else None
+    first = int(mark["next_index"]) if mark else 0  # every attempt before it is written or failed
     jobs = [
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
-        for i in range(episodes)
+        for i in range(first, episodes)
     ]
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     # robomimic's env metadata: its EnvGym makes our gymnasium env from env_name and env_kwargs;
@@ -265,15 +271,17 @@ def collect_demos(
         block_columns = block_state_layout(load_scenario(scenario) if scenario else None)
 
     start = time.perf_counter()
-    attempts = successes = errors = 0
+    attempts, successes, errors = first, int(mark["demos"]) if mark else 0, int(mark["errors"]) if mark else 0
     first_error: str | None = None
-    pending: dict[int, Episode | None] = {}  # finished out of order, waiting for their turn
-    next_index = 0
-    bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, dynamic_ncols=True)
+    pending: dict[int, _Attempt] = {}  # finished out of order, waiting for their turn
+    next_index, written_errors = first, errors
+    bar = tqdm(total=episodes, initial=first, desc=f"collect {task}", unit="ep", disable=not progress,
+               dynamic_ncols=True)
     try:
         finished = run_unordered(_run_attempt, jobs, workers, ray_address=ray_address)  # starts on first use
         # closing(): the workers are stopped before the writer consolidates, on any exception too
-        with DemoWriter(out, task, problem_info, env_args, block_columns) as writer, closing(finished) as results:
+        with DemoWriter(out, task, problem_info, env_args, block_columns, resume=mark is not None) as writer, \
+                closing(finished) as results:
             for attempt in results:
                 attempts += 1
                 if attempt.error is not None:
@@ -282,12 +290,14 @@ def collect_demos(
                         first_error = attempt.error
                         bar.write(f"episode {attempt.index} raised:\n{attempt.error.rstrip()}", file=sys.stderr)
                 successes += attempt.episode is not None
-                pending[attempt.index] = attempt.episode
+                pending[attempt.index] = attempt
                 while next_index in pending:
-                    episode = pending.pop(next_index)
-                    if episode is not None:
-                        writer.add(episode)
+                    done = pending.pop(next_index)
+                    if done.episode is not None:
+                        writer.add(done.episode)
+                    written_errors += done.error is not None
                     next_index += 1
+                    writer.mark(next_index=next_index, errors=written_errors)  # where a resumed run goes on
                 bar.set_postfix_str(f"ok {successes}/{attempts}", refresh=False)
                 bar.update(1)
     finally:

@@ -81,6 +81,52 @@ def test_rerun_skips_finished_files_and_redoes_interrupted_ones(tmp_path: Path, 
     assert "2 already collected, 1 collected now" in printed
 
 
+def dying_episode(task: str, seed: int, **kwargs):
+    """fake_episode with a third failing; with SDP_TEST_DIE_AFTER=N the process dies abruptly
+    (no cleanup, as when a session ends) at the N-th call."""
+    import os
+
+    from tests.systems.test_collect import fake_episode
+
+    global _CALLS
+    _CALLS += 1
+    if _CALLS == int(os.environ.get("SDP_TEST_DIE_AFTER", "0")):
+        os._exit(3)
+    return fake_episode(task, seed, fail_rate=0.3, **kwargs)
+
+
+_CALLS = 0
+
+
+def test_an_interrupted_file_goes_on_where_it_stopped(tmp_path: Path, capsys) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from tests.systems.test_collect import file_arrays
+
+    recipe = _recipe(tmp_path, "jobs:\n  - {group: g, tasks: [a], episodes: 9, seed: 4}\n")
+    args = ["collect", "--recipe", str(recipe), "--no-progress", "--run-episode", "tests.test_data_recipe:dying_episode"]
+    out, whole = tmp_path / "data", tmp_path / "whole"
+    code = f"from sdp_drake import cli; cli.main({[*args, '--out', str(out)]!r})"
+    died = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "SDP_TEST_DIE_AFTER": "6", "PYTHONPATH": str(REPO)})
+    assert died.returncode == 3, died.stderr[-2000:]
+    target = out / "g" / "a.hdf5"
+    progress = json.loads((parts_dir(target) / "progress.json").read_text())
+    assert progress["next_index"] == 5  # the 6th attempt (index 5) never returned
+    assert progress["demos"] == num_demos(target)  # the index file names the shards so far
+    capsys.readouterr()
+    assert cli.main([*args, "--out", str(out)]) == 0
+    resumed = capsys.readouterr().out
+    assert cli.main([*args, "--out", str(whole)]) == 0  # the same recipe, never interrupted
+    n = num_demos(whole / "g" / "a.hdf5")
+    assert f"a: {n}/9 successful" in resumed and f"a: {n}/9 successful" in capsys.readouterr().out
+    assert not parts_dir(target).exists()
+    assert file_arrays(target) == file_arrays(whole / "g" / "a.hdf5")
+    assert 0 < num_demos(target) < 9  # some attempts failed, before and after the interruption
+
+
 def test_a_finished_file_of_other_options_is_refused(tmp_path: Path, capsys) -> None:
     out = tmp_path / "data"
     assert _collect(_recipe(tmp_path, RECIPE), out) == 0
