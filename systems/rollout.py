@@ -23,6 +23,7 @@ from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.data_recipe import SceneRandomization
 from sdp_drake.systems.randomize import DISTRACTOR_KEEP_CLEAR, DISTRACTOR_SHAPES, randomize_scene
 from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
+from sdp_drake.systems.frame_hold import deferred_frames, set_deferred
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
 
@@ -49,6 +50,7 @@ class StepRecorder(LeafSystem):
         super().__init__()
         self.rows: list[dict[str, np.ndarray]] = []
         self.from_skill: tuple[int, int] | None = None
+        self._station = station
         self.reset()
         sd = station.diagram
         self._ports = {}
@@ -62,13 +64,16 @@ class StepRecorder(LeafSystem):
         self._ports["skill_scores"] = self.DeclareVectorInputPort("skill_scores", NUM_SKILLS)
         self.DeclarePeriodicPublishEvent(policy.period, 2 * POLICY_OFFSET, self._record)
 
-    def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None) -> None:
+    def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None,
+              defer_frames: bool = False) -> None:
         """Empty the rows for a new episode. ``from_skill = (skill, n)``: record nothing before
         the tick at which the policy's skill becomes ``skill`` for the n-th time (n >= 1), and
-        every tick from it on. (The cameras' holds still render every tick before it: a hold
-        samples its input whether or not anything reads it.)"""
+        every tick from it on. ``defer_frames`` (for a policy that reads no image, the expert):
+        the cameras render nothing before that tick, whose frames are rendered when it comes
+        (systems/frame_hold.py); otherwise the holds render every tick, read or not."""
         self.rows, self.enabled, self.from_skill = [], enabled, from_skill
         self._onsets, self._previous_skill = 0, -1
+        set_deferred(self._station, defer_frames and enabled and from_skill is not None)
 
     def _record(self, context: Context) -> None:
         if not self.enabled:
@@ -81,9 +86,13 @@ class StepRecorder(LeafSystem):
             if self._onsets < self.from_skill[1]:
                 return
         row = {}
+        if not self.rows and any(h.deferred for h in self._station.frame_holds.values()):
+            row = deferred_frames(self._station)  # this tick's, as the holds would have sampled
+            set_deferred(self._station, False)  # the holds sample from the next tick on
         for name, port in self._ports.items():
-            value = port.Eval(context)
-            row[name] = rgb_pixels(value) if name.endswith("rgb") else np.array(value, copy=True)
+            if name not in row:
+                value = port.Eval(context)
+                row[name] = rgb_pixels(value) if name.endswith("rgb") else np.array(value, copy=True)
         self.rows.append(row)
 
 
@@ -96,6 +105,9 @@ class ClosedLoop:
     recorder: StepRecorder
     simulator: Simulator
     meshcat: Meshcat | None = None
+    # Mid-task scenes of the expert render no frame before their first recorded tick
+    # (systems/frame_hold.py); False renders every tick, as a learned policy's rollout does.
+    defer_frames: bool = True
 
 
 PolicyFactory = Callable[[Station], ChunkedPolicySystem]
@@ -199,7 +211,7 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     elif action_noise or grasp_offset or excursions:
         raise ValueError("action_noise, grasp_offset and excursions apply to the scripted expert only")
     loop.instruction.text = instance.instruction
-    loop.recorder.reset(record, from_skill)
+    loop.recorder.reset(record, from_skill, defer_frames=loop.defer_frames and isinstance(loop.policy, ScriptedExpert))
     init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
     recording = meshcat_html is not None and station.visualizer is not None
     if recording:

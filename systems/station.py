@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import re
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -66,6 +66,7 @@ from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
+from sdp_drake.systems.frame_hold import FrameHold
 from sdp_drake.systems.scenario import (
     CameraConfig, Scenario, executed_steps, load_scenario, model_url, resolve_model_url, scenario_with,
 )
@@ -94,6 +95,8 @@ class Station:
     controller: TrajectoryController
     visualizer: MeshcatVisualizer | None
     meshcat: Meshcat | None
+    frame_holds: dict[str, FrameHold] = field(default_factory=dict)  # RGB port -> its hold
+    render_context: Context | None = None  # frame_hold.deferred_frames' own context
 
 
 class _EePose(LeafSystem):
@@ -137,7 +140,11 @@ def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: Sce
         builder.Connect(port, hold.get_input_port())
         return hold.get_output_port()
 
-    ports = {f"{cam.name}_rgb": held("rgb", sensor.color_image_output_port(), ImageRgba8U(cam.width, cam.height))}
+    rgb = builder.AddNamedSystem(f"{cam.name}_rgb_hold", FrameHold(
+        sensor, period, cam.width, cam.height, plant.get_state_output_port().size()))
+    builder.Connect(sensor.color_image_output_port(), rgb.GetInputPort("image"))
+    builder.Connect(plant.get_state_output_port(), rgb.GetInputPort("plant_state"))
+    ports = {f"{cam.name}_rgb": rgb}
     if cam.depth:  # a hold renders at every tick, read or not; the bare port only when read
         depth = sensor.depth_image_32F_output_port()
         ports[f"{cam.name}_depth"] = (held("depth", depth, ImageDepth32F(cam.width, cam.height))
@@ -246,10 +253,13 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
 
+    frame_holds: dict[str, FrameHold] = {}
     if scenario.render_cameras:
         scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(_render_params(scenario)))
         for cam in scenario.cameras:
             for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
+                if isinstance(port, FrameHold):
+                    frame_holds[name], port = port, port.get_output_port()
                 builder.ExportOutput(port, name)
 
     visualizer = None
@@ -259,7 +269,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
     diagram = builder.Build()
     diagram.set_name("station")
-    return Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat)
+    return Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
 
 
 def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chunk_id: float,
