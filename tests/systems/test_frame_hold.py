@@ -47,3 +47,19 @@ def test_deferred_frames_are_the_frames_of_the_whole_episode(loop):
     assert len(scene.rows) == 4
     for name in ("static_rgb", "wrist_rgb", "plant_state"):
         np.testing.assert_array_equal(scene.series(name), whole.series(name)[first:first + 4], err_msg=name)
+
+
+def test_deferred_frames_of_a_randomised_scene():
+    """Painted blocks, distractors, a moved camera and other light are the diagram's, so the
+    second context renders them too (configs/data/random.yaml's mid-task groups)."""
+    from sdp_drake.skills import SKILLS
+    from sdp_drake.systems.rollout import run_expert_episode
+
+    options = {"colours": True, "distractors": 2, "camera_jitter_m": 0.03, "camera_jitter_deg": 3, "lighting": True}
+    whole = run_expert_episode("pick_block", 31, randomize=options)
+    scene = run_expert_episode("pick_block", 31, randomize=options, from_skill="yaw", max_seconds=0.4)
+    assert whole is not None and scene is not None
+    first = int(np.flatnonzero(whole.skills == SKILLS.index("yaw"))[0])
+    assert first > 5  # a prefix the deferred scene does not render
+    for name in ("agentview_rgb", "eye_in_hand_rgb", "states"):
+        np.testing.assert_array_equal(getattr(scene, name), getattr(whole, name)[first:first + 4], err_msg=name)
