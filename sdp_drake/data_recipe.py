@@ -227,6 +227,31 @@ def job_state(job: CollectJob, out: Path) -> str:
     return "done"
 
 
+def recipe_status(recipe: DataRecipe, out: str | Path) -> list[dict[str, Any]]:
+    """Per job, without collecting: its file, :func:`job_state` and the attempts made of its
+    ``episodes`` (a file to be redone, "interrupted", counts none)."""
+    out = Path(out)
+    rows = []
+    for job in recipe.jobs:
+        state = job_state(job, out)
+        made = {"done": job.episodes, "resume": (read_progress(out / job.path) or {}).get("next_index", 0)}
+        rows.append({"file": job.path.as_posix(), "state": state, "attempts_made": made.get(state, 0),
+                     "attempts": job.episodes})
+    return rows
+
+
+def format_status(recipe: DataRecipe, out: str | Path, rows: list[dict[str, Any]]) -> str:
+    """:func:`recipe_status` as a summary line and one line per file."""
+    count = {k: sum(r["state"] == k for r in rows) for k in ("done", "resume", "interrupted", "todo")}
+    made, total = sum(r["attempts_made"] for r in rows), sum(r["attempts"] for r in rows)
+    width = max(len(r["file"]) for r in rows)
+    lines = [f"{recipe.path} into {out}: {count['done']} of {len(rows)} files done, {count['resume']} to go on "
+             f"with, {count['interrupted'] + count['todo']} to collect; {made:,} of {total:,} attempts made "
+             f"({100 * made / max(total, 1):.0f}%)"]
+    lines += [f"  {r['state']:<11} {r['file']:<{width}}  {r['attempts_made']}/{r['attempts']}" for r in rows]
+    return "\n".join(lines)
+
+
 def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: bool = True,
                run_episode: Any = None, ray_address: str | None = None) -> list[dict[str, Any]]:
     """Collect every job of ``recipe`` not yet done into ``out`` (with ``run_episode``, default

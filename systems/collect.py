@@ -348,7 +348,7 @@ def _check_workers_cli(args: argparse.Namespace) -> None:
 
 def _run_recipe_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
-    from sdp_drake.data_recipe import load_recipe, run_recipe
+    from sdp_drake.data_recipe import format_status, load_recipe, recipe_status, run_recipe
     from sdp_drake.systems.tasks import task_names
 
     given = [f"--{k.replace('_', '-')}" for k in ("task", "episodes", "scenario", "max_seconds", "from_skill",
@@ -366,6 +366,9 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     else:  # a custom episode function owns its task names
         fn, known = resolve_run_episode(args.run_episode), None
     recipe = load_recipe(args.recipe, known_tasks=known)
+    if args.status:
+        print(format_status(recipe, args.out, recipe_status(recipe, args.out)))
+        return 0
     summaries = run_recipe(recipe, args.out, workers=args.workers, progress=not args.no_progress, run_episode=fn,
                            ray_address=args.ray)
     done = sum(s["skipped"] for s in summaries)
@@ -379,6 +382,8 @@ def _run_cli(args: argparse.Namespace) -> int:
 
     if args.recipe is not None:
         return _run_recipe_cli(args)
+    if args.status:
+        raise CliError("--status reads a recipe's files; give --recipe FILE")
     if args.task is None or args.episodes is None:
         raise CliError("give --recipe FILE, or --task and --episodes")
     if args.episodes < 1:
@@ -461,6 +466,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--recipe", type=Path, default=None, metavar="YAML",
                    help="run a data recipe (configs/data/NAME.yaml) into the folder --out, skipping files "
                    "already collected; sets every option below itself")
+    p.add_argument("--status", action="store_true",
+                   help="with --recipe: print which of its files in --out are done, going on or to do, "
+                   "and the attempts made, and collect nothing")
     p.add_argument("--task", default=None, help="task name (see `sdp-drake tasks`)")
     p.add_argument("--episodes", type=int, default=None, help="number of attempts; failures are dropped")
     p.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist), or with --recipe a folder")

@@ -13,7 +13,7 @@ import pytest
 
 from sdp_drake import cli
 from sdp_drake.data_recipe import load_recipe
-from sdp_drake.demos import data_attrs, num_demos, parts_dir, read_episode
+from sdp_drake.demos import data_attrs, num_demos, parts_dir, read_episode, read_progress
 from sdp_drake.systems.tasks import task_names
 
 REPO = Path(__file__).resolve().parent.parent
@@ -117,6 +117,9 @@ def test_an_interrupted_file_goes_on_where_it_stopped(tmp_path: Path, capsys) ->
     assert progress["next_index"] == 5  # the 6th attempt (index 5) never returned
     assert progress["demos"] == num_demos(target)  # the index file names the shards so far
     capsys.readouterr()
+    assert cli.main([*args, "--out", str(out), "--status"]) == 0  # collects nothing
+    assert "0 of 1 files done, 1 to go on with, 0 to collect; 5 of 9 attempts made (56%)" in capsys.readouterr().out
+    assert read_progress(target) == progress
     assert cli.main([*args, "--out", str(out)]) == 0
     resumed = capsys.readouterr().out
     assert cli.main([*args, "--out", str(whole)]) == 0  # the same recipe, never interrupted
@@ -125,6 +128,11 @@ def test_an_interrupted_file_goes_on_where_it_stopped(tmp_path: Path, capsys) ->
     assert not parts_dir(target).exists()
     assert file_arrays(target) == file_arrays(whole / "g" / "a.hdf5")
     assert 0 < num_demos(target) < 9  # some attempts failed, before and after the interruption
+    assert cli.main([*args, "--out", str(out), "--status"]) == 0
+    assert "1 of 1 files done, 0 to go on with, 0 to collect; 9 of 9 attempts made" in capsys.readouterr().out
+    assert cli.main([*args, "--out", str(tmp_path / "none"), "--status"]) == 0
+    assert "0 of 1 files done, 0 to go on with, 1 to collect; 0 of 9" in capsys.readouterr().out
+    assert not (tmp_path / "none").exists()
 
 
 def test_a_finished_file_of_other_options_is_refused(tmp_path: Path, capsys) -> None:
@@ -184,6 +192,8 @@ def test_recipe_refuses_collection_flags(tmp_path: Path, capsys) -> None:
     recipe = _recipe(tmp_path, RECIPE)
     assert _collect(recipe, tmp_path / "o", "--action-noise", "0.1") == 2
     assert "drop --action-noise" in capsys.readouterr().err
+    assert cli.main(["collect", "--status", "--out", str(tmp_path / "o")]) == 2
+    assert "give --recipe FILE" in capsys.readouterr().err
 
 
 def test_recipe_job_writes_what_the_collect_flags_write(tmp_path: Path) -> None:
