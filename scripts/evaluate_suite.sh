@@ -15,7 +15,8 @@
 #   OUT/main_job/seed_S     the Quick start's sim, seeds 0-9
 #   OUT/comparison_*.md     each scene against the protocol on the same episodes (paired)
 #
-# Each step is skipped when its results exist, so an interrupted suite goes on where it stopped.
+# Each step is skipped when its results exist, and an interrupted one keeps its finished episodes
+# (sdp-drake eval --resume), so an interrupted suite goes on where it stopped.
 # Smaller runs for a try: TASKS, BLOCK_TASKS, EPISODES, SEEDS, SEEDS_2, CHAINS, STEER (0: none)
 # and MAIN_SEEDS override the sizes above.
 # On 2 cores: about 3 hours for a policy that solves most episodes (failures run to the time limit).
@@ -40,7 +41,7 @@ run_eval() {  # NAME ARGS...: sdp-drake eval into OUT/NAME unless it is there
   local name=$1
   shift
   [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "$CKPT" --workers "$WORKERS" --no-progress \
-    --out "$OUT/$name" "$@"
+    --resume --out "$OUT/$name" "$@"
 }
 mkdir -p "$OUT"
 if [ -z "${PROTOCOL:-}" ]; then

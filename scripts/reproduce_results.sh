@@ -7,7 +7,8 @@
 #   CONFIGS="sdp_scratch" bash scripts/reproduce_results.sh  # any configs/train/NAME.yaml
 #
 # Every step skips what is done: collection skips finished files and goes on with interrupted ones,
-# training resumes from its last checkpoint, evaluations whose results.json exists are kept.
+# training resumes from its last checkpoint, evaluations whose results.json exists are kept and
+# interrupted ones go on with the episodes they finished (sdp-drake eval --resume).
 # Each config is trained and then evaluated before the next starts; the first also on every
 # scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 2 h 15 min
 # of training for configs/train/sdp.yaml and 25 min of evaluation per config; the collection
@@ -38,7 +39,7 @@ for c in $CONFIGS; do
   sdp-drake train --config "configs/train/$c.yaml" --out "runs/$c" --no-progress $resume
   name=${c##*/}  # results/.../NAME: compare names each column after its folder
   [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
-    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress $EVAL_ARGS --out "$OUT/$name"
+    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --resume $EVAL_ARGS --out "$OUT/$name"
   cols+=("$OUT/$name")
   if [ "$SUITE" = 1 ] && [ "$c" = "${CONFIGS%% *}" ]; then  # every scene of the targets, for the first config
     PROTOCOL="$OUT/$name" bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "results/suite/$name"

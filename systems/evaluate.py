@@ -38,10 +38,11 @@ from sdp_drake.analysis import (
     format_mean_std, markdown_table, mean_std, normalized_mutual_information, plot_skill_timeline,
     skill_agreement, write_video,
 )
+from sdp_drake.job_journal import FOLDER as JOURNAL_FOLDER, JobJournal
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import NUM_SKILLS, SKILLS
-from sdp_drake.provenance import project_relative
+from sdp_drake.provenance import file_sha256, project_relative
 from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
 
@@ -332,8 +333,9 @@ def _chain_job(spec: PolicySpec, seed: int, index: int, allowed: Sequence[str]) 
     return record
 
 
-def _run_jobs(jobs: list[tuple], workers: int, progress: bool,
-              ray_address: str | None = None) -> list[tuple[int, dict | None, str | None]]:
+def _run_jobs(jobs: list[tuple], workers: int, progress: bool, ray_address: str | None = None,
+              journal: JobJournal | None = None) -> list[tuple[int, dict | None, str | None]]:
+    """Every job's (index, record, error), in job order; each record kept in ``journal`` as it comes."""
     from contextlib import closing
 
     from tqdm import tqdm
@@ -345,6 +347,8 @@ def _run_jobs(jobs: list[tuple], workers: int, progress: bool,
         with closing(run_unordered(_job, jobs, workers, ray_address=ray_address)) as done:
             for r in done:
                 results.append(r)
+                if journal is not None and r[1] is not None:  # a job that raised runs again on resume
+                    journal.record(r[0], r[1])
                 bar.update(1)
     finally:
         bar.close()
@@ -367,6 +371,8 @@ def resolve_tasks(tasks: Sequence[str]) -> list[str]:
 
 
 def _check_out(out: Path) -> None:
+    if (out / JOURNAL_FOLDER).is_dir():
+        raise FileExistsError(f"{out} holds an interrupted evaluation; --resume goes on with it, or use another --out")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise FileExistsError(f"{out} exists and is not an empty directory; refusing to overwrite it")
 
@@ -394,7 +400,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
              execute_steps: int | None = None, denoise_steps: int | None = None,
              sigma_range: tuple[float, float] | None = None, progress: bool = True,
              policy: str | None = None, steer: int = 0, steer_episodes: int = 1,
-             skill_plan: str | None = None, ray_address: str | None = None) -> dict:
+             skill_plan: str | None = None, ray_address: str | None = None, resume: bool = False) -> dict:
     """Evaluate ``checkpoint`` (a policy file or ``"expert"``), or instead ``policy``, a callable
     ``obs -> chunk`` named ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (docs/gym.md); write
     ``out/results.json`` and ``out/results.md`` (and artefacts under ``out/episodes/``); return
@@ -410,11 +416,17 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     ..."``) runs every episode as that plan instead of the router's choices. ``ray_address``
     (``"local"``, ``"auto"``, ``"HOST:6379"``, ``"ray://HOST:10001"``) runs the jobs on ``workers``
     Ray actors instead of a local pool (:func:`sdp_drake.parallel.run_unordered`): the same results.
+    Each finished job is kept in ``out/.jobs/`` until the results are written; ``resume`` goes on
+    with an evaluation into ``out`` that was interrupted, running only the jobs it had not
+    finished (the same options and weights are required), to the same results.
     """
     from sdp_drake.systems.scenario import executed_steps
 
     out = Path(out)
-    _check_out(out)
+    if resume and (out / "results.json").exists():
+        raise FileExistsError(f"{out} holds a finished evaluation (results.json); there is nothing to resume")
+    if not (resume and (out / JOURNAL_FOLDER).exists()):
+        _check_out(out)
     if episodes < 0 or (episodes == 0 and not chains) or chains < 0 or workers < 1 or not seeds:
         raise ValueError(f"need episodes >= 1 (or chains >= 1), workers >= 1 and at least one seed; got "
                          f"episodes={episodes}, chains={chains}, workers={workers}, seeds={list(seeds)}")
@@ -489,8 +501,12 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
                 for i in range(min(steer_episodes, max(episodes, 1))):
                     jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
 
+    weights = file_sha256(ckpt) if Path(ckpt).is_file() else ckpt
+    journal = JobJournal(out, repr((jobs, weights)))  # the job list names every option that decides a result
+    finished = journal.open()
     start = time.perf_counter()
-    done = _run_jobs(jobs, workers, progress, ray_address)
+    done = [(i, rec, None) for i, rec in finished.items()]
+    done = sorted(done + _run_jobs([j for j in jobs if j[0] not in finished], workers, progress, ray_address, journal))
     wall = time.perf_counter() - start
     errors = [(jobs[i], err) for i, rec, err in done if err is not None]
     if errors and len(errors) == len(jobs):
@@ -506,7 +522,8 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
         "skill_plan": skill_plan, "phrasings": project_relative(spec.phrasings), "execute_steps": executed_steps(scenario_run),
         "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
     }
-    results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors)}
+    results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors),
+                         "resumed_jobs": len(finished)}  # wall_s: this run's, without theirs
     from sdp_drake.provenance import provenance
 
     results["provenance"] = provenance(ckpt)  # sha256 and step of the weights, command, versions
@@ -516,6 +533,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
         plot_steer_matrix([b for e in results["steer"]["episodes"] for b in e["branches"]], str(out / "steer.png"))
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     (out / "results.md").write_text(results_markdown(results))
+    journal.remove()
     return results
 
 
@@ -678,7 +696,8 @@ def _run_cli(args: argparse.Namespace) -> int:
                        force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
                        denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
                        progress=not args.no_progress, policy=args.policy, steer=args.steer,
-                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan, ray_address=args.ray)
+                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan, ray_address=args.ray,
+                       resume=args.resume)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -704,6 +723,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     add_ray_argument(p)
     p.add_argument("--out", type=Path, required=True, help="output directory (must not exist or be empty)")
+    p.add_argument("--resume", action="store_true",
+                   help="go on with an interrupted evaluation into --out: keep the jobs it finished, run the "
+                        "others (the same command and weights; without one to go on with, start afresh)")
     p.add_argument("--chains", type=int, default=0, help="chains of 5 instructions per seed (CALVIN-style)")
     p.add_argument("--chain-tasks", nargs="+", default=None,
                    help=f"tasks chains draw from (default: {' '.join(CHAIN_TASKS)})")

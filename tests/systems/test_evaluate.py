@@ -299,3 +299,46 @@ def test_moved_camera_scene_is_moved_and_turned_as_documented():
     turn = np.degrees(np.arccos(va @ vb / np.linalg.norm(va) / np.linalg.norm(vb)))
     assert np.linalg.norm(np.subtract(b.xyz, a.xyz)) == pytest.approx(0.041, abs=1e-3) and turn == pytest.approx(5.0, abs=0.1)
     assert [o.name for o in moved.objects] == [o.name for o in base.objects]
+
+
+def test_an_interrupted_evaluation_resumes_to_the_same_results(tmp_path, monkeypatch):
+    """Killed after two of its four jobs (KeyboardInterrupt, as Ctrl-C or a session's end), an
+    evaluation keeps those two in OUT/.jobs/, and --resume runs only the other two, to the results
+    of the same evaluation never interrupted."""
+    run = ev.run_unordered
+    ran: list[int] = []
+
+    def counting(fn, jobs, workers, **kw):
+        ran.extend(j[0] for j in jobs)
+        return run(fn, jobs, workers, **kw)
+
+    def dying(fn, jobs, workers, **kw):
+        for n, result in enumerate(run(fn, jobs, workers, **kw)):
+            if n == 2:
+                raise KeyboardInterrupt
+            yield result
+
+    args = ("expert", ["pick_block"], 2, [4, 5])
+    kw = {"time_limit": 1.0, "progress": False}
+    whole = ev.evaluate(*args, tmp_path / "whole", **kw)
+    out = tmp_path / "cut"
+    monkeypatch.setattr(ev, "run_unordered", dying)
+    with pytest.raises(KeyboardInterrupt):
+        ev.evaluate(*args, out, **kw)
+    assert len(list((out / ".jobs").glob("job_*.pkl"))) == 2 and not (out / "results.json").exists()
+    monkeypatch.setattr(ev, "run_unordered", counting)
+    with pytest.raises(FileExistsError, match="--resume"):
+        ev.evaluate(*args, out, **kw)
+    with pytest.raises(ValueError, match="other options"):
+        ev.evaluate(*args, out, time_limit=2.0, progress=False, resume=True)
+    assert ran == []
+    resumed = ev.evaluate(*args, out, **kw, resume=True)
+    assert len(ran) == 2 and resumed["timing"]["resumed_jobs"] == 2
+    assert not (out / ".jobs").exists()
+    def outcomes(res):  # all but each episode's wall time
+        return res["average"], res["errors"], [{k: v for k, v in e.items() if k != "wall_s"}
+                                               for e in res["tasks"]["pick_block"]["episodes"]]
+
+    assert outcomes(resumed) == outcomes(whole)
+    with pytest.raises(FileExistsError, match="nothing to resume"):
+        ev.evaluate(*args, out, **kw, resume=True)
