@@ -33,3 +33,20 @@ def test_loading_the_text_encoder_stays_offline_without_switching_the_process_of
     encoder = FrozenTextEncoder("minilm")  # not the cached instance: this loads it now
     assert encoder.sentence_embeddings(["pick up the red block"]).shape == (1, encoder.dim)
     assert "HF_HUB_OFFLINE" not in os.environ and "TRANSFORMERS_OFFLINE" not in os.environ
+
+
+def test_a_closed_pipe_stops_a_command_quietly(tmp_path) -> None:
+    """`sdp-drake ... | head -1`: the reader leaves before the output is written; the command
+    stops with no traceback (exit status 141, a shell's for SIGPIPE)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    recipe = Path(__file__).resolve().parent.parent / "configs" / "data" / "sdp.yaml"
+    proc = subprocess.Popen([sys.executable, "-m", "sdp_drake.cli", "collect", "--recipe", str(recipe),
+                             "--out", str(tmp_path / "none"), "--status"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout is not None
+    proc.stdout.close()  # before the child has printed anything
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 141 and b"Traceback" not in err, err.decode()[-2000:]
