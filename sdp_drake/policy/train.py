@@ -582,14 +582,11 @@ def run(args: argparse.Namespace) -> int:
         # 23 samples/s each against 50-60 with one thread each.
         torch.set_num_threads(args.threads)
     overrides = parse_overrides(args.set)
-    if args.aux_blocks:
-        from sdp_drake.systems.station import block_colours, block_quaternion_columns, block_xy_columns  # Drake
+    if args.aux_blocks:  # the columns the data files record (no Drake here)
+        from sdp_drake.policy.train_config import block_columns, block_overrides
 
-        overrides["aux_state_columns"] = block_xy_columns()
-        if args.instructed_target:
-            overrides["target_blocks"] = block_colours()
-        if args.target_yaw:
-            overrides["target_yaw_columns"] = block_quaternion_columns()
+        overrides |= block_overrides(block_columns([Path(p) for p in args.data]), args.instructed_target,
+                                     args.target_yaw)
     summary = train(
         args.data,
         args.out,

@@ -105,13 +105,20 @@ class TrainConfig:
         the ``files``' metadata, or from ``blocks`` in its layout (a station's: no data needed)."""
         values = {name: value for fields in self.policy.values() for name, value in fields.items()}
         if self.data.aux_blocks:
-            blocks = block_columns(files) if blocks is None else blocks
-            values["aux_state_columns"] = tuple(c for b in blocks for c in b["xy"])
-            if self.data.instructed_target:
-                values["target_blocks"] = tuple(b["colour"] for b in blocks)
-            if self.data.target_yaw:
-                values["target_yaw_columns"] = tuple(c for b in blocks for c in b["quaternion"])
+            values |= block_overrides(block_columns(files) if blocks is None else blocks,
+                                      self.data.instructed_target, self.data.target_yaw)
         return values
+
+
+def block_overrides(blocks: list[dict[str, Any]], instructed_target: bool, target_yaw: bool) -> dict[str, Any]:
+    """The PolicyConfig fields of ``aux_blocks`` (and ``instructed_target``, ``target_yaw``)
+    for the block columns ``blocks`` (:func:`block_columns`' layout)."""
+    values: dict[str, Any] = {"aux_state_columns": tuple(c for b in blocks for c in b["xy"])}
+    if instructed_target:
+        values["target_blocks"] = tuple(b["colour"] for b in blocks)
+    if target_yaw:
+        values["target_yaw_columns"] = tuple(c for b in blocks for c in b["quaternion"])
+    return values
 
 
 def block_columns(files: list[Path]) -> list[dict[str, Any]]:

@@ -106,3 +106,17 @@ def test_train_on_collected_demos_fits_its_normalisers_to_the_recording(collecte
                                       np.concatenate([rec["joint_states"][0], rec["gripper_states"][0]]),
                                       rec["instruction"])
     assert chunk.shape == (model.chunk_size, 7) and np.isfinite(chunk).all()
+
+
+def test_training_on_the_block_columns_needs_no_drake(collected, tmp_path) -> None:
+    """--aux-blocks (and the config's data.aux_blocks) read the columns from the file's own
+    block_columns: training imports no Drake."""
+    import subprocess
+    import sys
+
+    args = ["train", "--data", str(collected), "--out", str(tmp_path / "run"), "--preset", "tiny", "--steps", "1",
+            "--batch-size", "4", "--threads", "1", "--no-progress", "--aux-blocks", "--instructed-target", "--target-yaw"]
+    code = (f"import sys; from sdp_drake.cli import main; rc = main({args!r}); "
+            "assert rc == 0, rc; assert 'pydrake' not in sys.modules, 'pydrake imported'")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
