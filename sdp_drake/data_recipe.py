@@ -15,7 +15,8 @@ configs/data/NAME.yaml --out data/NAME`` runs them into ``data/NAME/GROUP/TASK.h
         action_noise: 0.02
 
 Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_offset``,
-``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``, ``excursions``), and so is
+``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``, ``excursions``,
+``after_tasks``), and so is
 ``randomize``: the per-episode scene randomisation of systems/randomize.py (``colours``,
 ``distractors``, ``camera_jitter_m``, ``camera_jitter_deg``, ``lighting``, ``phrasings``). Re-running a
 recipe skips each file collected to the end with the same options, goes on with one that was
@@ -80,6 +81,7 @@ class CollectJob:
     scenario: str | None = None
     randomize: SceneRandomization = SceneRandomization()
     excursions: int = 0
+    after_tasks: int = 0
 
     @property
     def path(self) -> Path:
@@ -104,7 +106,7 @@ class CollectJob:
                 "block_region": None if self.block_region is None else list(self.block_region),
                 "episodes": self.episodes,
                 "randomize": asdict(self.randomize) if self.randomize.active else None,
-                "excursions": self.excursions}
+                "excursions": self.excursions, "after_tasks": self.after_tasks}
 
 
 # A recipe entry as written: one group, several tasks (a list, or {task: episodes}), and the
@@ -195,6 +197,16 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
     region = spec.block_region
     if region is not None and not (region[0] < region[1] and region[2] < region[3]):
         raise ConfigError(f"{where}: block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
+    if spec.after_tasks:
+        from sdp_drake.systems.collect import check_after_tasks
+
+        for task in counts:
+            try:
+                check_after_tasks(spec.after_tasks, task, action_noise=spec.action_noise, grasp_offset=spec.grasp_offset,
+                                  max_seconds=spec.max_seconds, from_skill=spec.from_skill, block_region=region,
+                                  scenario=spec.scenario, randomize=spec.randomize.active, excursions=spec.excursions)
+            except ValueError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
     shared = {k: v for k, v in asdict(spec).items() if k not in ("tasks", "episodes")}
     shared["block_region"] = region
     shared["randomize"] = spec.randomize
@@ -205,7 +217,7 @@ def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any] | None
     """The first collection option ``target`` records otherwise than ``job`` asks, with its value."""
     recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
-    absent = {"episodes": wanted["episodes"], "excursions": 0}  # files from before these were recorded
+    absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0}  # files from before these were recorded
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     return (differ[0], recorded.get(differ[0])) if differ else None
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,6 +85,56 @@ def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.ran
     return TaskInstance(spec, dict(step.roles), choices, text, poses, world.drawer_opening(), seed)
 
 
+def _reset_chain_scene(loop, seed: int):
+    """Reset the world once for a chain: the layout of ``seed``, the drawer closed. Returns the
+    world view and the scene."""
+    from sdp_drake.systems.evaluate import make_instance, prepare_policy, scene_of
+    from sdp_drake.systems.tasks import WorldView, load_task, set_initial_state
+
+    station, sim = loop.station, loop.simulator
+    scene = scene_of(station.scenario)
+    layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
+    context = sim.get_mutable_context()
+    loop.diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
+    prepare_policy(loop, seed)
+    return WorldView(station.plant, plant_context), scene
+
+
+def _run_subtask(loop, world, inst, first: bool, t: float, time_limit: float | None) -> tuple[bool, float]:
+    """Give the policy subtask ``inst`` and run until its predicate has held for
+    :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time limit; returns (success, time)."""
+    from sdp_drake.systems.expert import ScriptedExpert
+    from sdp_drake.systems.rollout import SETTLE_TIME
+    from sdp_drake.systems.tasks import check_success
+
+    sim = loop.simulator
+    loop.instruction.text = inst.instruction
+    if isinstance(loop.policy, ScriptedExpert):
+        loop.policy.set_task(inst)
+        if not first:  # the first subtask initialises at its first chunk, as in run_episode
+            loop.policy.on_initialize(loop.policy.GetMyContextFromRoot(sim.get_context()))
+    if first:
+        sim.Initialize()
+    t_start, dt = t, loop.station.scenario.policy_period
+    limit = inst.spec.time_limit if time_limit is None else time_limit
+    success_since = None
+    while t < t_start + limit - 1e-9:
+        t = min(t_start + limit, t + dt)
+        sim.AdvanceTo(t)
+        if check_success(world, inst):
+            success_since = t if success_since is None else success_since
+            if t - success_since >= SETTLE_TIME - 1e-9:
+                break
+        else:
+            success_since = None
+            if getattr(loop.policy, "failed", False):  # the expert gave up
+                break
+    return success_since is not None, t
+
+
 def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None,
               length: int = CHAIN_LENGTH) -> dict:
     """Roll out one chain of ``length`` instructions without resetting the world.
@@ -92,50 +143,16 @@ def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit:
     text changes (the expert gets the new task and replans from where it is), and the subtask
     runs until its predicate holds for :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time
     limit. The chain stops at the first failure. Returns the chain's JSON record."""
-    from sdp_drake.systems.evaluate import make_instance, prepare_policy, scene_of
-
-    from sdp_drake.systems.expert import ScriptedExpert
-    from sdp_drake.systems.rollout import SETTLE_TIME
-    from sdp_drake.systems.tasks import WorldView, check_success, load_task, set_initial_state
-
-    station, sim = loop.station, loop.simulator
-    scene = scene_of(station.scenario)
     rng = np.random.default_rng(seed)
+    world, scene = _reset_chain_scene(loop, seed)
     steps = sample_chain(rng, scene.blocks, allowed, length)
-    layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
-    context = sim.get_mutable_context()
-    loop.diagram.SetDefaultContext(context)
-    context.SetTime(0.0)
-    plant_context = station.plant.GetMyMutableContextFromRoot(context)
-    set_initial_state(station.plant, plant_context, layout, np.asarray(station.scenario.home_q))
-    world = WorldView(station.plant, plant_context)
     loop.recorder.reset(enabled=False)
-    prepare_policy(loop, seed)
-    dt = station.scenario.policy_period
     record: dict[str, Any] = {"seed": seed, "completed": 0, "subtasks": []}
     t = 0.0
     for j, step in enumerate(steps):
         inst = _subtask_instance(step, world, scene.blocks, rng, seed)
-        loop.instruction.text = inst.instruction
-        if isinstance(loop.policy, ScriptedExpert):
-            loop.policy.set_task(inst)
-            if j > 0:  # the first subtask initialises at its first chunk, as in run_episode
-                loop.policy.on_initialize(loop.policy.GetMyContextFromRoot(context))
-        if j == 0:
-            sim.Initialize()
         t_start = t
-        limit = inst.spec.time_limit if time_limit is None else time_limit
-        success_since = None
-        while t < t_start + limit - 1e-9:
-            t = min(t_start + limit, t + dt)
-            sim.AdvanceTo(t)
-            if check_success(world, inst):
-                success_since = t if success_since is None else success_since
-                if t - success_since >= SETTLE_TIME - 1e-9:
-                    break
-            else:
-                success_since = None
-        ok = success_since is not None
+        ok, t = _run_subtask(loop, world, inst, j == 0, t, time_limit)
         record["subtasks"].append({"task": step.task, "instruction": inst.instruction, "roles": step.roles,
                                    "success": ok, "duration_s": round(t - t_start, 3)})
         if not ok:
@@ -143,6 +160,49 @@ def run_chain(loop, seed: int, allowed: Sequence[str] = CHAIN_TASKS, time_limit:
         record["completed"] += 1
     record["planned"] = [s.task for s in steps]
     return record
+
+
+def sample_chain_ending(rng: np.random.Generator, blocks: Sequence[str], task: str, prefix: int,
+                        allowed: Sequence[str] = CHAIN_TASKS) -> list[ChainStep]:
+    """A chain of ``prefix`` tasks followed by ``task`` (drawn as :func:`sample_chain` draws,
+    the draws that end otherwise discarded); ValueError when none ends in ``task``."""
+    if task not in allowed:
+        raise ValueError(f"{task!r} cannot end a chain; chainable: {', '.join(allowed)}")
+    for _ in range(1000):
+        steps = sample_chain(rng, blocks, allowed, prefix + 1)
+        if steps[-1].task == task:
+            return steps
+    raise ValueError(f"no chain of {prefix} tasks that {task!r} can follow was drawn")
+
+
+def run_after_chain(loop, task: str, seed: int, prefix: int, time_limit: float | None = None):
+    """The scripted expert's episode of ``task`` in the scene as ``prefix`` chained tasks leave
+    it (the arm where the last one ended, the drawer and the blocks where they were left), an
+    :class:`~sdp_drake.systems.rollout.EpisodeResult` of that episode alone, or None when a
+    task of the chain fails. The chain is drawn from ``seed``; the cameras render nothing
+    before the recorded episode (systems/frame_hold.py)."""
+    from sdp_drake.systems.frame_hold import set_deferred
+    from sdp_drake.systems.rollout import EpisodeResult
+
+    if prefix < 1:
+        raise ValueError(f"after_tasks must be >= 1, got {prefix}")
+    rng = np.random.default_rng(seed)
+    world, scene = _reset_chain_scene(loop, seed)
+    steps = sample_chain_ending(rng, scene.blocks, task, prefix)
+    loop.recorder.reset(enabled=False)
+    set_deferred(loop.station, loop.defer_frames)  # nothing before the recorded episode is read
+    t = 0.0
+    for j, step in enumerate(steps):
+        inst = _subtask_instance(step, world, scene.blocks, rng, seed)
+        last = j == len(steps) - 1
+        if last:  # record from this tick on; the holds sample it (their update at t is still to run)
+            loop.recorder.reset(enabled=True)
+        t_start = t
+        ok, t = _run_subtask(loop, world, inst, j == 0, t, time_limit)
+        if not ok:
+            return None
+    rows = loop.recorder.rows
+    return EpisodeResult(inst, True, t - t_start, rows, rows[0]["plant_state"], loop.station.scenario.policy_period)
 
 
 def chain_summary(completed: Sequence[int], length: int = CHAIN_LENGTH) -> dict:

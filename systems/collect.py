@@ -63,6 +63,22 @@ def check_excursions(excursions: int, from_skill: str | None) -> int:
     return excursions
 
 
+def check_after_tasks(after_tasks: int, task: str, **others: Any) -> int:
+    """``after_tasks`` if valid: an integer >= 0; when > 0, ``task`` is chainable and none of
+    the other collection options ``others`` (given as their values) is set."""
+    from sdp_drake.systems.chains import CHAIN_TASKS
+
+    if not isinstance(after_tasks, int) or after_tasks < 0:
+        raise ValueError(f"after-tasks must be an integer >= 0, got {after_tasks!r}")
+    if after_tasks:
+        if task not in CHAIN_TASKS:
+            raise ValueError(f"after-tasks: {task!r} cannot follow a chain; chainable: {', '.join(CHAIN_TASKS)}")
+        given = sorted(k for k, v in others.items() if v not in (None, 0, 0.0, False, {}, []))
+        if given:
+            raise ValueError(f"after-tasks cannot be combined with {', '.join(given)}")
+    return after_tasks
+
+
 def check_block_region(region: list[float]) -> list[float]:
     """``region`` as four floats [x_min, x_max, y_min, y_max] (m, world); ValueError otherwise."""
     values = [float(v) for v in region]
@@ -174,6 +190,7 @@ def collect_demos(
     block_region: list[float] | None = None,
     randomize: dict[str, Any] | None = None,
     excursions: int = 0,
+    after_tasks: int = 0,
     ray_address: str | None = None,
     resume: bool = False,
 ) -> CollectSummary:
@@ -192,7 +209,9 @@ def collect_demos(
     ``randomize`` (only when given: the fields of ``SceneRandomization``) as ``randomize=``: each
     episode's scene drawn from its seed (systems/randomize.py); ``excursions`` (> 0 only) as
     ``excursions=``: single skills the expert executes from states along its plan
-    (systems/excursions.py). ``ray_address`` (``"local"``, ``"auto"``, ``"HOST:6379"``,
+    (systems/excursions.py); ``after_tasks`` (> 0 only, alone) as ``after_tasks=``: each
+    episode starts where that many chained tasks left the scene (systems/chains.py).
+    ``ray_address`` (``"local"``, ``"auto"``, ``"HOST:6379"``,
     ``"ray://HOST:10001"``) runs the attempts on ``workers`` Ray actors instead of a local pool
     (:func:`sdp_drake.parallel.run_unordered`): the same file. ``out`` must not exist; its folder must.
     ``resume`` continues a collection of ``out`` that was interrupted (its ``OUT.parts`` left,
@@ -209,6 +228,9 @@ def collect_demos(
     if not grasp_offset >= 0.0:
         raise ValueError(f"grasp_offset must be >= 0, got {grasp_offset}")
     check_excursions(excursions, from_skill)
+    check_after_tasks(after_tasks, task, scenario=scenario, action_noise=action_noise, grasp_offset=grasp_offset,
+                      max_seconds=max_seconds, from_skill=from_skill, block_region=block_region, randomize=randomize,
+                      excursions=excursions)
     if max_seconds is not None and not max_seconds > 0.0:
         raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
     if from_skill is not None:
@@ -235,6 +257,8 @@ def collect_demos(
         common["grasp_offset"] = float(grasp_offset)
     if excursions:
         common["excursions"] = int(excursions)
+    if after_tasks:
+        common["after_tasks"] = int(after_tasks)
     if max_seconds is not None:
         common["max_seconds"] = float(max_seconds)
     if from_skill is not None:
@@ -258,6 +282,7 @@ def collect_demos(
                 "env_kwargs": {"task": task, **({"scenario": str(scenario)} if scenario else {})},
                 "collection": {"task": task, "seed": seed, "action_noise": float(action_noise),
                                "grasp_offset": float(grasp_offset), "excursions": int(excursions),
+                               "after_tasks": int(after_tasks),
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
@@ -354,7 +379,8 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     given = [f"--{k.replace('_', '-')}" for k in ("task", "episodes", "scenario", "max_seconds", "from_skill",
                                                   "block_region", "meshcat_html")
              if getattr(args, k) is not None]
-    given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset", "excursions") if getattr(args, k)]
+    given += [f"--{k.replace('_', '-')}" for k in ("action_noise", "grasp_offset", "excursions", "after_tasks")
+              if getattr(args, k)]
     if given:
         raise CliError(f"--recipe sets every collection option itself; drop {', '.join(given)}")
     _check_workers_cli(args)
@@ -397,6 +423,11 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--grasp-offset must be >= 0, got {args.grasp_offset}")
     try:
         check_excursions(args.excursions, args.from_skill)
+        if args.run_episode is None:  # a custom episode function owns its task names
+            check_after_tasks(args.after_tasks, args.task, scenario=args.scenario, action_noise=args.action_noise,
+                              grasp_offset=args.grasp_offset, max_seconds=args.max_seconds,
+                              from_skill=args.from_skill, block_region=args.block_region,
+                              excursions=args.excursions)
     except ValueError as exc:
         raise CliError(f"--{exc}") from None
     if args.max_seconds is not None and not args.max_seconds > 0.0:
@@ -451,6 +482,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         skill_onset=args.skill_onset,
         block_region=args.block_region,
         excursions=args.excursions,
+        after_tasks=args.after_tasks,
         ray_address=args.ray,
     )
     print(summary.line())
@@ -515,6 +547,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--excursions", type=int, default=0, metavar="N",
                    help="per episode, N single skills the expert executes from states along its plan and "
                    "undoes, recorded with their skill in forced_skills (teaches each skill everywhere; default 0)")
+    p.add_argument("--after-tasks", type=int, default=0, metavar="N",
+                   help="start each episode where N chained tasks (drawn from its seed, as `eval --chains` draws "
+                   "them) left the scene: the arm, drawer and blocks as the last one left them; a chainable "
+                   "task, with no other option (default 0)")
     p.add_argument(
         "--block-region",
         type=float,

@@ -298,7 +298,8 @@ _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
                        action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
                        max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
-                       block_region: list[float] | None = None, randomize: dict | None = None, **_ignored):
+                       block_region: list[float] | None = None, randomize: dict | None = None, after_tasks: int = 0,
+                       **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
     recorded actions are not (:meth:`ScriptedExpert.set_task`). ``excursions``: that many single
@@ -312,25 +313,41 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
     when the expert got there and recorded them all. ``block_region`` replaces the task file's
     region the blocks are drawn from (see :func:`sample_instance`). ``randomize`` (the fields of
     :class:`~sdp_drake.systems.randomize.SceneRandomization`) draws the episode's colours,
-    distractors, camera pose, light and phrasing from ``seed``.
+    distractors, camera pose, light and phrasing from ``seed``. ``after_tasks`` N > 0: the episode
+    starts where N chained tasks drawn from ``seed`` left the scene (the arm, drawer and blocks
+    as the last one left them, :func:`~sdp_drake.systems.chains.run_after_chain`); kept when the
+    chain and the episode succeed.
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
     collection worker builds its own); a randomised scene builds its own for each episode."""
     options = SceneRandomization(**(randomize or {}))
+    if after_tasks:
+        from sdp_drake.systems.chains import run_after_chain
+
+        if options.active or scenario or block_region or meshcat_html or action_noise or grasp_offset or excursions \
+                or max_seconds is not None or from_skill is not None:
+            raise ValueError("after_tasks is combined with no other collection option")
+        result = run_after_chain(_worker_loop(None, None), task, seed, after_tasks)
+        return None if result is None else episode_from_result(result)
     if options.active:
         loop, instance, colour_words = _randomized_loop(task, seed, scenario, options, block_region, meshcat_html)
     else:
-        key = f"{scenario}|{meshcat_html is not None}"
-        if key not in _WORKER_LOOPS:
-            meshcat = Meshcat() if meshcat_html else None
-            _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
-        loop, colour_words = _WORKER_LOOPS[key], None
+        loop, colour_words = _worker_loop(scenario, meshcat_html), None
         instance = sample_instance(load_task(task), seed, block_region=block_region)
     result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
                              skill_onset, excursions)
     if result is not None:
         result.colour_words = colour_words
     return None if result is None else episode_from_result(result, finished=result.finished)
+
+
+def _worker_loop(scenario: str | None, meshcat_html: str | None) -> ClosedLoop:
+    """This process's closed loop of ``scenario`` (default: the default scene), built once."""
+    key = f"{scenario}|{meshcat_html is not None}"
+    if key not in _WORKER_LOOPS:
+        meshcat = Meshcat() if meshcat_html else None
+        _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
+    return _WORKER_LOOPS[key]
 
 
 def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneRandomization,

@@ -1,17 +1,18 @@
 description: >-
   The shipped sdp policy, from scratch in one run: the demonstrations of configs/data/sdp.yaml,
   the randomised scenes of configs/data/random.yaml (colours, distractors, camera, light,
-  wording) and the skill excursions of configs/data/excursions.yaml (every skill from states
-  all along the tasks). The policy fields below depart from the preset for reasons given in
+  wording), the skill excursions of configs/data/excursions.yaml (every skill from states
+  all along the tasks) and the chained starts of configs/data/chains.yaml (tasks begun where
+  other tasks left the scene). The policy fields below depart from the preset for reasons given in
   docs/decisions.md. Not yet trained and evaluated: the shipped sdp_default is a chain's, and
   sdp_scratch this config's on configs/data/sdp.yaml alone (configs/train/sdp_scratch.yaml).
 data:
-  recipe: [configs/data/sdp.yaml, configs/data/random.yaml, configs/data/excursions.yaml]
+  recipe: [configs/data/sdp.yaml, configs/data/random.yaml, configs/data/excursions.yaml, configs/data/chains.yaml]
   aux_blocks: true          # regress every block's (x, y) from the image tokens
   instructed_target: true   # and the named blocks', whose prediction conditions the denoiser
 variant: sdp
 preset: default
-steps: 20000                # 1.6 passes over the ~396,000 ticks; ~2 h 15 min at 80 samples/s
+steps: 20000                # ~1.5 passes over the ~440,000 ticks; ~2 h 15 min at 80 samples/s
 seed: 14
 threads: 2
 fp16_export: true
