@@ -10,9 +10,9 @@
 # training resumes from its last checkpoint, evaluations whose results.json exists are kept and
 # interrupted ones go on with the episodes they finished (sdp-drake eval --resume).
 # Each config is trained and then evaluated before the next starts; the first also on every
-# scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 2 h 15 min
-# of training for configs/train/sdp.yaml and 25 min of evaluation per config; the collection
-# times are in docs/data.md.
+# scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 3 h 15 min of training
+# per config at 33 samples/s (results/training_speed; 1 h 20 min at the 80 some machines give)
+# and 25 min of evaluation per config; the collection times are in docs/data.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CONFIGS=${CONFIGS:-"sdp lcdp dp"}

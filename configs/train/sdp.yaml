@@ -12,7 +12,8 @@ data:
   instructed_target: true   # and the named blocks', whose prediction conditions the denoiser
 variant: sdp
 preset: default
-steps: 20000                # ~1.5 passes over the ~440,000 ticks; ~2 h 15 min at 80 samples/s
+steps: 12000                # ~0.9 passes over the ~440,000 ticks; ~3 h 15 min at the 33 samples/s
+                            # measured on this 2-core machine (results/training_speed), within 4 h
 seed: 14
 threads: 2
 fp16_export: true

@@ -148,7 +148,7 @@ def test_config_refuses_the_flags_it_sets(demo_file: Path, tmp_path: Path, capsy
 def test_shipped_configs_differ_from_sdp_only_where_they_say() -> None:
     """lcdp and dp are the sdp config with the variant changed: same data, budget and fields."""
     sdp, sdp_raw = load_train_config(REPO / "configs" / "train" / "sdp.yaml")
-    assert sdp.variant == "sdp" and sdp.recipes == [f"configs/data/{r}.yaml" for r in ("sdp", "random", "excursions")]
+    assert sdp.variant == "sdp" and sdp.recipes == [f"configs/data/{r}.yaml" for r in ("sdp", "random", "excursions", "chains")]
     for name in ("lcdp", "dp"):
         cfg, raw = load_train_config(REPO / "configs" / "train" / f"{name}.yaml")
         assert cfg.variant == name
