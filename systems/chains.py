@@ -181,9 +181,12 @@ def run_after_chain(loop, task: str, seed: int, prefix: int, time_limit: float |
     :class:`~sdp_drake.systems.rollout.EpisodeResult` of that episode alone, or None when a
     task of the chain fails. The chain is drawn from ``seed``; the cameras render nothing
     before the recorded episode (systems/frame_hold.py)."""
+    from sdp_drake.systems.expert import ScriptedExpert
     from sdp_drake.systems.frame_hold import set_deferred
     from sdp_drake.systems.rollout import EpisodeResult
 
+    if not isinstance(loop.policy, ScriptedExpert):  # its prefix is run without images
+        raise ValueError("run_after_chain runs the scripted expert's loop only")
     if prefix < 1:
         raise ValueError(f"after_tasks must be >= 1, got {prefix}")
     rng = np.random.default_rng(seed)
