@@ -95,8 +95,8 @@ def test_evaluate_through_ray_gives_the_pools_episodes(ray_local: Any, tmp_path:
     raw: dict[str | None, list] = {}  # the jobs' own records: results.json leaves the skills out
     run_jobs = ev._run_jobs
 
-    def spy(jobs: list, workers: int, progress: bool, ray_address: str | None = None) -> list:
-        raw[ray_address] = run_jobs(jobs, workers, progress, ray_address)
+    def spy(jobs: list, workers: int, progress: bool, ray_address: str | None = None, journal: Any = None) -> list:
+        raw[ray_address] = run_jobs(jobs, workers, progress, ray_address, journal)
         return raw[ray_address]
 
     monkeypatch.setattr(ev, "_run_jobs", spy)
