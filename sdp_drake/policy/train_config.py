@@ -34,7 +34,7 @@ from typing import Any
 
 import h5py
 
-from sdp_drake.demos import data_attrs
+from sdp_drake.demos import data_attrs, parts_dir
 from sdp_drake.typed_config import ConfigError, apply_overrides, from_mapping, load_layered_yaml
 
 from .config import FIELD_SECTIONS, PRESETS, VARIANTS, flat_overrides
@@ -92,6 +92,9 @@ class TrainConfig:
         for path in files:
             if not h5py.is_hdf5(path):
                 raise ConfigError(f"data file {path} is not an HDF5 file")
+            if parts_dir(path).exists():  # its collection is going on, or stopped part-way
+                raise ConfigError(f"data file {path} is not finished ({parts_dir(path).name} beside it): "
+                                  "let its collection end, or run it again to go on with it")
         return files
 
     @property

@@ -4,6 +4,7 @@ from the data's metadata, the run record, resume, and bad input."""
 from __future__ import annotations
 
 import json
+import shutil
 import textwrap
 from pathlib import Path
 
@@ -122,6 +123,7 @@ def test_resume_continues_and_refuses_a_changed_config(demo_file: Path, tmp_path
     ("data: {files: [DATA], instructed_target: true}\n", "set both"),
     ("data: {files: [nowhere.hdf5]}\n", "data file nowhere.hdf5 does not exist"),
     ("data: {files: [NOTHDF5]}\n", "is not an HDF5 file"),
+    ("data: {files: [PARTIAL]}\n", "is not finished (partial.hdf5.parts beside it)"),
     ("data: {recipe: RECIPE}\n", "is missing: run sdp-drake collect --recipe"),
     ("variant: sdp\n", "missing required key 'data'"),
 ])
@@ -130,9 +132,11 @@ def test_bad_configs_are_one_line_and_write_nothing(demo_file: Path, tmp_path: P
     recipe = tmp_path / "r.yaml"
     recipe.write_text("jobs:\n  - {group: g, tasks: [pick_block], episodes: 1}\n")
     (tmp_path / "not.hdf5").write_text("text")
+    shutil.copy(demo_file, tmp_path / "partial.hdf5")
+    (tmp_path / "partial.hdf5.parts").mkdir()  # as a collection in progress leaves it
     config = tmp_path / "c.yaml"
     config.write_text(text.replace("DATA", str(demo_file)).replace("RECIPE", str(recipe))
-                      .replace("NOTHDF5", str(tmp_path / "not.hdf5")))
+                      .replace("NOTHDF5", str(tmp_path / "not.hdf5")).replace("PARTIAL", str(tmp_path / "partial.hdf5")))
     out = tmp_path / "run"
     assert _train(config, out) == 2
     err = capsys.readouterr().err.strip()
