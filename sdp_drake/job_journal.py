@@ -27,9 +27,6 @@ class JobJournal:
         self.folder = Path(out) / FOLDER
         self.key = hashlib.sha256(key.encode()).hexdigest()
 
-    def exists(self) -> bool:
-        return (self.folder / "key.json").exists()
-
     def open(self) -> dict[int, Any]:
         """Start the journal, or open the one there (ValueError if it is another run's); returns
         the results it holds by job index."""

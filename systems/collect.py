@@ -423,11 +423,9 @@ def _run_cli(args: argparse.Namespace) -> int:
         raise CliError(f"--grasp-offset must be >= 0, got {args.grasp_offset}")
     try:
         check_excursions(args.excursions, args.from_skill)
-        if args.run_episode is None:  # a custom episode function owns its task names
-            check_after_tasks(args.after_tasks, args.task, scenario=args.scenario, action_noise=args.action_noise,
-                              grasp_offset=args.grasp_offset, max_seconds=args.max_seconds,
-                              from_skill=args.from_skill, block_region=args.block_region,
-                              excursions=args.excursions)
+        check_after_tasks(args.after_tasks, args.task, scenario=args.scenario, action_noise=args.action_noise,
+                          grasp_offset=args.grasp_offset, max_seconds=args.max_seconds, from_skill=args.from_skill,
+                          block_region=args.block_region, excursions=args.excursions)
     except ValueError as exc:
         raise CliError(f"--{exc}") from None
     if args.max_seconds is not None and not args.max_seconds > 0.0:

@@ -42,7 +42,7 @@ from sdp_drake.job_journal import FOLDER as JOURNAL_FOLDER, JobJournal
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import NUM_SKILLS, SKILLS
-from sdp_drake.provenance import file_sha256, project_relative
+from sdp_drake.provenance import project_relative
 from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
 
@@ -501,8 +501,11 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
                 for i in range(min(steer_episodes, max(episodes, 1))):
                     jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
 
-    weights = file_sha256(ckpt) if Path(ckpt).is_file() else ckpt
-    journal = JobJournal(out, repr((jobs, weights)))  # the job list names every option that decides a result
+    from sdp_drake.provenance import provenance
+
+    prov = provenance(ckpt)  # sha256 and step of the weights, command, versions
+    # the job list names every option that decides a result; the hash, the weights
+    journal = JobJournal(out, repr((jobs, prov["checkpoint_sha256"] or ckpt)))
     finished = journal.open()
     start = time.perf_counter()
     done = [(i, rec, None) for i, rec in finished.items()]
@@ -524,9 +527,7 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     }
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors),
                          "resumed_jobs": len(finished)}  # wall_s: this run's, without theirs
-    from sdp_drake.provenance import provenance
-
-    results["provenance"] = provenance(ckpt)  # sha256 and step of the weights, command, versions
+    results["provenance"] = prov
     if "steer" in results:
         from sdp_drake.systems.steer import plot_steer_matrix
 

@@ -323,10 +323,11 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
     options = SceneRandomization(**(randomize or {}))
     if after_tasks:
         from sdp_drake.systems.chains import run_after_chain
+        from sdp_drake.systems.collect import check_after_tasks
 
-        if options.active or scenario or block_region or meshcat_html or action_noise or grasp_offset or excursions \
-                or max_seconds is not None or from_skill is not None:
-            raise ValueError("after_tasks is combined with no other collection option")
+        check_after_tasks(after_tasks, task, randomize=options.active, scenario=scenario, block_region=block_region,
+                          meshcat_html=meshcat_html, action_noise=action_noise, grasp_offset=grasp_offset,
+                          excursions=excursions, max_seconds=max_seconds, from_skill=from_skill)
         result = run_after_chain(_worker_loop(None, None), task, seed, after_tasks)
         return None if result is None else episode_from_result(result)
     if options.active:
