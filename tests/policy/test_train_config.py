@@ -75,6 +75,16 @@ def test_overrides_change_the_run_and_are_recorded(demo_file: Path, tmp_path: Pa
     assert record["overrides"] == ["steps=2", "variant=lcdp", "policy.optim.lr=0.001"]
 
 
+def test_overrides_may_sit_on_both_sides_of_options(demo_file: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    config = str(_config(tmp_path, demo_file))
+    assert main(["train", "--config", config, "steps=2", "--out", str(out), "--no-progress", "variant=lcdp"]) == 0
+    assert yaml.safe_load((out / "config.yaml").read_text())["overrides"] == ["steps=2", "variant=lcdp"]
+    with pytest.raises(SystemExit) as exc:  # a stray word is still refused, naming it
+        main(["train", "--config", config, "steps=2", "--out", str(tmp_path / "b"), "--no-progress", "lcdp"])
+    assert exc.value.code == 2 and "unrecognized arguments: lcdp" in capsys.readouterr().err
+
+
 def test_block_columns_come_from_the_data_files(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     config = _config(tmp_path, _with_blocks(demo_file))
