@@ -62,3 +62,17 @@ def test_policy_latency_of_training_configs():
     assert set(params) == {"dp", "sdp_film", "sdp"} and result["configs"]["sdp_film"] == rows[1]
     # FiLM's per-skill scale and shift are smaller than the skill FFN's generated weights; dp has no router
     assert params["sdp"] > params["sdp_film"] > params["dp"]
+
+
+def test_training_step_on_a_tiny_config(tmp_path):
+    from policy.conftest import write_demo_file
+
+    data = [str(write_demo_file(tmp_path / f"{n}.hdf5", n_demos=2, length=12, size=48)) for n in ("a", "b")]
+    config = tmp_path / "tiny.yaml"
+    config.write_text(f"data: {{files: [{data[0]}]}}\npreset: tiny\nsteps: 2\npolicy: {{optim: {{batch_size: 4}}}}\n")
+    result = _last_json(_run("training_step.py", "--config", str(config), "--data", *data, "--steps", "1",
+                             "--rounds", "1", "--ddp-steps", "2"))
+    assert result["batch"] == 4 and set(result["samples_per_s"]) == {"eager", "channels_last"}
+    assert abs(sum(result["shares"].values()) - 1.0) < 0.01
+    assert result["shares"]["conv"] > 0 and result["shares"]["matmul"] > 0  # the image encoder, the transformers
+    assert result["ddp"]["one_process"] > 0 and result["ddp"]["ddp_2x1_thread"] > 0
