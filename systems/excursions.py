@@ -41,13 +41,16 @@ GRIPPER_SKILLS = frozenset({"open the gripper", "close the gripper"})
 
 @dataclass
 class _Saved:
-    """The waypoint an excursion starts from, kept for the way back."""
+    """The waypoint an excursion starts from, kept for the way back; ``skipped``: the excursion
+    had no room where it came (both its segments are left out)."""
     waypoint: Waypoint | None = None
+    skipped: bool = False
 
 
 def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Segment]:
     """``skill`` from wherever the arm is, then its inverse back to that waypoint: excursion
-    segments ``number`` and ``number + 1``."""
+    segments ``number`` and ``number + 1``. A descent with less than ``DESCENT_M[0]`` of room
+    above ``MIN_CLEARANCE_M`` targets ``None``: the expert leaves both segments out."""
     if skill not in INVERSE:
         raise ValueError(f"unknown skill {skill!r}; choose one of {', '.join(SKILLS)}")
     saved = _Saved()
@@ -57,12 +60,16 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
         skill, math.radians(rng.uniform(*TURN_DEG)) * sign)
     heading = rng.uniform(0.0, 2.0 * math.pi)
 
-    def go(w, last: Waypoint) -> Waypoint:
+    def go(w, last: Waypoint) -> Waypoint | None:
         saved.waypoint = last
         if skill == "move up":
             return replace(last, p=last.p + [0.0, 0.0, size])
         if skill == "move down":
-            return replace(last, p=last.p - [0.0, 0.0, min(size, max(0.0, last.p[2] - MIN_CLEARANCE_M))])
+            room = last.p[2] - MIN_CLEARANCE_M
+            if room < DESCENT_M[0]:  # e.g. rotate_block's low lift: a shorter descent is not "move down"
+                saved.skipped = True
+                return None
+            return replace(last, p=last.p - [0.0, 0.0, min(size, room)])
         if skill == "translate":
             return replace(last, p=last.p + size * np.array([math.cos(heading), math.sin(heading), 0.0]))
         if skill in ("yaw", "rotate", "roll"):
@@ -72,9 +79,9 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
             return replace(last, opening=GRASP_OPENING)
         return replace(last, opening=0.0)
 
-    def back(w, last: Waypoint) -> Waypoint:
+    def back(w, last: Waypoint) -> Waypoint | None:
         assert saved.waypoint is not None, "the way back runs after the excursion"
-        return saved.waypoint
+        return None if saved.skipped else saved.waypoint
 
     return [Segment(skill, go, EXCURSION_SECONDS, excursion=number),
             Segment(INVERSE[skill], back, EXCURSION_SECONDS, excursion=number + 1)]

@@ -56,7 +56,7 @@ class Waypoint:
     opening: float
 
 
-Target = Callable[[WorldView, Waypoint], Waypoint]
+Target = Callable[[WorldView, Waypoint], Waypoint | None]  # None: an excursion with no room, left out
 
 
 @dataclass(frozen=True)
@@ -421,6 +421,8 @@ class ScriptedExpert(ChunkedPolicySystem):
         while len(self._queue) < self.chunk_size and self._segments:
             seg = self._segments.pop(0)
             goal = seg.target(world, self._last)
+            if goal is None:  # an excursion with no room where it came (systems/excursions.py)
+                continue
             for wp in interpolate(self._last, goal, seg.skill, self.period, seg.min_seconds):
                 self._queue.append((wp, seg.skill, seg.excursion))
             self._last = goal

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.excursions import INVERSE, allowed_skills, excursion_starts, with_excursions
+from sdp_drake.systems.excursions import INVERSE, allowed_skills, excursion, excursion_starts, with_excursions
 from sdp_drake.systems.expert import Segment, gripper
 
 NO_GRIPPER = [s for s in SKILLS if s not in ("open the gripper", "close the gripper")]
@@ -41,6 +41,22 @@ def test_with_excursions_inserts_pairs_at_allowed_gaps_and_keeps_the_plan() -> N
     assert with_excursions(plan, 0, np.random.default_rng(0)) == plan
     with pytest.raises(ValueError):
         with_excursions(plan, -1, np.random.default_rng(0))
+
+
+def test_a_descent_without_room_is_left_out_with_its_way_back() -> None:
+    from sdp_drake.systems.excursions import DESCENT_M, MIN_CLEARANCE_M
+    from sdp_drake.systems.expert import Waypoint
+    from sdp_drake.systems.steer import MIN_MOVE
+
+    for z, room in ((MIN_CLEARANCE_M + 0.01, False), (MIN_CLEARANCE_M + DESCENT_M[1], True)):
+        go, back = excursion("move down", np.random.default_rng(0))
+        start = Waypoint(np.array([0.4, 0.0, z]), np.eye(3), 0.07)
+        goal = go.target(None, start)
+        if room:  # as far as its definition asks, and no lower than the clearance
+            assert MIN_MOVE <= start.p[2] - goal.p[2] and goal.p[2] >= MIN_CLEARANCE_M - 1e-12
+            assert back.target(None, goal) is start
+        else:  # e.g. rotate_block's 3 cm lift: a shorter descent would not be "move down"
+            assert goal is None and back.target(None, start) is None
 
 
 def test_excursion_starts_are_each_segments_first_tick() -> None:
