@@ -8,9 +8,10 @@ segments inserted between two of the plan's segments: the skill, sized to last m
 and to meet its written definition (:data:`sdp_drake.systems.steer.SKILL_DEFINITIONS`), and its
 inverse back to where the arm was. Both are labelled with the skill they execute.
 
-Where an excursion may go follows from the plan: in free space (not right after a descent,
-where the fingers are at an object) and while carrying a lifted object, but not while the
-fingers hold a fixed handle. While anything is held the gripper skills are left out.
+Where an excursion may go follows from the plan: in free space and while carrying a lifted
+object any skill; right after a descent, where the fingers are at an object (a grasp, a push, a
+placement), only "move up" and back down; nothing while the fingers hold what is not lifted (a
+fixed handle). While anything is held the gripper skills are left out.
 """
 
 from __future__ import annotations
@@ -72,9 +73,10 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
             return replace(last, p=last.p - [0.0, 0.0, min(size, room)])
         if skill == "translate":
             return replace(last, p=last.p + size * np.array([math.cos(heading), math.sin(heading), 0.0]))
-        if skill in ("yaw", "rotate", "roll"):
-            axis = np.array([1.0, 0.0, 0.0]) if skill == "roll" else np.array([0.0, 0.0, 1.0])
-            return replace(last, R=_axis_rotation(axis, size) @ last.R)
+        if skill == "roll":
+            return replace(last, R=_axis_rotation(np.array([1.0, 0.0, 0.0]), size) @ last.R)
+        if skill in ("yaw", "rotate"):  # about the approach axis: no tilt when the fingers lean (push_block's 20 deg)
+            return replace(last, R=last.R @ _axis_rotation(np.array([0.0, 0.0, 1.0]), size))
         if skill == "open the gripper":
             return replace(last, opening=GRASP_OPENING)
         return replace(last, opening=0.0)
@@ -95,8 +97,9 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     """Per gap of ``plan`` (before segment i; the last after the plan ends), the skills an
-    excursion there may execute; an empty list where none may go: from a descent onto an object
-    until the next lift (the fingers are at it), and while the fingers hold a fixed handle.
+    excursion there may execute: none while the fingers hold what is not lifted (a fixed handle,
+    a block not yet raised); only "move up" (and back down) from a descent onto an object until
+    the next lift, where the fingers are at it and any other motion would push it, as at a grasp.
     Of the gripper skills only the one that changes the gripper (it starts open) is allowed."""
     out: list[list[str]] = []
     near = holding = carrying = False  # fingers at an object; something held; lifted clear
@@ -104,8 +107,10 @@ def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     previous: str | None = None
     for i in range(len(plan) + 1):
         no_op = "open the gripper" if gripper_open else "close the gripper"
-        if near or (holding and not carrying):
+        if holding and not carrying:
             out.append([])
+        elif near:
+            out.append(["move up"])
         elif holding:
             out.append([s for s in SKILLS if s not in GRIPPER_SKILLS])
         else:

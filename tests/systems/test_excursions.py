@@ -15,13 +15,13 @@ def _plan(*skills: str) -> list[Segment]:
     return [Segment(s, gripper(0.0)) for s in skills]
 
 
-def test_no_excursion_at_an_object_or_holding_a_handle() -> None:
+def test_only_a_lift_at_an_object_and_nothing_holding_a_handle() -> None:
     open_, closed = [s for s in SKILLS if s != "open the gripper"], [s for s in SKILLS if s != "close the gripper"]
     pick = _plan("translate", "move down", "close the gripper", "move up", "translate")
-    assert allowed_skills(pick) == [open_, open_, [], [], NO_GRIPPER, NO_GRIPPER]
+    assert allowed_skills(pick) == [open_, open_, ["move up"], [], NO_GRIPPER, NO_GRIPPER]
     # a handle: closed on after a descent and pulled sideways, never lifted: nothing until released
     drawer = _plan("move down", "close the gripper", "translate", "open the gripper", "move up")
-    assert allowed_skills(drawer) == [open_, [], [], [], [], open_]
+    assert allowed_skills(drawer) == [open_, ["move up"], [], [], ["move up"], open_]
     # closing in free space (push_block's first move) holds nothing; then only opening changes the gripper
     assert allowed_skills(_plan("close the gripper", "translate")) == [open_, closed, closed]
 
@@ -57,6 +57,23 @@ def test_a_descent_without_room_is_left_out_with_its_way_back() -> None:
             assert back.target(None, goal) is start
         else:  # e.g. rotate_block's 3 cm lift: a shorter descent would not be "move down"
             assert goal is None and back.target(None, start) is None
+
+
+def test_a_turn_keeps_the_approach_axis_even_when_the_fingers_lean() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from sdp_drake.actions import R_DOWN
+    from sdp_drake.systems.expert import Waypoint
+    from sdp_drake.systems.steer import MAX_TURN_DRIFT, MIN_TURN, turn_angles
+
+    for lean in (0.0, 20.0):  # pointing down; push_block's spatula roll
+        R = Rotation.from_euler("x", lean, degrees=True).as_matrix() @ R_DOWN
+        for skill in ("yaw", "rotate"):
+            for seed in range(5):
+                go, _ = excursion(skill, np.random.default_rng(seed))
+                goal = go.target(None, Waypoint(np.array([0.4, 0.0, 0.2]), R, 0.0))
+                yaw, tilt = turn_angles(R, goal.R)
+                assert tilt < 1e-3 < MAX_TURN_DRIFT and abs(yaw) >= MIN_TURN, (lean, skill, yaw, tilt)  # acos: ~1e-6 deg
 
 
 def test_excursion_starts_are_each_segments_first_tick() -> None:
