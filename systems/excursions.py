@@ -10,8 +10,9 @@ inverse back to where the arm was. Both are labelled with the skill they execute
 
 Where an excursion may go follows from the plan: in free space and while carrying a lifted
 object any skill; right after a descent, where the fingers are at an object (a grasp, a push, a
-placement), only "move up" and back down; nothing while the fingers hold what is not lifted (a
-fixed handle). While anything is held the gripper skills are left out.
+placement), only "move up" and back down, or closing open fingers and opening them again; while
+the fingers hold what is not lifted (a handle, a block on the table), only opening them and
+closing again. While a lifted object is held the gripper skills are left out.
 """
 
 from __future__ import annotations
@@ -97,9 +98,10 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     """Per gap of ``plan`` (before segment i; the last after the plan ends), the skills an
-    excursion there may execute: none while the fingers hold what is not lifted (a fixed handle,
-    a block not yet raised); only "move up" (and back down) from a descent onto an object until
-    the next lift, where the fingers are at it and any other motion would push it, as at a grasp.
+    excursion there may execute. While the fingers hold what is not lifted (a handle, a block
+    not yet raised) only "open the gripper" (and closing on it again); from a descent onto an
+    object until the next lift, where any other motion would push it, only "move up" (and back
+    down) and, with the fingers open around nothing held, "close the gripper" (and open again).
     Of the gripper skills only the one that changes the gripper (it starts open) is allowed."""
     out: list[list[str]] = []
     near = holding = carrying = False  # fingers at an object; something held; lifted clear
@@ -107,10 +109,10 @@ def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     previous: str | None = None
     for i in range(len(plan) + 1):
         no_op = "open the gripper" if gripper_open else "close the gripper"
-        if holding and not carrying:
-            out.append([])
+        if holding and not carrying:  # releasing a handle or a block on the table leaves it there
+            out.append(["open the gripper"])
         elif near:
-            out.append(["move up"])
+            out.append(["move up"] + (["close the gripper"] if gripper_open and not holding else []))
         elif holding:
             out.append([s for s in SKILLS if s not in GRIPPER_SKILLS])
         else:

@@ -15,13 +15,17 @@ def _plan(*skills: str) -> list[Segment]:
     return [Segment(s, gripper(0.0)) for s in skills]
 
 
-def test_only_a_lift_at_an_object_and_nothing_holding_a_handle() -> None:
+def test_at_an_object_a_lift_or_the_gripper_and_at_a_handle_only_releasing_it() -> None:
     open_, closed = [s for s in SKILLS if s != "open the gripper"], [s for s in SKILLS if s != "close the gripper"]
+    at_object, release = ["move up", "close the gripper"], ["open the gripper"]
     pick = _plan("translate", "move down", "close the gripper", "move up", "translate")
-    assert allowed_skills(pick) == [open_, open_, ["move up"], [], NO_GRIPPER, NO_GRIPPER]
-    # a handle: closed on after a descent and pulled sideways, never lifted: nothing until released
+    assert allowed_skills(pick) == [open_, open_, at_object, release, NO_GRIPPER, NO_GRIPPER]
+    # a handle: closed on after a descent and pulled sideways, never lifted: only let go of it
     drawer = _plan("move down", "close the gripper", "translate", "open the gripper", "move up")
-    assert allowed_skills(drawer) == [open_, ["move up"], [], [], ["move up"], open_]
+    assert allowed_skills(drawer) == [open_, at_object, release, release, at_object, open_]
+    # placing a carried block: at the bin only a lift (opening is the plan's, it would drop the block)
+    place = _plan("move down", "close the gripper", "move up", "move down", "open the gripper")
+    assert allowed_skills(place)[3:5] == [NO_GRIPPER, ["move up"]]
     # closing in free space (push_block's first move) holds nothing; then only opening changes the gripper
     assert allowed_skills(_plan("close the gripper", "translate")) == [open_, closed, closed]
 
