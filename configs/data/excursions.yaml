@@ -1,8 +1,8 @@
 description: >-
   Every skill executed from states all along the tasks, so that forcing a skill steers the arm
   anywhere: whole expert episodes into which the expert inserts three single skills, each from
-  where the arm is at a point its plan allows (free space, carrying a lifted block, or a lift
-  from where the fingers are at an object, as at a grasp), lasting
+  where the arm is at a point its plan allows (free space, carrying a lifted block; at an object,
+  as at a grasp, a lift or the gripper), lasting
   at least a chunk and then undone (systems/excursions.py). Their ticks are marked in the file
   (forced_skills); training conditions the denoiser on the skill executed there and leaves them
   out of the router's labels. The scenes are randomised as in configs/data/random.yaml.
