@@ -7,12 +7,14 @@ within reach on a CPU do to it.
 In one process, on batches of the config's size from ``--data`` (default: two of the
 candidate's files), with the config's model and threads:
 
-- ``shares``: the torch profiler's self CPU time of three steps (gather, forward, backward,
-  AdamW) by kind of operator: convolutions, matrix products, attention, normalisation,
-  activations, the optimiser's element-wise updates, the rest;
+- ``shares``: the torch profiler's self CPU time of three steps of ``train_step``, as training
+  runs them (gather, augmentation, forward, backward, clipping, AdamW, EMA), by kind of
+  operator: convolutions, matrix products, attention, normalisation, activations, the
+  optimiser's and the EMA's element-wise updates, the rest;
 - ``samples_per_s`` per setting, timed in interleaved rounds so that a change in the machine's
   load falls on every setting: ``eager`` (what ``sdp-drake train`` does), ``channels_last``
-  (the image encoder and its inputs in NHWC, oneDNN's preferred layout) and, with
+  (the image encoder's weights in NHWC, oneDNN's preferred layout, in which the frames already
+  arrive) and, with
   ``--compile``, ``compile`` (``torch.compile`` of the vision-language model and the DiT, the
   parts that see only tensors; the compile is the first step, reported apart as ``compile_s``).
 
@@ -64,35 +66,21 @@ def _setup(config: str, data: list[str]):
 
 
 def _trainer(cfg, dataset, setting: str):
-    """A fresh model and optimiser, and a function running training step ``i`` on it."""
+    """A fresh model, optimiser and EMA, and a function running training step ``i`` on them as
+    ``sdp-drake train`` does (:func:`sdp_drake.policy.train.train_step`)."""
     import torch
 
-    from sdp_drake.policy.train import _step_generator, initial_model, make_optimizer, sample_indices, training_sigmas
+    from sdp_drake.policy.train import Ema, initial_model, make_optimizer, train_step
 
     model = initial_model(cfg, dataset.proprio_dim, 0, dataset.normalizers)
-    opt = make_optimizer(model, cfg)
+    opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup)
     if setting == "compile":  # the tensor-only parts: the text encoder's string cache would recompile per batch
         model.vlm.compile()
         model.dit.compile()
-    if setting == "channels_last":
+    if setting == "channels_last":  # the frames already arrive channels-last (HWC arrays permuted)
         model.vlm.image_encoder.to(memory_format=torch.channels_last)
-    b = cfg.optim.batch_size
-
-    def step(i: int) -> None:
-        g = _step_generator(0, i, 0)
-        idx = sample_indices(len(dataset), b, g, None)
-        sigma = training_sigmas(cfg, b, g)
-        noise = torch.randn(b, cfg.model.chunk_size, cfg.model.action_dim, generator=g)
-        batch = dataset.batch(idx.tolist())
-        if setting == "channels_last":
-            for cam in ("static", "wrist"):
-                batch[cam] = batch[cam].contiguous(memory_format=torch.channels_last)
-        losses = model(batch, sigma, noise)
-        opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        opt.step()
-
-    return step
+    model.train()
+    return lambda i: train_step(model, model, opt, ema, dataset, i)
 
 
 def shares(step) -> dict[str, float]:

@@ -221,6 +221,43 @@ def initial_model(cfg: PolicyConfig, proprio_dim: int, seed: int = 0,
     return SdpModel(cfg, proprio_dim, normalizers)
 
 
+def train_step(net: nn.Module, model: SdpModel, opt: torch.optim.Optimizer, ema: Ema, dataset: DemoDataset,
+               step: int, *, seed: int = 0, weights: torch.Tensor | None = None, rank: int = 0,
+               world: int = 1) -> dict[str, torch.Tensor]:
+    """Optimiser step ``step`` of :func:`train`: the step's samples, noise levels and noise from
+    ``seed`` (this rank's slice of the global batch), its augmentation, forward through ``net``
+    (``model`` itself or its DDP wrapper), backward, learning rate, clipping, AdamW and EMA.
+    Returns the losses."""
+    cfg = model.cfg
+    device = next(model.parameters()).device
+    local_b = cfg.optim.batch_size // world
+    g = _step_generator(seed, step, 0)
+    idx = sample_indices(len(dataset), cfg.optim.batch_size, g, weights)
+    sigma = training_sigmas(cfg, cfg.optim.batch_size, g)
+    noise = torch.randn(cfg.optim.batch_size, cfg.model.chunk_size, cfg.model.action_dim, generator=g)
+    sl = slice(rank * local_b, (rank + 1) * local_b)
+    batch = dataset.batch(idx[sl].tolist())
+    ga = _step_generator(seed, step, 1 + rank)
+    for cam in ("static", "wrist"):
+        if cfg.data.aug_shift > 0 or cfg.data.aug_color > 0:
+            batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, ga)
+        batch[cam] = batch[cam].to(device)
+    batch["proprio"] = jitter_proprio(batch["proprio"], cfg.data.aug_proprio, ga)
+    for key in ("proprio", "actions", "skills", "forced_skill", "aux", "target", "target_mask"):
+        if key in batch:
+            batch[key] = batch[key].to(device)
+    losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
+    opt.zero_grad(set_to_none=True)
+    losses["loss"].backward()
+    for group in opt.param_groups:
+        group["lr"] = learning_rate(cfg, step)
+    if cfg.optim.grad_clip > 0:
+        nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
+    opt.step()
+    ema.update(model)
+    return losses
+
+
 def train(
     data: Sequence[str | Path],
     out: str | Path,
@@ -348,8 +385,6 @@ def train(
     if world > 1:
         net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if use_cuda else None)
 
-    local_b = cfg.optim.batch_size // world
-    n = len(dataset)
     weights = dataset.start_weights(cfg.data.start_weight) if cfg.data.start_weight != 1.0 else None
     usage = torch.zeros(len(model.skills), dtype=torch.long)
     sums: dict[str, float] = {}
@@ -385,30 +420,7 @@ def train(
         bar = tqdm(total=cfg.run.steps, initial=start, desc=f"train {cfg.variant}", dynamic_ncols=True)
     model.train()
     for step in range(start, cfg.run.steps):
-        g = _step_generator(seed, step, 0)
-        idx = sample_indices(n, cfg.optim.batch_size, g, weights)
-        sigma = training_sigmas(cfg, cfg.optim.batch_size, g)
-        noise = torch.randn(cfg.optim.batch_size, cfg.model.chunk_size, cfg.model.action_dim, generator=g)
-        sl = slice(rank * local_b, (rank + 1) * local_b)
-        batch = dataset.batch(idx[sl].tolist())
-        ga = _step_generator(seed, step, 1 + rank)
-        for cam in ("static", "wrist"):
-            if cfg.data.aug_shift > 0 or cfg.data.aug_color > 0:
-                batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, ga)
-            batch[cam] = batch[cam].to(device)
-        batch["proprio"] = jitter_proprio(batch["proprio"], cfg.data.aug_proprio, ga)
-        for key in ("proprio", "actions", "skills", "forced_skill", "aux", "target", "target_mask"):
-            if key in batch:
-                batch[key] = batch[key].to(device)
-        losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
-        opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        for group in opt.param_groups:
-            group["lr"] = learning_rate(cfg, step)
-        if cfg.optim.grad_clip > 0:
-            nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
-        opt.step()
-        ema.update(model)
+        losses = train_step(net, model, opt, ema, dataset, step, seed=seed, weights=weights, rank=rank, world=world)
         loss_value = float(losses["loss"].detach())
         if not math.isfinite(loss_value):
             raise FloatingPointError(f"loss became {loss_value} at step {step + 1}")
