@@ -14,6 +14,7 @@
 #   OUT/steer               every skill forced at 3 moments of one episode per task, seed 100
 #   OUT/main_job/seed_S     the Quick start's sim, seeds 0-9
 #   OUT/comparison_*.md     each scene against the protocol on the same episodes (paired)
+#   OUT/targets.md          every target met or missed, and by how much (sdp-drake targets)
 #
 # Each step is skipped when its results exist, and an interrupted one keeps its finished episodes
 # (sdp-drake eval --resume), so an interrupted suite goes on where it stopped.
@@ -65,10 +66,4 @@ sdp-drake compare "$PROTOCOL" "$OUT/phrasing" --out "$OUT/comparison_phrasing.md
 for g in unseen unseen_shape distractors camera; do  # paired on the block tasks' episodes
   sdp-drake compare "$PROTOCOL" "$OUT/$g" --tasks $BLOCK_TASKS --out "$OUT/comparison_$g.md" > /dev/null
 done
-python - "$OUT" <<'EOF'
-import json, sys
-from pathlib import Path
-out = Path(sys.argv[1])
-runs = [json.loads(p.read_text()) for p in sorted((out / "main_job").glob("seed_*/summary.json"))]
-print(f"main job: {sum(bool(r.get('success')) for r in runs)} of {len(runs)} seeds succeed")
-EOF
+sdp-drake targets "$OUT" --scene "protocol=$PROTOCOL" --out "$OUT/targets.md"  # every target: met, missed, by how much

@@ -333,3 +333,11 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> s
         if len(row) != len(header):
             raise ValueError(f"row {list(row)} has {len(row)} cells, the header {len(header)}")
     return "\n".join([line(header), line(align), *(line(r) for r in rows)]) + "\n"
+
+
+def print_report(text: str, out: str | None) -> int:
+    """A CLI's Markdown report: printed, and written to ``out`` too where given; exit status 0."""
+    if out:
+        Path(out).write_text(text + "\n")
+    print(text)
+    return 0

@@ -21,6 +21,7 @@ _SUBCOMMANDS: dict[str, str] = {
     "eval": "sdp_drake.systems.evaluate",
     "sim": "sdp_drake.systems.sim_cli",
     "compare": "sdp_drake.comparison",
+    "targets": "sdp_drake.targets",
     "skill-report": "sdp_drake.systems.skill_report",
     "diagnose": "sdp_drake.systems.diagnose",
     "export": "sdp_drake.lerobot_export",

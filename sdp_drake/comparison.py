@@ -17,7 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from sdp_drake.analysis import format_mean_std, markdown_table
+from sdp_drake.analysis import format_mean_std, markdown_table, print_report
 from sdp_drake.stats import mcnemar_exact_p, rate_with_interval
 
 
@@ -160,10 +160,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.tasks:
         results = {name: only_tasks(r, args.tasks, name) for name, r in results.items()}
     text = comparison_markdown(results)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
-    print(text)
-    return 0
+    return print_report(text, args.out)
 
 
 def register(subparsers: Any) -> None:

@@ -28,7 +28,8 @@ def test_the_suite_writes_every_scene_paired_with_the_protocol(tmp_path):
     for g in ("phrasing", "unseen", "unseen_shape", "distractors", "camera"):
         assert "Paired with protocol on the same 1 episodes" in (out / f"comparison_{g}.md").read_text(), g
     summary = json.loads((out / "main_job" / "seed_0" / "summary.json").read_text())
-    assert f"main job: {int(summary['success'])} of 1 seeds succeed" in proc.stdout
+    main_job = f"| main job, seeds 0-9 | >= 9 of 10 | {int(summary['success'])}/1 = "
+    assert main_job in proc.stdout and main_job in (out / "targets.md").read_text()
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("results.json")}
     again = _suite("expert", str(out))  # everything is there: nothing is evaluated again
     assert again.returncode == 0 and {p: p.stat().st_mtime_ns for p in out.rglob("results.json")} == stamps
