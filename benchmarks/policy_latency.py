@@ -1,8 +1,8 @@
-"""Per-chunk inference latency, parameters and GFLOPs of the dp / lcdp / sdp variants, and
-training throughput of sdp, at a preset (default: ``default``).
+"""Per-chunk inference latency, parameters and GFLOPs of the dp / lcdp / sdp variants at a
+preset (default: ``default``); the training step's speed is benchmarks/training_step.py's.
 
     python benchmarks/policy_latency.py [--preset default] [--threads 2] [--repeats 50]
-    python benchmarks/policy_latency.py --configs configs/train/ablation/*.yaml --train-steps 0
+    python benchmarks/policy_latency.py --configs configs/train/ablation/*.yaml
 
 ``--configs`` measures the models of training configs instead (each row of the ablation table,
 named after its file, built as the config trains it, untrained: latency does not depend on the
@@ -11,8 +11,7 @@ weights), their calls interleaved as the variants' are.
 The last line printed is one JSON object. Latency: batch 1, both cameras (128 x 128 uint8
 inputs, resized to the preset's size), N_d = 4, median over ``--repeats`` calls of
 ``SdpModel.predict_chunk`` after warm-up, the three variants' calls interleaved. GFLOPs: torch.utils.flop_counter over one
-predict_chunk. Throughput: samples/s of full training steps (augmentation, forward,
-backward, AdamW, EMA) on synthetic batches of the preset's batch size.
+predict_chunk.
 """
 
 from __future__ import annotations
@@ -27,9 +26,8 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from sdp_drake.policy.config import make_config
-from sdp_drake.policy.data import augment_images
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.train import Ema, make_optimizer, parse_overrides, training_sigmas
+from sdp_drake.policy.train import parse_overrides
 
 INSTRUCTION = "put the red cube in the bowl and close the drawer"
 
@@ -82,43 +80,12 @@ def config_models(paths: list[str], overrides: dict) -> dict[str, SdpModel]:
     return models
 
 
-def train_throughput(preset: str, steps: int, overrides: dict) -> float:
-    cfg = make_config(preset, "sdp", **overrides)
-    model = SdpModel(cfg, 8).train()
-    opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay)
-    b, s, g = cfg.optim.batch_size, cfg.model.image_size, torch.Generator().manual_seed(0)
-    batch = {
-        "static": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
-        "wrist": torch.randint(0, 255, (b, 3, s, s), dtype=torch.uint8),
-        "proprio": torch.randn(b, 8),
-        "actions": torch.rand(b, cfg.model.chunk_size, 7) * 2 - 1,
-        "instruction": [INSTRUCTION] * b,
-    }
-    times = []
-    for i in range(steps + 2):
-        t0 = time.perf_counter()
-        step_batch = dict(batch)
-        for cam in ("static", "wrist"):
-            step_batch[cam] = augment_images(batch[cam], cfg.data.aug_shift, cfg.data.aug_color, g)
-        sigma = training_sigmas(cfg, b, g)
-        loss = model(step_batch, sigma, torch.randn(b, cfg.model.chunk_size, 7, generator=g))["loss"]
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
-        opt.step()
-        ema.update(model)
-        if i >= 2:  # warm-up steps excluded
-            times.append(time.perf_counter() - t0)
-    return b / statistics.median(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="default")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=50)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
-    ap.add_argument("--train-steps", type=int, default=10, help="0 skips the throughput measurement")
     ap.add_argument("--configs", nargs="+", default=None, metavar="YAML",
                     help="training configs whose models to measure instead of the preset's variants")
     args = ap.parse_args()
@@ -145,9 +112,6 @@ def main() -> None:
               f"{result['gflops'][variant]} GFLOPs", flush=True)
     if "sdp_ms" in result and "lcdp_ms" in result:
         result["sdp_over_lcdp"] = round(result["sdp_ms"] / result["lcdp_ms"], 3)
-    if args.train_steps > 0:
-        result["train_samples_per_s"] = round(train_throughput(args.preset, args.train_steps, parse_overrides(args.set)), 1)
-        result["train_batch_size"] = make_config(args.preset, "sdp").optim.batch_size
     print(json.dumps(result))
 
 

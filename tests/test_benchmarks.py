@@ -28,10 +28,9 @@ def test_every_benchmark_answers_help(script):
 
 
 def test_policy_latency_at_the_tiny_preset():
-    result = _last_json(_run("policy_latency.py", "--preset", "tiny", "--repeats", "1", "--train-steps", "1"))
+    result = _last_json(_run("policy_latency.py", "--preset", "tiny", "--repeats", "1"))
     params = result["params_m"]
     assert params["sdp"] > params["lcdp"] > params["dp"]  # the router and skill FFN; the language branch
-    assert result["train_samples_per_s"] > 0 and result["train_batch_size"] == 8
     assert all(result["min_ms"][v] > 0 for v in ("dp", "lcdp", "sdp"))
 
 
@@ -57,7 +56,7 @@ def test_data_loading_on_two_small_files(tmp_path):
 
 def test_policy_latency_of_training_configs():
     rows = ["configs/train/ablation/dp.yaml", "configs/train/ablation/sdp_film.yaml", "configs/train/ablation/sdp.yaml"]
-    result = _last_json(_run("policy_latency.py", "--configs", *rows, "--repeats", "1", "--train-steps", "0"))
+    result = _last_json(_run("policy_latency.py", "--configs", *rows, "--repeats", "1"))
     params = result["params_m"]
     assert set(params) == {"dp", "sdp_film", "sdp"} and result["configs"]["sdp_film"] == rows[1]
     # FiLM's per-skill scale and shift are smaller than the skill FFN's generated weights; dp has no router
