@@ -69,9 +69,10 @@ def protocol_rows(folder: Path, label: str) -> list[TargetRow]:
             rows.append(_not_run(target, f">= {goal:.0%}", folder))
             continue
         k, n = group_counts(res, long_horizon, res["config"]["episodes"])
-        rate = k / n if n else math.nan
-        rows.append(TargetRow(target, f">= {goal:.0%}", rate_with_interval(k, n), bool(n) and rate >= goal,
-                              _points(rate, goal) if n else ""))
+        if not n:
+            rows.append(TargetRow(target, f">= {goal:.0%}", f"no {group} episodes in {folder}", None))
+            continue
+        rows.append(TargetRow(target, f">= {goal:.0%}", rate_with_interval(k, n), k / n >= goal, _points(k / n, goal)))
     return rows
 
 
@@ -83,8 +84,9 @@ def unseen_row(folder: Path, what: str) -> TargetRow:
         return _not_run(target, goal, folder)
     outcomes = episode_outcomes(res)
     k, n = sum(outcomes.values()), len(outcomes)
-    return TargetRow(target, goal, rate_with_interval(k, n), bool(n) and k / n >= UNSEEN,
-                     _points(k / n, UNSEEN) if n else "")
+    if not n:
+        return TargetRow(target, goal, f"no episodes in {folder}", None)
+    return TargetRow(target, goal, rate_with_interval(k, n), k / n >= UNSEEN, _points(k / n, UNSEEN))
 
 
 def kept_share_row(protocol: dict[str, Any] | None, folder: Path, what: str) -> TargetRow:

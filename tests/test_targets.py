@@ -51,6 +51,7 @@ def test_a_changed_scene_is_judged_on_the_protocols_episodes_only(tmp_path: Path
     # two episodes only the protocol solves: exact two-sided p = 2 * 0.5**2 = 0.5
     assert rows["static camera moved and tilted"].met is False and "p = 0.50" in rows["static camera moved and tilted"].measured
     assert rows["held-out phrasings"].met is None  # not evaluated: neither met nor missed
+    assert rows["long-horizon, seeds 100-102"].met is None  # the protocol ran no long-horizon task
 
 
 def test_unseen_objects_need_seventy_percent_of_their_episodes(tmp_path: Path) -> None:
