@@ -10,9 +10,9 @@ after loading (RssAnon: what the OS cannot drop under pressure) and its file-bac
 (RssFile: page cache, shared with another training on the same data and dropped under
 pressure), and milliseconds per gathered batch (``DemoDataset.batch`` at the preset's batch
 size). ``full_recipe_gb`` scales the held frames to the tick count of the full recipe named by
-``--recipe-ticks``. ``--train-steps N`` then times N training steps (gather, forward, backward,
-AdamW) of one model on batches from the held and the mapped frames in turn, in one process, so
-that a change in the machine's load falls on both. The last line printed is one JSON object.
+``--recipe-ticks``. ``--train-steps N`` then times N training steps (``train_step``, the training loop's own: gather,
+augmentation, forward, backward, clipping, AdamW, EMA) of one model on batches from the held and
+the mapped frames in turn, in one process, so that a change in the machine's load falls on both. The last line printed is one JSON object.
 """
 
 from __future__ import annotations
@@ -57,30 +57,23 @@ print(json.dumps({"load_s": load_s, "batch_ms": batch_ms, "rss_anon_gb": kb("Rss
 
 _ALTERNATE = r"""
 import json, statistics, sys, time
-import numpy as np, torch
+import torch
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import DemoDataset, load_episodes
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.train import make_optimizer, training_sigmas
+from sdp_drake.policy.train import Ema, make_optimizer, train_step
 
 files, preset, steps = json.loads(sys.argv[1])
 cfg = make_config(preset, "sdp")
 sets = {m: DemoDataset(load_episodes(files, cfg, image_cache=m == "mapped"), cfg) for m in ("held", "mapped")}
 torch.manual_seed(0)
 model = SdpModel(cfg, sets["held"].proprio_dim, sets["held"].normalizers).train()
-opt, b, k = make_optimizer(model, cfg), cfg.optim.batch_size, cfg.model.chunk_size
-rng, g = np.random.default_rng(0), torch.Generator().manual_seed(0)
+opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay)
 times = {m: [] for m in sets}
 for i in range(steps + 2):
-    for m, ds in sets.items():
+    for m, ds in sets.items():  # step i draws the same samples from either: the same work
         t0 = time.perf_counter()
-        batch = ds.batch(rng.integers(0, len(ds), b).tolist())
-        for cam in ("static", "wrist"):
-            batch[cam] = batch[cam].float()
-        loss = model(batch, training_sigmas(cfg, b, g), torch.randn(b, k, cfg.model.action_dim, generator=g))["loss"]
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        train_step(model, model, opt, ema, ds, i)
         if i >= 2:  # warm-up steps excluded
             times[m].append(time.perf_counter() - t0)
 print(json.dumps({m: 1000 * statistics.median(t) for m, t in times.items()}))
