@@ -22,7 +22,8 @@ Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_of
 recipe skips each file collected to the end with the same options, goes on with one that was
 interrupted (its ``FILE.parts`` beside it, marked after every attempt) from its first attempt not
 finished, collects again one interrupted under other options, and refuses a finished file
-collected with other options, so that a folder never mixes two recipes.
+collected with other options, so that a folder never mixes two recipes (nor two stations:
+the scenario's fingerprint is one of the options a file records).
 """
 
 from __future__ import annotations
@@ -217,6 +218,10 @@ def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any] | None
     """The first collection option ``target`` records otherwise than ``job`` asks, with its value."""
     recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
+    if "station" in recorded:  # files collected before it was recorded are taken as they are
+        from sdp_drake.systems.collect import station_fingerprint
+
+        wanted["station"] = station_fingerprint(job.scenario)
     absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0}  # files from before these were recorded
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     return (differ[0], recorded.get(differ[0])) if differ else None
@@ -234,6 +239,12 @@ def job_state(job: CollectJob, out: Path) -> str:
         return "todo"
     if other := _first_other_option(job, target):
         k, value = other
+        if k == "station":
+            from sdp_drake.systems.collect import station_fingerprint
+
+            raise ConfigError(f"{target} exists but was collected on another station (scenario fingerprint {value}, "
+                              f"now {station_fingerprint(job.scenario)}: a camera, an object or a step changed); "
+                              "move it away or use another --out")
         raise ConfigError(f"{target} exists but was collected with {k}={value!r}, the recipe asks for "
                           f"{job.recorded_options()[k]!r}; move it away or use another --out")
     return "done"

@@ -286,7 +286,8 @@ def collect_demos(
                                "max_seconds": max_seconds, "from_skill": from_skill,
                                "skill_onset": skill_onset if from_skill is not None else None,
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
-                               "scenario": str(scenario) if scenario else None}}
+                               "scenario": str(scenario) if scenario else None,
+                               "station": station_fingerprint(scenario)}}
 
     block_columns = None
     if run_episode is None:  # the expert's station: record where its blocks sit in `states`
@@ -345,6 +346,15 @@ def collect_demos(
 
 
 # -- command line -----------------------------------------------------------------------------
+
+
+def station_fingerprint(scenario: str | Path | None) -> str:
+    """:func:`~sdp_drake.systems.scenario.scenario_fingerprint` of the station collection
+    builds from ``scenario`` (None: the default scene); a recipe refuses a finished file whose
+    station differs (a camera moved, an object changed)."""
+    from sdp_drake.systems.scenario import load_scenario, scenario_fingerprint
+
+    return scenario_fingerprint(load_scenario(scenario) if scenario else load_scenario())
 
 
 def _check_task(task: str) -> None:

@@ -6,6 +6,8 @@ error, not a silently ignored setting. ``models/scenarios/default.yaml`` is the 
 
 
 import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -209,6 +211,22 @@ def model_url(url: str, origin: str = "") -> str:
 def executed_steps(scenario: Scenario) -> int:
     """How many actions of each chunk the station's controller executes."""
     return scenario.chunk_size if scenario.execute_steps is None else int(scenario.execute_steps)
+
+
+def scenario_fingerprint(scenario: Scenario) -> str:
+    """A short hash of everything ``scenario`` sets (cameras, objects, light, steps): data
+    collected under two fingerprints saw two stations. A model file given by path counts by its
+    name, so that the same scenario hashes alike wherever the project is checked out."""
+    fields = dataclasses.asdict(scenario)
+    fields["table"] = _portable(scenario.table)
+    for obj in fields["objects"]:
+        obj["file"] = _portable(obj["file"])
+    text = json.dumps(fields, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _portable(url: str) -> str:
+    return url if "://" in url else Path(url).name
 
 
 def scenario_with(scenario: Scenario, **changes) -> Scenario:

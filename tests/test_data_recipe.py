@@ -145,6 +145,22 @@ def test_a_finished_file_of_other_options_is_refused(tmp_path: Path, capsys) -> 
     assert len(err.splitlines()) == 1 and "demos/a.hdf5 exists but was collected with seed=2" in err
 
 
+def test_a_finished_file_of_another_station_is_refused(tmp_path: Path, capsys) -> None:
+    from sdp_drake.systems.scenario import DEFAULT_SCENARIO
+
+    scenario = tmp_path / "station.yaml"
+    scenario.write_text(DEFAULT_SCENARIO.read_text())
+    recipe = _recipe(tmp_path, RECIPE.replace("seed: 2", f"seed: 2\n        scenario: {scenario}"))
+    out = tmp_path / "data"
+    assert _collect(recipe, out) == 0
+    capsys.readouterr()
+    assert _collect(recipe, out) == 0 and "3 already collected, 0 collected now" in capsys.readouterr().out
+    scenario.write_text(DEFAULT_SCENARIO.read_text().replace("fov_y_deg: 62.0", "fov_y_deg: 50.0"))
+    assert _collect(recipe, out) == 2  # the static camera's field of view changed under the data
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "demos/a.hdf5 exists but was collected on another station" in err
+
+
 def test_files_from_before_the_robomimic_env_args_are_still_recognised(tmp_path: Path, capsys) -> None:
     """Files collected when env_args was {"type": "sdp_drake", "env_kwargs": <options>} (data/sdp
     holds such files) are skipped when finished with the recipe's options, refused otherwise."""

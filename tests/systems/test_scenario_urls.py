@@ -73,3 +73,20 @@ def test_a_bad_model_entry_is_named(tmp_path, url, named):
     with pytest.raises(FileNotFoundError, match=named) as info:
         load_scenario(scenario_file)
     assert "'cube'" in str(info.value)
+
+
+def test_the_fingerprint_is_the_stations_not_the_checkouts(tmp_path):
+    from sdp_drake.systems.scenario import scenario_fingerprint
+
+    text = DEFAULT_SCENARIO.read_text()
+    a, b = tmp_path / "a", tmp_path / "b"
+    for folder in (a, b):  # one scenario with a model by relative path, in two folders
+        _copy_block(folder, "my_block")
+        (folder / "s.yaml").write_text(text + "  - {name: my_block, file: my_block.sdf, pose: {xyz: [0.5, 0.2, 0.0225]}}\n")
+    assert "my_block" in [o.name for o in load_scenario(a / "s.yaml").objects]
+    assert scenario_fingerprint(load_scenario(a / "s.yaml")) == scenario_fingerprint(load_scenario(b / "s.yaml"))
+    default = load_scenario()
+    moved = load_scenario()
+    moved.cameras[0].fov_y_deg += 1.0
+    assert scenario_fingerprint(moved) != scenario_fingerprint(default)
+    assert scenario_fingerprint(load_scenario()) == scenario_fingerprint(default)  # a load is deterministic
