@@ -533,20 +533,24 @@ def _run_config(args: argparse.Namespace) -> int:
     cfg, raw = load_train_config(args.config, args.overrides)
     out = Path(args.out)
     record = out / RUN_CONFIG_FILE
-    if args.resume:
+    saved = (out / STATE_FILE).exists()
+    if args.resume or (record.is_file() and not saved):
         if not record.is_file():
             raise CliError(f"--resume: {out} holds no {RUN_CONFIG_FILE} (not a run of a training config)")
         stored = yaml.safe_load(record.read_text()).get("resolved", {})
         if stored != raw:
             key = _first_difference(stored, raw)
-            raise CliError(f"--resume: {key} differs from the run's config in {record}: a resumed run keeps its config")
-    elif record.exists() or (out / STATE_FILE).exists():
+            what = "a resumed run keeps its config" if args.resume else "it holds the start of another run"
+            raise CliError(f"{'--resume: ' if args.resume else ''}{key} differs from the run's config in {record}: {what}")
+    elif record.exists() or saved:
         raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
+    # A run stopped before its first checkpoint saved nothing to go on from: it starts again.
+    resume = args.resume and saved
     files = cfg.data_files()
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
     summary = train(files, out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
-                    resume=args.resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
+                    resume=resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
                     progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
                     tensorboard=cfg.tensorboard or args.tensorboard, image_cache=cfg.image_cache)
     if int(os.environ.get("RANK", "0")) == 0:

@@ -120,6 +120,22 @@ def test_resume_continues_and_refuses_a_changed_config(demo_file: Path, tmp_path
     assert _train(config, out, "steps=2", "--resume") == 0
 
 
+def test_a_run_stopped_before_its_first_checkpoint_starts_again(demo_file: Path, tmp_path: Path, capsys) -> None:
+    config, out = _config(tmp_path, demo_file), tmp_path / "run"
+    assert _train(config, out, "steps=2") == 0
+    finished = load_file(str(out / "policy.safetensors"))
+    for name in ("train_state.pt", "policy.safetensors"):  # as a kill before step checkpoint_every leaves it
+        (out / name).unlink()
+    assert _train(config, out, "steps=3") == 2  # another config on top of it is refused
+    assert "steps differs from the run's config" in capsys.readouterr().err
+    for extra in ((), ("--resume",)):  # with or without --resume, the same run from its start
+        assert _train(config, out, "steps=2", *extra) == 0
+        again = load_file(str(out / "policy.safetensors"))
+        assert all(torch.equal(finished[k], again[k]) for k in finished)
+        for name in ("train_state.pt", "policy.safetensors"):
+            (out / name).unlink()
+
+
 @pytest.mark.parametrize("text, message", [
     ("data: {files: [DATA]}\nstep: 3\n", "unknown key 'step' (did you mean 'steps'?)"),
     ("data: {files: [DATA]}\nsteps: many\n", "steps: expected int or null, got 'many'"),
