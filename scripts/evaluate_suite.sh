@@ -58,9 +58,10 @@ run_eval chains --chains "$CHAINS" --seeds $SEEDS
 [ "$STEER" = 0 ] || run_eval steer --tasks $TASKS --episodes 1 --seeds ${SEEDS%% *} --steer "$STEER"
 for s in $MAIN_SEEDS; do
   d="$OUT/main_job/seed_$s"
-  # sim's exit status is 1 when the episode fails: the summary it writes is the record
-  [ -f "$d/summary.json" ] || sdp-drake sim --instruction "put the red block in the bin" --checkpoint "$CKPT" \
-    --seed "$s" --out "$d" > /dev/null || true
+  # sim's exit status is 1 when the episode fails: the summary it writes is the record; a folder
+  # without one is a sim cut off before its end, which sim would refuse to write over
+  [ -f "$d/summary.json" ] || { rm -rf "$d"; sdp-drake sim --instruction "put the red block in the bin" \
+    --checkpoint "$CKPT" --seed "$s" --out "$d" > /dev/null || true; }
 done
 sdp-drake compare "$PROTOCOL" "$OUT/phrasing" --out "$OUT/comparison_phrasing.md" > /dev/null
 for g in unseen unseen_shape distractors camera; do  # paired on the block tasks' episodes

@@ -33,6 +33,9 @@ def test_the_suite_writes_every_scene_paired_with_the_protocol(tmp_path):
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("results.json")}
     again = _suite("expert", str(out))  # everything is there: nothing is evaluated again
     assert again.returncode == 0 and {p: p.stat().st_mtime_ns for p in out.rglob("results.json")} == stamps
+    (out / "main_job" / "seed_0" / "summary.json").unlink()  # a sim cut off after its recording
+    assert _suite("expert", str(out)).returncode == 0
+    assert json.loads((out / "main_job" / "seed_0" / "summary.json").read_text()) == summary
 
 
 def test_the_suite_needs_a_checkpoint_and_a_folder():
