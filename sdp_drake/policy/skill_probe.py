@@ -13,7 +13,8 @@ Per checkpoint it fits a linear (multinomial logistic) probe from the mean VLM t
 expert's skill on the frames of the first two thirds of each file's demonstrations and reports
 its accuracy on the frames of the last third (``probe``); for a policy with a router, also the
 router's top-1 skill against the expert's on the held-out frames, after the best one-to-one
-matching (``router``, :func:`sdp_drake.analysis.skill_agreement`). Two references without any
+matching (``router``, :func:`sdp_drake.analysis.skill_agreement`), and their normalised mutual
+information, which needs no matching (``router_nmi``). Two references without any
 policy: the same probe on the raw proprioception (``proprio_probe``: the gripper opening and the
 arm pose alone), and always answering the most frequent skill (``majority``).
 """
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sdp_drake.analysis import skill_agreement
+from sdp_drake.analysis import normalized_mutual_information, skill_agreement
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import TrainingEpisode, load_episodes
 from sdp_drake.skills import NUM_SKILLS
@@ -104,8 +105,8 @@ def probe_checkpoints(checkpoints: Sequence[str | Path], data: Sequence[str | Pa
                       holdout: float = 1 / 3,
                       report: Callable[[str, dict], None] | None = None) -> dict[str, object]:
     """The references (``frames``, ``majority``, ``proprio_probe``) and, under each checkpoint's
-    path, its ``variant``, ``probe`` accuracy and (with a router) ``router`` agreement on the
-    held-out frames of ``data``; ``report(checkpoint, entry)`` is called as each one is done."""
+    path, its ``variant``, ``probe`` accuracy and (with a router) ``router`` agreement and
+    ``router_nmi`` on the held-out frames of ``data``; ``report(checkpoint, entry)`` is called as each one is done."""
     if not data:
         raise ValueError("no demonstrations to probe: pass labelled HDF5 files")
     results: dict[str, object] = {}
@@ -130,6 +131,7 @@ def probe_checkpoints(checkpoints: Sequence[str | Path], data: Sequence[str | Pa
         entry = {"variant": model.variant, "probe": round(probe_accuracy(x_fit, y_fit, x_held, y_held, NUM_SKILLS), 3)}
         if routed is not None:
             entry["router"] = round(skill_agreement(routed, y_held)[0], 3)
+            entry["router_nmi"] = round(normalized_mutual_information(routed, y_held), 3)
         results[checkpoint] = entry
         if report is not None:
             report(checkpoint, entry)

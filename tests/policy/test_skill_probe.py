@@ -67,6 +67,22 @@ def test_probed_feature_is_the_routers_input(tiny_checkpoint):
     assert len(set(map(tuple, pooled.round(4)))) == 5  # each frame its own feature
 
 
+def test_a_router_that_relabels_the_skills_agrees_fully(tiny_checkpoint, tmp_path, monkeypatch):
+    """Routed skills 7 - expert's skill: a one-to-one relabelling, so agreement after matching and
+    NMI are both 1; a router that always answers one skill shares no information with three
+    distinct skills (NMI 0, scikit-learn's value too)."""
+    from sklearn.metrics import normalized_mutual_info_score
+
+    data = write_demo_file(tmp_path / "labelled.hdf5", n_demos=3, size=16)
+    features = probe.policy_features
+    for route, nmi in ((lambda y: 7 - y, 1.0), (lambda y: np.zeros_like(y), 0.0)):
+        monkeypatch.setattr(probe, "policy_features", lambda model, frames, batch=64, route=route: (
+            features(model, frames, batch)[0], route(np.array([ep.skills[t] for ep, t in frames]))))
+        entry = probe.probe_checkpoints([tiny_checkpoint], [data])[str(tiny_checkpoint)]
+        assert entry["router_nmi"] == nmi == normalized_mutual_info_score([0, 5, 2], route(np.array([0, 5, 2])))
+        assert entry["router"] == (1.0 if nmi else round(1 / 3, 3))
+
+
 def test_cli_reports_the_references_and_each_checkpoint(tiny_checkpoint, tmp_path, capsys, monkeypatch):
     """Three demos of 12 ticks labelled ``t % 8``: stride 5 probes ticks 0, 5, 10 (skills 0, 5, 2)
     of demos 0-1 and holds out demo 2's; every skill is equally frequent in fitting, so the
@@ -77,7 +93,7 @@ def test_cli_reports_the_references_and_each_checkpoint(tiny_checkpoint, tmp_pat
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["frames"] == {"fit": 6, "held_out": 3} and out["majority"] == round(1 / 3, 3)
     entry = out[str(tiny_checkpoint)]
-    assert entry["variant"] == "sdp" and {"probe", "router"} <= entry.keys()
+    assert entry["variant"] == "sdp" and {"probe", "router", "router_nmi"} <= entry.keys()
     monkeypatch.chdir(tmp_path)  # no data/*.hdf5 here: the default finds nothing, and says so in one line
     assert main(["diagnose", "skill-probe", "--checkpoint", str(tiny_checkpoint)]) == 2
     err = capsys.readouterr().err.strip()
