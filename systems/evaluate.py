@@ -58,7 +58,9 @@ GENERALIZATIONS: dict[str, str | None] = {
 # generalization -> the phrasing bank its instructions are drawn from instead of the tasks' own
 HELD_OUT_PHRASINGS: dict[str, str] = {"phrasing": str(MODELS_DIR / "tasks" / "phrasings_heldout.yaml")}
 # Distractors: sampled in this table region (x0, x1, y0, y1), this far from blocks and each other.
-DISTRACTOR_REGION = (0.32, 0.66, -0.17, 0.20)
+# The table ends at x = 0.6 (a 1.2 m square about the arm's base): x1 = 0.55 keeps the longest
+# distractor, the 8 cm bar at any yaw, on it (up to 0.66 put a third of them off the edge).
+DISTRACTOR_REGION = (0.26, 0.55, -0.17, 0.19)
 DISTRACTOR_SPACING = 0.09
 REST_Z = {"orange_cylinder": 0.025 + 1e-4}  # resting height of an object's frame; blocks: half their side
 

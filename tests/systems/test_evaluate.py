@@ -182,6 +182,49 @@ def test_generalization_instances():
             assert min(np.linalg.norm(p - inst.block_poses[b].translation()[:2]) for b in distract.blocks) >= 0.09
 
 
+def _footprint_radius(name: str) -> float:
+    """The widest a model reaches from its centre in the table's plane, read off its SDF."""
+    from sdp_drake.models import MODELS_DIR
+
+    text = (MODELS_DIR / "objects" / f"{name}.sdf").read_text()
+    if box := re.search(r"<box><size>([\d.]+) ([\d.]+) [\d.]+</size>", text):
+        return float(np.hypot(float(box[1]), float(box[2]))) / 2
+    return float(re.search(r"<radius>([\d.]+)</radius>", text)[1])
+
+
+def test_distractors_are_placed_wholly_on_the_table():
+    """Every distractor of the evaluation's scene (protocol seeds) and of randomised training
+    scenes (three each) rests with its whole footprint inside the table, whose extent comes from
+    its SDF: a 1.2 m square welded centred on the world origin. (Placements reached x = 0.66 and
+    a third of the evaluation's fell off the edge.)"""
+    from sdp_drake.data_recipe import SceneRandomization
+    from sdp_drake.models import MODELS_DIR
+    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.randomize import DISTRACTOR_SHAPES, randomize_scene
+    from sdp_drake.systems.tasks import load_task_file
+
+    size = re.search(r"<box><size>([\d.]+) ([\d.]+)", (MODELS_DIR / "scene" / "table.sdf").read_text())
+    half_x, half_y = float(size[1]) / 2, float(size[2]) / 2
+    placed = []
+    distract = ev.scene_of(load_scenario(ev.GENERALIZATIONS["distractors"]))
+    for task in ("pick_block", "block_in_bin", "push_block", "rotate_block"):
+        for seed in (100, 101, 102):
+            for i in range(7):
+                inst = ev.make_instance(load_task(task), episode_seed(seed, i), distract)
+                placed += [(d, inst.block_poses[d].translation()) for d in distract.distractors]
+    base, blocks = load_scenario(), list(load_task_file().blocks)
+    for i in range(40):
+        seed = episode_seed(22, i)  # configs/data/random.yaml's start scenes: three distractors
+        scene = randomize_scene(base, blocks, "stack_blocks", [], SceneRandomization(distractors=3), seed)
+        inst = ev.make_instance(load_task("stack_blocks"), seed, ev.scene_of(scene.scenario))
+        poses = ev.place_distractors(inst, scene.distractors, seed, rest_z=dict(DISTRACTOR_SHAPES))
+        placed += list((d, X.translation()) for d, X in poses.items())
+    assert len(placed) == 168 + 120
+    for name, p in placed:
+        r = _footprint_radius(name)
+        assert abs(p[0]) + r <= half_x and abs(p[1]) + r <= half_y, (name, p)
+
+
 @pytest.mark.parametrize("generalization, block", [("unseen", "purple_block"), ("unseen_shape", "orange_cylinder")])
 def test_expert_picks_the_unseen_object(generalization, block):
     spec = ev.PolicySpec("expert", ev.GENERALIZATIONS[generalization])
