@@ -195,8 +195,9 @@ def _footprint_radius(name: str) -> float:
 def test_distractors_are_placed_wholly_on_the_table():
     """Every distractor of the evaluation's scene (protocol seeds) and of randomised training
     scenes (three each) rests with its whole footprint inside the table, whose extent comes from
-    its SDF: a 1.2 m square welded centred on the world origin. (Placements reached x = 0.66 and
-    a third of the evaluation's fell off the edge.)"""
+    its SDF: a 1.2 m square welded centred on the world origin, and clear of the bin and the
+    cabinet (their SDFs' boxes). (Placements reached x = 0.66 and a third of the evaluation's
+    fell off the edge.)"""
     from sdp_drake.data_recipe import SceneRandomization
     from sdp_drake.models import MODELS_DIR
     from sdp_drake.systems.collect import episode_seed
@@ -220,9 +221,31 @@ def test_distractors_are_placed_wholly_on_the_table():
         poses = ev.place_distractors(inst, scene.distractors, seed, rest_z=dict(DISTRACTOR_SHAPES))
         placed += list((d, X.translation()) for d, X in poses.items())
     assert len(placed) == 168 + 120
+    furniture = [_fixed_footprint(o) for o in load_scenario().objects if o.name in ("bin", "drawer_cabinet")]
     for name, p in placed:
         r = _footprint_radius(name)
         assert abs(p[0]) + r <= half_x and abs(p[1]) + r <= half_y, (name, p)
+        for x0, x1, y0, y1 in furniture:  # clear of the bin and of the cabinet with its drawer pulled out
+            assert p[0] + r <= x0 or p[0] - r >= x1 or p[1] + r <= y0 or p[1] - r >= y1, (name, p)
+
+
+def _fixed_footprint(obj) -> tuple[float, float, float, float]:
+    """The table-plane rectangle a fixed model's collision boxes cover (link poses included, a
+    prismatic joint's travel along -x added), from its SDF: (x0, x1, y0, y1) in the world."""
+    from sdp_drake.systems.scenario import resolve_model_url
+
+    text = resolve_model_url(obj.file).read_text()
+    xs, ys = [], []
+    for link in re.findall(r"<link name=.*?</link>", text, flags=re.S):
+        offset = re.match(r'<link name="[^"]*"><pose>([-\d.]+) ([-\d.]+)', link)
+        ox, oy = (float(offset[1]), float(offset[2])) if offset else (0.0, 0.0)
+        for px, py, sx, sy in re.findall(
+                r"<collision name=\"[^\"]*\"><pose>([-\d.]+) ([-\d.]+) [^<]*</pose><geometry><box><size>([\d.]+) ([\d.]+)",
+                link):
+            xs += [obj.pose.xyz[0] + ox + float(px) - float(sx) / 2, obj.pose.xyz[0] + ox + float(px) + float(sx) / 2]
+            ys += [obj.pose.xyz[1] + oy + float(py) - float(sy) / 2, obj.pose.xyz[1] + oy + float(py) + float(sy) / 2]
+    travel = max((float(u) for u in re.findall(r"<upper>([\d.]+)</upper>", text)), default=0.0)
+    return min(xs) - travel, max(xs), min(ys), max(ys)
 
 
 @pytest.mark.parametrize("generalization, block", [("unseen", "purple_block"), ("unseen_shape", "orange_cylinder")])
