@@ -12,8 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -121,6 +122,31 @@ def episode_outcomes(res: dict[str, Any]) -> dict[tuple[str, int, int], bool]:
     return {(t, e["seed"], e["index"]): bool(e["success"]) for t, v in res["tasks"].items() for e in v.get("episodes", [])}
 
 
+@dataclass(frozen=True)
+class PairedCounts:
+    """Two evaluations on the same episodes: each one's successes, those solved by both, by one only."""
+    episodes: int
+    a: int
+    b: int
+    both: int
+    only_a: int
+    only_b: int
+
+    @property
+    def mcnemar_p(self) -> float:
+        """Exact McNemar p on the episodes only one solves."""
+        return mcnemar_exact_p(self.only_a, self.only_b)
+
+
+def paired_counts(a: dict[Any, bool], b: dict[Any, bool], keys: Iterable[Any] | None = None) -> PairedCounts:
+    """:class:`PairedCounts` of two outcome maps (:func:`episode_outcomes`) over ``keys``
+    (default: every key of ``a``, which ``b`` must have too)."""
+    keys = list(a if keys is None else keys)
+    return PairedCounts(len(keys), sum(a[k] for k in keys), sum(b[k] for k in keys),
+                        sum(a[k] and b[k] for k in keys), sum(a[k] and not b[k] for k in keys),
+                        sum(b[k] and not a[k] for k in keys))
+
+
 def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
     """Each evaluation against the first on the same episodes: successes, episodes solved by
     both or by one only, and the exact McNemar p; "" unless all have the same episode records."""
@@ -132,11 +158,9 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
     a = outcomes[first]
     rows = []
     for name in others:
-        b = outcomes[name]
-        only_a, only_b = sum(a[k] and not b[k] for k in keys), sum(b[k] and not a[k] for k in keys)
-        rows.append([name, f"{sum(a.values())} / {len(keys)}", f"{sum(b.values())} / {len(keys)}",
-                     str(sum(a[k] and b[k] for k in keys)), str(only_a), str(only_b),
-                     f"{mcnemar_exact_p(only_a, only_b):.2f}"])
+        c = paired_counts(a, outcomes[name])
+        rows.append([name, f"{c.a} / {c.episodes}", f"{c.b} / {c.episodes}", str(c.both), str(c.only_a),
+                     str(c.only_b), f"{c.mcnemar_p:.2f}"])
     head = f"Paired with {first} on the same {len(keys)} episodes (exact McNemar test on the episodes only one solves)."
     return "\n\n" + head + "\n\n" + markdown_table(
         ["", f"{first} successes", "its successes", "both", f"{first} only", "it only", "p"], rows)

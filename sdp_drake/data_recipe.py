@@ -214,8 +214,9 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
     return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
 
 
-def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any] | None:
-    """The first collection option ``target`` records otherwise than ``job`` asks, with its value."""
+def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any, Any] | None:
+    """The first collection option ``target`` records otherwise than ``job`` asks: its name,
+    the recorded value and the job's."""
     recorded = collection_options(data_attrs(target).get("env_args", {}))
     wanted = job.recorded_options()
     if "station" in recorded:  # files collected before it was recorded are taken as they are
@@ -224,7 +225,7 @@ def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any] | None
         wanted["station"] = station_fingerprint(job.scenario)
     absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0}  # files from before these were recorded
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
-    return (differ[0], recorded.get(differ[0])) if differ else None
+    return (differ[0], recorded.get(differ[0]), wanted[differ[0]]) if differ else None
 
 
 def job_state(job: CollectJob, out: Path) -> str:
@@ -238,15 +239,13 @@ def job_state(job: CollectJob, out: Path) -> str:
     if not target.exists():
         return "todo"
     if other := _first_other_option(job, target):
-        k, value = other
+        k, value, wanted = other
         if k == "station":
-            from sdp_drake.systems.collect import station_fingerprint
-
             raise ConfigError(f"{target} exists but was collected on another station (scenario fingerprint {value}, "
-                              f"now {station_fingerprint(job.scenario)}: a camera, an object or a step changed); "
+                              f"now {wanted}: a camera, an object or a step changed); "
                               "move it away or use another --out")
         raise ConfigError(f"{target} exists but was collected with {k}={value!r}, the recipe asks for "
-                          f"{job.recorded_options()[k]!r}; move it away or use another --out")
+                          f"{wanted!r}; move it away or use another --out")
     return "done"
 
 

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from sdp_drake.analysis import markdown_table, print_report
-from sdp_drake.comparison import episode_outcomes, group_counts, load_results
-from sdp_drake.stats import mcnemar_exact_p, rate_with_interval
+from sdp_drake.comparison import episode_outcomes, group_counts, load_results, paired_counts
+from sdp_drake.stats import rate_with_interval
 
 # The targets of "One recipe, one run" (single-step, long-horizon, unseen objects, the share of
 # the in-distribution rate the other scenes keep, chain length, main job) and of "skills that steer".
@@ -99,14 +99,12 @@ def kept_share_row(protocol: dict[str, Any] | None, folder: Path, what: str) -> 
     keys = sorted(scene.keys() & base.keys())
     if not keys:
         return TargetRow(target, goal, "no episodes shared with the protocol", None)
-    k_scene, k_base = sum(scene[k] for k in keys), sum(base[k] for k in keys)
-    only_base = sum(base[k] and not scene[k] for k in keys)
-    only_scene = sum(scene[k] and not base[k] for k in keys)
+    c = paired_counts(base, scene, keys)  # a: the protocol, b: the scene
+    k_scene, k_base = c.b, c.a
     share = k_scene / k_base if k_base else math.nan
     measured = (f"{rate_with_interval(k_scene, len(keys))} against the protocol's "
-                f"{rate_with_interval(k_base, len(keys))}: {share:.0%} kept, McNemar "
-                f"{_p(mcnemar_exact_p(only_base, only_scene))}" if k_base else
-                f"{rate_with_interval(k_scene, len(keys))}; the protocol solves none of these episodes")
+                f"{rate_with_interval(k_base, len(keys))}: {share:.0%} kept, McNemar {_p(c.mcnemar_p)}"
+                if k_base else f"{rate_with_interval(k_scene, len(keys))}; the protocol solves none of these episodes")
     return TargetRow(target, goal, measured, None if not k_base else share >= KEPT_SHARE,
                      f"{100 * (share - KEPT_SHARE):+.0f} points of share" if k_base else "")
 
@@ -172,12 +170,10 @@ def baseline_rows(protocol: dict[str, Any] | None, lcdp: Path | None, dp: Path |
         if a.keys() != b.keys():
             rows.append(TargetRow(target, goal, "not the same episodes", None))
             continue
-        only_a, only_b = sum(a[k] and not b[k] for k in a), sum(b[k] and not a[k] for k in a)
-        p = mcnemar_exact_p(only_a, only_b)
-        ka, kb = sum(a.values()), sum(b.values())
-        met = ka >= kb if name == "lcdp" else ka > kb and p < 0.05
-        rows.append(TargetRow(target, goal, f"{ka} against {kb} of {len(a)}, McNemar {_p(p)}", met,
-                              f"{ka - kb:+d} episodes"))
+        c = paired_counts(a, b)
+        met = c.a >= c.b if name == "lcdp" else c.a > c.b and c.mcnemar_p < 0.05
+        rows.append(TargetRow(target, goal, f"{c.a} against {c.b} of {c.episodes}, McNemar {_p(c.mcnemar_p)}",
+                              met, f"{c.a - c.b:+d} episodes"))
     return rows
 
 

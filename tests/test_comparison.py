@@ -5,7 +5,8 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.comparison import comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p, merge_results
+from sdp_drake.comparison import (comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p, merge_results,
+                                  paired_counts)
 
 
 def _results(rates: dict[str, tuple[bool, list[float]]], seeds=(100, 101), episodes=4) -> dict:
@@ -166,3 +167,15 @@ def test_the_router_against_the_expert_is_a_row_where_any_column_has_it(tmp_path
     # on a subset of tasks the pooled figure is not that subset's: left out
     assert main(["compare", str(tmp_path / "sdp"), str(tmp_path / "dp"), "--tasks", "pick"]) == 0
     assert "router skills" not in capsys.readouterr().out
+
+
+def test_paired_counts_by_hand():
+    # episodes 0-5: a solves 0, 1, 2, 3; b solves 2, 3, 4: both 2, a only 2, b only 1
+    a = {i: i < 4 for i in range(6)}
+    b = {i: 2 <= i <= 4 for i in range(6)}
+    c = paired_counts(a, b)
+    assert (c.episodes, c.a, c.b, c.both, c.only_a, c.only_b) == (6, 4, 3, 2, 2, 1)
+    assert c.mcnemar_p == pytest.approx(1.0)  # 3 discordant, split 2-1: two-sided exact p = 1
+    # over a subset of the keys: episodes 3-5 only
+    c = paired_counts(a, b, [3, 4, 5])
+    assert (c.episodes, c.a, c.b, c.both, c.only_a, c.only_b) == (3, 1, 2, 1, 0, 1)
