@@ -103,7 +103,8 @@ def comparison_markdown(results: dict[str, dict[str, Any]]) -> str:
     head = (f"Success rate (%), mean ± std over seeds {c['seeds']}, {c['episodes']} episodes per task and seed "
             f"({c['episodes'] * len(c['seeds'])} per task); the last rows pool the episodes, with 95% Wilson "
             "intervals.")
-    return head + "\n\n" + markdown_table(["Task", *names], rows) + paired_markdown(results)
+    return (head + "\n\n" + markdown_table(["Task", *names], rows) + paired_markdown(results)
+            + steer_paired_markdown(results))
 
 
 def group_counts(res: dict[str, Any], long_horizon: bool | None, episodes: int) -> tuple[int, int]:
@@ -164,6 +165,35 @@ def paired_markdown(results: dict[str, dict[str, Any]]) -> str:
     head = f"Paired with {first} on the same {len(keys)} episodes (exact McNemar test on the episodes only one solves)."
     return "\n\n" + head + "\n\n" + markdown_table(
         ["", f"{first} successes", "its successes", "both", f"{first} only", "it only", "p"], rows)
+
+
+def steer_outcomes(res: dict[str, Any]) -> dict[tuple[str, int, int, int, str], bool]:
+    """Steered or not per branch of `eval --steer`: (task, seed, episode index, branch's place in
+    the episode, forced skill). Every policy's episode is forked at the same fractions of its own
+    free rollout, skill by skill in the same order, so the places pair branches across policies."""
+    return {(e["task"], e["seed"], e["index"], j, b["forced_name"]): bool(b["steered"])
+            for e in res.get("steer", {}).get("episodes", []) for j, b in enumerate(e["branches"])}
+
+
+def steer_paired_markdown(results: dict[str, dict[str, Any]]) -> str:
+    """Branches steered per forced skill in each evaluation, and overall paired with the first
+    (exact McNemar p); "" unless all forked the same branches."""
+    outcomes = {name: steer_outcomes(r) for name, r in results.items()}
+    first, *others = outcomes
+    keys = list(outcomes[first])
+    if not others or not keys or any(o.keys() != set(keys) for o in outcomes.values()):
+        return ""
+    rows = []
+    for skill in dict.fromkeys(k[-1] for k in keys):
+        of_skill = [k for k in keys if k[-1] == skill]
+        rows.append([skill, *(rate_with_interval(sum(o[k] for k in of_skill), len(of_skill)) for o in outcomes.values())])
+    rows.append(["**all skills**", *(f"**{rate_with_interval(sum(o.values()), len(keys))}**" for o in outcomes.values())])
+    paired = [paired_counts(outcomes[first], outcomes[name], keys) for name in others]
+    rows.append([f"paired with {first}: only {first} / only it, McNemar p", "",
+                 *(f"{c.only_a} / {c.only_b}, p = {c.mcnemar_p:.2g}" for c in paired)])
+    head = (f"Forced skills (`eval --steer`): branches steered, 95% Wilson intervals; each branch paired with "
+            f"{first}'s at the same place of the same episode.")
+    return "\n\n" + head + "\n\n" + markdown_table(["forced skill", *outcomes], rows)
 
 
 def only_tasks(res: dict[str, Any], tasks: list[str], name: str) -> dict[str, Any]:

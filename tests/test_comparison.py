@@ -6,7 +6,7 @@ import pytest
 
 from sdp_drake.cli import main
 from sdp_drake.comparison import (comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p, merge_results,
-                                  paired_counts)
+                                  paired_counts, steer_paired_markdown)
 
 
 def _results(rates: dict[str, tuple[bool, list[float]]], seeds=(100, 101), episodes=4) -> dict:
@@ -179,3 +179,25 @@ def test_paired_counts_by_hand():
     # over a subset of the keys: episodes 3-5 only
     c = paired_counts(a, b, [3, 4, 5])
     assert (c.episodes, c.a, c.b, c.both, c.only_a, c.only_b) == (3, 1, 2, 1, 0, 1)
+
+
+def _steer(steered: list[bool]) -> dict:
+    """One episode forked at 2 moments x 2 skills, branches in that order."""
+    names = ["move up", "yaw"] * 2
+    return {"steer": {"episodes": [{"task": "pick", "seed": 100, "index": 0,
+                                    "branches": [{"forced_name": n, "steered": s} for n, s in zip(names, steered)]}]}}
+
+
+def test_steer_table_pairs_branches_by_place():
+    # a steers move up at both moments; b steers yaw at both and move up at the second:
+    # a only: the first move up; b only: both yaws
+    text = steer_paired_markdown({"a": _steer([True, False, True, False]), "b": _steer([False, True, True, True])})
+    assert "| move up | 2/2 = 100.0% [34.2, 100.0] | 1/2 = 50.0% [9.5, 90.5] |" in text
+    assert "| yaw | 0/2 = 0.0% [0.0, 65.8] | 2/2 = 100.0% [34.2, 100.0] |" in text
+    assert "| **all skills** | **2/4 = 50.0% [15.0, 85.0]** | **3/4 = 75.0% [30.1, 95.4]** |" in text
+    assert "1 / 2, p = 1" in text  # 3 discordant branches split 1-2
+    # not the same branches (a third moment), or no steering: no table
+    longer = _steer([True] * 4)
+    longer["steer"]["episodes"][0]["branches"].append({"forced_name": "yaw", "steered": True})
+    assert steer_paired_markdown({"a": _steer([True] * 4), "b": longer}) == ""
+    assert steer_paired_markdown({"a": A, "b": B}) == ""
