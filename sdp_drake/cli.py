@@ -16,6 +16,7 @@ import sys
 _SUBCOMMANDS: dict[str, str] = {
     "tasks": "sdp_drake.systems.tasks_cli",
     "collect": "sdp_drake.systems.collect",
+    "render": "sdp_drake.systems.render",
     "train": "sdp_drake.policy.train",
     "plot-log": "sdp_drake.policy.plot_log",
     "eval": "sdp_drake.systems.evaluate",

@@ -214,31 +214,33 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
     return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
 
 
-def _first_other_option(job: CollectJob, target: Path) -> tuple[str, Any, Any] | None:
-    """The first collection option ``target`` records otherwise than ``job`` asks: its name,
-    the recorded value and the job's."""
+def _first_other_option(job: CollectJob, target: Path, images: bool = True) -> tuple[str, Any, Any] | None:
+    """The first collection option ``target`` records otherwise than ``job`` asks (with camera
+    images, or as a state file): its name, the recorded value and the job's."""
     recorded = collection_options(data_attrs(target).get("env_args", {}))
-    wanted = job.recorded_options()
+    wanted = {**job.recorded_options(), "images": "rgb" if images else "none"}
     if "station" in recorded:  # files collected before it was recorded are taken as they are
         from sdp_drake.systems.collect import station_fingerprint
 
         wanted["station"] = station_fingerprint(job.scenario)
-    absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0}  # files from before these were recorded
+    absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0,  # files from before these were recorded
+              "images": "rgb"}
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     return (differ[0], recorded.get(differ[0]), wanted[differ[0]]) if differ else None
 
 
-def job_state(job: CollectJob, out: Path) -> str:
+def job_state(job: CollectJob, out: Path, images: bool = True) -> str:
     """"done", "todo", "resume" (a FILE.parts beside it, marked by the same job) or "interrupted"
     (one left by other options or by a writer without marks: collected again); ConfigError for a
     finished file collected with other options than the job's."""
     target = out / job.path
     if parts_dir(target).exists():
-        resumable = read_progress(target) is not None and target.exists() and _first_other_option(job, target) is None
+        resumable = (read_progress(target) is not None and target.exists()
+                     and _first_other_option(job, target, images) is None)
         return "resume" if resumable else "interrupted"
     if not target.exists():
         return "todo"
-    if other := _first_other_option(job, target):
+    if other := _first_other_option(job, target, images):
         k, value, wanted = other
         if k == "station":
             raise ConfigError(f"{target} exists but was collected on another station (scenario fingerprint {value}, "
@@ -249,13 +251,13 @@ def job_state(job: CollectJob, out: Path) -> str:
     return "done"
 
 
-def recipe_status(recipe: DataRecipe, out: str | Path) -> list[dict[str, Any]]:
+def recipe_status(recipe: DataRecipe, out: str | Path, images: bool = True) -> list[dict[str, Any]]:
     """Per job, without collecting: its file, :func:`job_state` and the attempts made of its
     ``episodes`` (a file to be redone, "interrupted", counts none)."""
     out = Path(out)
     rows = []
     for job in recipe.jobs:
-        state = job_state(job, out)
+        state = job_state(job, out, images)
         made = {"done": job.episodes, "resume": (read_progress(out / job.path) or {}).get("next_index", 0)}
         rows.append({"file": job.path.as_posix(), "state": state, "attempts_made": made.get(state, 0),
                      "attempts": job.episodes})
@@ -275,15 +277,16 @@ def format_status(recipe: DataRecipe, out: str | Path, rows: list[dict[str, Any]
 
 
 def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: bool = True,
-               run_episode: Any = None, ray_address: str | None = None) -> list[dict[str, Any]]:
+               run_episode: Any = None, ray_address: str | None = None, images: bool = True) -> list[dict[str, Any]]:
     """Collect every job of ``recipe`` not yet done into ``out`` (with ``run_episode``, default
-    the scripted expert, and ``ray_address``: see ``collect_demos``); returns one summary per job."""
+    the scripted expert, ``ray_address`` and ``images``: see ``collect_demos``); returns one
+    summary per job."""
     from sdp_drake.parallel import check_workers, ray_session
     from sdp_drake.systems.collect import collect_demos
 
     check_workers(workers, ray_address)
     out = Path(out)
-    states = [job_state(job, out) for job in recipe.jobs]  # every mismatch refused before any work
+    states = [job_state(job, out, images) for job in recipe.jobs]  # every mismatch refused before any work
     out.mkdir(parents=True, exist_ok=True)
     (out / "recipe.yaml").write_text(yaml.safe_dump(
         {"recipe": recipe.path.as_posix(), "description": recipe.description,
@@ -302,7 +305,7 @@ def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: 
             start = time.perf_counter()
             summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
                                     run_episode=run_episode, ray_address=ray_address, resume=state == "resume",
-                                    **job.collect_kwargs())
+                                    images=images, **job.collect_kwargs())
             print(f"{job.path}: {summary.line()}", flush=True)
             summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
                               "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})

@@ -111,8 +111,8 @@ class Episode:
     seed: int
     actions: np.ndarray  # (T, 7)
     skills: np.ndarray  # (T,) int64, ids in sdp_drake.skills order
-    agentview_rgb: np.ndarray  # (T, H, W, 3) uint8, static camera
-    eye_in_hand_rgb: np.ndarray  # (T, H, W, 3) uint8, wrist camera
+    agentview_rgb: np.ndarray | None  # (T, H, W, 3) uint8, static camera; None in a state file
+    eye_in_hand_rgb: np.ndarray | None  # (T, H, W, 3) uint8, wrist camera; None in a state file
     joint_states: np.ndarray  # (T, 6)
     gripper_states: np.ndarray  # (T, 2)
     ee_pos: np.ndarray  # (T, 3)
@@ -127,6 +127,11 @@ class Episode:
     # (T,) int64: the skill of each action the expert executed outside its plan (a skill
     # excursion, systems/excursions.py), -1 for the plan's; None: none were (all -1)
     forced_skills: np.ndarray | None = None
+    # A state file's (no images): (T, nq) the plant positions each tick's frames render from
+    # (sampled before that instant's plant update, as the cameras sample), and the episode's
+    # scenario as JSON (colours, objects, camera poses, light); None where frames were rendered
+    render_positions: np.ndarray | None = None
+    scene: str | None = None
 
     def __post_init__(self) -> None:
         self.named_blocks = tuple(str(b) for b in self.named_blocks)
@@ -172,7 +177,17 @@ class Episode:
             raise ValueError(f"Episode.dones must be ({T},) of 0/1, got {dones.shape} {dones.dtype}")
         self.dones = dones.astype(np.uint8)
 
+        stateful = [getattr(self, n) is None for n in IMAGE_KEYS] + [self.render_positions is not None,
+                                                                      self.scene is not None]
+        if any(stateful) and not all(stateful):
+            raise ValueError("an Episode has both camera images, or neither and then render_positions and scene")
+        if self.render_positions is not None:
+            self.render_positions = _as_float("render_positions", self.render_positions)
+            if self.render_positions.ndim != 2 or self.render_positions.shape[0] != T:
+                raise ValueError(f"Episode.render_positions must have shape ({T}, nq), got {self.render_positions.shape}")
         for name in IMAGE_KEYS:
+            if getattr(self, name) is None:
+                continue
             img = np.asarray(getattr(self, name))
             if img.dtype != np.uint8:
                 raise TypeError(f"Episode.{name} must be uint8, got {img.dtype}")
@@ -182,9 +197,10 @@ class Episode:
 
         self.init_state = _as_float("init_state", self.init_state)
         S = self.states.shape[1]
-        if self.init_state.shape != (S,):
+        # a rendered state file's states are the positions alone; init_state is still the full state
+        if self.init_state.ndim != 1 or self.init_state.shape[0] < S:
             raise ValueError(
-                f"Episode.init_state must have shape ({S},) like states' columns, got {self.init_state.shape}"
+                f"Episode.init_state must have shape ({S},) like states' columns (or more), got {self.init_state.shape}"
             )
 
     @property
@@ -196,8 +212,32 @@ EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode))
 REQUIRED_EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode) if f.default is MISSING)
 
 
+def _compressed(group: h5py.Group, name: str, data: np.ndarray) -> None:
+    """A dataset of a state file: byte-shuffled and gzipped (an object at rest repeats its pose)."""
+    group.create_dataset(name, data=data, compression="gzip", compression_opts=_GZIP_LEVEL, shuffle=True)
+
+
+def _write_state_demo(group: h5py.Group, ep: Episode) -> None:
+    """A state file's episode: what rendering and training need, no images (module docstring)."""
+    assert ep.render_positions is not None and ep.scene is not None
+    for name, data in (("actions", ep.actions), ("render_positions", ep.render_positions), ("rewards", ep.rewards),
+                       ("dones", ep.dones), ("skills", ep.skills)):
+        _compressed(group, name, data)
+    if ep.forced_skills is not None:
+        _compressed(group, "forced_skills", ep.forced_skills)
+    # float32, as training reads them: the float64 noise of the mantissa is most of a file's size
+    obs = group.create_group("obs")
+    _compressed(obs, "joint_states", ep.joint_states.astype(np.float32))
+    _compressed(obs, "gripper_states", ep.gripper_states.astype(np.float32))
+    group.attrs["scene"] = ep.scene
+
+
 def _write_demo(group: h5py.Group, ep: Episode) -> None:
     """Write one episode's datasets and attrs into ``group`` (a ``data/demo_i``)."""
+    _write_attrs(group, ep)
+    if ep.render_positions is not None:
+        _write_state_demo(group, ep)
+        return
     group.create_dataset("actions", data=ep.actions)
     group.create_dataset("states", data=ep.states)
     group.create_dataset("robot_states", data=np.concatenate([ep.gripper_states, ep.ee_pos, ep.ee_ori], axis=1))
@@ -217,6 +257,9 @@ def _write_demo(group: h5py.Group, ep: Episode) -> None:
     obs.create_dataset("ee_states", data=np.concatenate([ep.ee_pos, ep.ee_ori], axis=1))
     obs.create_dataset("ee_pos", data=ep.ee_pos)
     obs.create_dataset("ee_ori", data=ep.ee_ori)
+
+
+def _write_attrs(group: h5py.Group, ep: Episode) -> None:
     group.attrs["num_samples"] = ep.num_samples
     group.attrs["init_state"] = ep.init_state
     group.attrs["language_instruction"] = ep.instruction
@@ -403,11 +446,31 @@ def _write_task_masks(f: h5py.File) -> None:
     """``mask/TASK``: robomimic's filter keys (``filter_by_attribute``), one per task in ``f``."""
     by_task: dict[str, list[str]] = {}
     for key in demo_keys(f):
-        task = _py(f["data"][key].attrs.get("task", ""))
+        task = py_value(f["data"][key].attrs.get("task", ""))
         if task:
             by_task.setdefault(str(task), []).append(key)
     for task, keys in by_task.items():
         f.create_dataset(f"mask/{task}", data=np.array(keys, dtype="S"))
+
+
+def _pack_states(path: Path, tmp: Path) -> bool:
+    """Write the linked index ``path``'s episodes packed as a state file into ``tmp``, if they
+    were recorded without images (:mod:`sdp_drake.state_files`); False when they were not."""
+    from contextlib import ExitStack
+
+    from sdp_drake.state_files import is_state_group, write_packed
+
+    with h5py.File(path, "r") as src, ExitStack() as stack:
+        groups = []
+        for key in demo_keys(src):
+            link = src["data"].get(key, getlink=True)
+            shard = stack.enter_context(h5py.File(path.parent / link.filename, "r"))
+            groups.append(shard[link.path])
+        if not groups or not is_state_group(groups[0]):
+            return False
+        with h5py.File(tmp, "w") as dst:
+            write_packed(dst, dict(src["data"].attrs), groups)
+    return True
 
 
 def consolidate(path: str | os.PathLike[str]) -> None:
@@ -420,7 +483,10 @@ def consolidate(path: str | os.PathLike[str]) -> None:
     parts = parts_dir(path)
     if not path.exists():
         raise FileNotFoundError(f"{path} does not exist")
-    if _is_linked(path):
+    if _is_linked(path) and _pack_states(path, parts / "consolidated.hdf5.tmp"):
+        _fsync(parts / "consolidated.hdf5.tmp")
+        os.replace(parts / "consolidated.hdf5.tmp", path)
+    elif _is_linked(path):
         tmp = parts / "consolidated.hdf5.tmp"
         with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
             data = dst.create_group("data")
@@ -457,9 +523,28 @@ def demo_keys(f: h5py.File) -> list[str]:
     return sorted((k for k in f["data"] if k.startswith("demo_")), key=_demo_index)
 
 
+def check_readable(path: str | os.PathLike[str]) -> None:
+    """ValueError, in one line naming ``path``, unless it opens as HDF5 and every dataset's
+    last element reads (a truncated or damaged file fails here, not mid-training)."""
+    def last(name: str, obj: Any) -> None:
+        if isinstance(obj, h5py.Dataset) and obj.size:
+            obj[(-1,) + (slice(None),) * (obj.ndim - 1)] if obj.ndim else obj[()]
+
+    try:
+        with h5py.File(path, "r") as f:
+            if "data" not in f:
+                raise ValueError(f"{path}: no 'data' group (expected the LIBERO/robomimic layout)")
+            f.visititems(last)
+    except (OSError, KeyError, RuntimeError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path}: unreadable HDF5 file (truncated or damaged?): {reason}") from None
+
+
 def num_demos(path: str | os.PathLike[str]) -> int:
     """Number of demonstrations stored in ``path``."""
     with h5py.File(path, "r") as f:
+        if "episode_ends" in f.get("data", {}):  # a packed state file (sdp_drake.state_files)
+            return len(f["data"]["episode_ends"])
         return len(demo_keys(f))
 
 
@@ -480,7 +565,7 @@ def demo_lengths(path: str | os.PathLike[str]) -> dict[str, int]:
 def data_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The ``data`` attrs, with ``problem_info``, ``env_args`` and ``block_columns`` decoded from JSON."""
     with h5py.File(path, "r") as f:
-        attrs = {k: _py(v) for k, v in f["data"].attrs.items()}
+        attrs = {k: py_value(v) for k, v in f["data"].attrs.items()}
     for key in ("problem_info", "env_args", "block_columns"):
         if isinstance(attrs.get(key), str):
             attrs[key] = json.loads(attrs[key])
@@ -498,7 +583,8 @@ def collection_options(env_args: dict[str, Any]) -> dict[str, Any]:
     return dict(env_args.get("env_kwargs", {})) if env_args.get("type") == "sdp_drake" else {}
 
 
-def _py(value: Any) -> Any:
+def py_value(value: Any) -> Any:
+    """An HDF5 attribute as plain Python: bytes decoded, numpy scalars unwrapped."""
     if isinstance(value, bytes):
         return value.decode()
     if isinstance(value, np.generic):
@@ -531,17 +617,17 @@ def read_demos(path: str | os.PathLike[str], obs_names: Sequence[str],
         keys = demo_keys(f)
         wanted = keys if indices is None else [f"demo_{i}" for i in indices]
         info = f["data"].attrs.get("problem_info")
-        file_instruction = json.loads(_py(info)).get("language_instruction") if info is not None else None
+        file_instruction = json.loads(py_value(info)).get("language_instruction") if info is not None else None
         for key in wanted:
             if key not in keys:
                 raise IndexError(f"{path} has no data/{key} ({len(keys)} demos)")
             g = f["data"][key]
-            attrs = {k: _py(v) for k, v in g.attrs.items()}
+            attrs = {k: py_value(v) for k, v in g.attrs.items()}
             instruction = attrs.get("language_instruction")
             if instruction is None and file_instruction is not None:
                 instruction = str(file_instruction).strip()
             yield StoredDemo(key, {n: g[n][()] for n in _DEMO_DATASETS if n in g},
-                             {n: g["obs"][n][()] for n in obs_names if n in g["obs"]}, tuple(g["obs"]), attrs,
+                             {n: g["obs"][n][()] for n in obs_names if n in g.get("obs", {})}, tuple(g.get("obs", ())), attrs,
                              None if instruction is None else str(instruction))
 
 
@@ -568,6 +654,7 @@ def read_episode(path: str | os.PathLike[str], i: int, images: bool = True) -> d
     out["named_blocks"] = tuple(json.loads(demo.attrs["named_blocks"])) if "named_blocks" in demo.attrs else ()
     out |= demo.datasets
     out.setdefault("forced_skills", None)  # written only where the expert made skill excursions
+    out.update(render_positions=None, scene=None)  # a LIBERO file's episodes hold their frames
     ee = demo.obs.pop("ee_states", None)
     out |= demo.obs
     if ee is not None:

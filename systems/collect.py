@@ -193,6 +193,7 @@ def collect_demos(
     after_tasks: int = 0,
     ray_address: str | None = None,
     resume: bool = False,
+    images: bool = True,
 ) -> CollectSummary:
     """Run ``episodes`` attempts of ``task`` and write the successful ones to ``out``.
 
@@ -216,7 +217,9 @@ def collect_demos(
     (:func:`sdp_drake.parallel.run_unordered`): the same file. ``out`` must not exist; its folder must.
     ``resume`` continues a collection of ``out`` that was interrupted (its ``OUT.parts`` left,
     with the same options: the caller checks them) from the first attempt it had not finished in
-    order: the same file as an uninterrupted run.
+    order: the same file as an uninterrupted run. ``images=False`` (only when given, as
+    ``images=False``) writes a state file: no camera renders, the positions they render from
+    (``sdp-drake render`` makes the frames, :mod:`sdp_drake.systems.render`).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -265,6 +268,8 @@ def collect_demos(
         common.update(from_skill=from_skill, skill_onset=int(skill_onset))
     if region is not None:
         common["block_region"] = region
+    if not images:
+        common["images"] = False
     if randomize:
         from sdp_drake.data_recipe import SceneRandomization
 
@@ -287,6 +292,7 @@ def collect_demos(
                                "skill_onset": skill_onset if from_skill is not None else None,
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
                                "scenario": str(scenario) if scenario else None,
+                               "images": "rgb" if images else "none",
                                "station": station_fingerprint(scenario)}}
 
     block_columns = None
@@ -402,11 +408,12 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
     else:  # a custom episode function owns its task names
         fn, known = resolve_run_episode(args.run_episode), None
     recipe = load_recipe(args.recipe, known_tasks=known)
+    images = args.images == "rgb"
     if args.status:
-        print(format_status(recipe, args.out, recipe_status(recipe, args.out)))
+        print(format_status(recipe, args.out, recipe_status(recipe, args.out, images)))
         return 0
     summaries = run_recipe(recipe, args.out, workers=args.workers, progress=not args.no_progress, run_episode=fn,
-                           ray_address=args.ray)
+                           ray_address=args.ray, images=images)
     done = sum(s["skipped"] for s in summaries)
     print(f"{recipe.path}: {len(summaries)} files in {args.out} ({done} already collected, "
           f"{len(summaries) - done} collected now)")
@@ -492,6 +499,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         excursions=args.excursions,
         after_tasks=args.after_tasks,
         ray_address=args.ray,
+        images=args.images == "rgb",
     )
     print(summary.line())
     return 0 if summary.successes else 1
@@ -568,6 +576,9 @@ def register(subparsers: Any) -> None:
         help="draw the blocks from this region (m, world) instead of the task file's, e.g. wider "
         "than the evaluation's so that its edge is not the data's (default: the task file's)",
     )
+    p.add_argument("--images", choices=("rgb", "none"), default="rgb",
+                   help="rgb: render and store both cameras' frames; none: a state file, no rendering "
+                   "(positions, actions, labels and each episode's scene; `sdp-drake render` makes the frames)")
     p.add_argument("--meshcat-html", type=Path, default=None, help="save a Meshcat recording of the first episode")
     p.add_argument(
         "--run-episode",

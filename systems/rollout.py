@@ -22,7 +22,8 @@ from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.data_recipe import SceneRandomization
 from sdp_drake.systems.randomize import DISTRACTOR_KEEP_CLEAR, DISTRACTOR_SHAPES, randomize_scene
-from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
+from sdp_drake.systems.scenario import (Scenario, executed_steps, load_scenario, scenario_fingerprint, scenario_json,
+                                        scenario_with)
 from sdp_drake.systems.frame_hold import deferred_frames, set_deferred
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
@@ -43,12 +44,30 @@ class InstructionSource(LeafSystem):
         output.set_value(self.text)
 
 
+class RenderPositions(LeafSystem):
+    """The plant positions the cameras would render from, sampled as :class:`FrameHold` samples
+    (every policy tick, offset 0: the state before that instant's plant update), for a station
+    that renders nothing (state-only collection: ``sdp-drake render`` renders them later)."""
+
+    def __init__(self, plant_state_size: int, num_positions: int, period: float):
+        super().__init__()
+        self._num_positions = num_positions
+        self._plant_state = self.DeclareVectorInputPort("plant_state", plant_state_size)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
+        # kept outside the context, as FrameHold.held_plant_state is: a publish event reads it
+        self.positions: np.ndarray | None = None
+
+    def _sample(self, context: Context, state) -> None:
+        self.positions = np.array(self._plant_state.Eval(context)[: self._num_positions], copy=True)
+
+
 class StepRecorder(LeafSystem):
     """Samples what a demonstration stores, once per policy tick, just after the policy's update."""
 
-    def __init__(self, station: Station, policy: ChunkedPolicySystem):
+    def __init__(self, station: Station, policy: ChunkedPolicySystem, render_positions: RenderPositions | None = None):
         super().__init__()
         self.rows: list[dict[str, np.ndarray]] = []
+        self._render_positions = render_positions
         self.from_skill: tuple[int, int] | None = None
         self._station = station
         self.reset()
@@ -89,6 +108,8 @@ class StepRecorder(LeafSystem):
         if not self.rows and any(h.deferred for h in self._station.frame_holds.values()):
             row = deferred_frames(self._station)  # this tick's, as the holds would have sampled
             set_deferred(self._station, False)  # the holds sample from the next tick on
+        if self._render_positions is not None:
+            row["render_positions"] = self._render_positions.positions
         for name, port in self._ports.items():
             if name not in row:
                 value = port.Eval(context)
@@ -141,7 +162,13 @@ def build_closed_loop(scenario: Scenario | None = None, policy_factory: PolicyFa
     builder.Connect(override.get_output_port(), policy.GetInputPort("skill_override"))
     builder.Connect(policy.GetOutputPort("action_chunk"), sd.GetInputPort("action_chunk"))
     builder.Connect(policy.GetOutputPort("chunk_id"), sd.GetInputPort("chunk_id"))
-    recorder = builder.AddNamedSystem("recorder", StepRecorder(station, policy))
+    sampler = None
+    if not station.frame_holds:  # nothing rendered: record what a later render needs
+        plant = station.plant
+        sampler = builder.AddNamedSystem("render_positions", RenderPositions(
+            plant.num_positions() + plant.num_velocities(), plant.num_positions(), station.scenario.policy_period))
+        builder.Connect(sd.GetOutputPort("plant_state"), sampler.get_input_port())
+    recorder = builder.AddNamedSystem("recorder", StepRecorder(station, policy, sampler))
     for name in ("static_rgb", "wrist_rgb", "proprioception", "ee_pose", "plant_state", "gripper_state"):
         if recorder.HasInputPort(name):
             builder.Connect(sd.GetOutputPort(name), recorder.GetInputPort(name))
@@ -167,6 +194,7 @@ class EpisodeResult:
     finished: bool = True  # False: recorded only in part (a start or mid-task scene)
     colour_words: dict[str, str] | None = None  # block -> the word its instruction uses (randomised scenes)
     excursion_ticks: dict[int, int] = field(default_factory=dict)  # tick -> the expert's excursion segment
+    scene: str | None = None  # the episode's scenario as JSON, where it was not rendered (state files)
 
     def series(self, key: str) -> np.ndarray:
         """The recorded ``key`` (e.g. ``"ee_pose"``, ``"skill_scores"``) stacked over ticks."""
@@ -282,10 +310,12 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
         forced = np.full(T, -1, np.int64)
         ticks = [t for t in result.excursion_ticks if t < T]
         forced[ticks] = result.skills[ticks]
+    frames = "static_rgb" in rows[0]
     return Episode(
         task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
         actions=stack("action"), skills=result.skills,
-        agentview_rgb=stack("static_rgb"), eye_in_hand_rgb=stack("wrist_rgb"),
+        agentview_rgb=stack("static_rgb") if frames else None, eye_in_hand_rgb=stack("wrist_rgb") if frames else None,
+        render_positions=None if frames else stack("render_positions"), scene=result.scene,
         joint_states=proprio[:, :6], gripper_states=proprio[:, 6:8], ee_pos=ee[:, :3], ee_ori=ee[:, 3:6],
         states=stack("plant_state"), rewards=rewards, dones=dones, init_state=result.init_state,
         named_blocks=named_blocks(result.instance, result.colour_words), forced_skills=forced,
@@ -299,7 +329,7 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
                        action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
                        max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
                        block_region: list[float] | None = None, randomize: dict | None = None, after_tasks: int = 0,
-                       **_ignored):
+                       images: bool = True, **_ignored):
     """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
     With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
     recorded actions are not (:meth:`ScriptedExpert.set_task`). ``excursions``: that many single
@@ -316,10 +346,13 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
     distractors, camera pose, light and phrasing from ``seed``. ``after_tasks`` N > 0: the episode
     starts where N chained tasks drawn from ``seed`` left the scene (the arm, drawer and blocks
     as the last one left them, :func:`~sdp_drake.systems.chains.run_after_chain`); kept when the
-    chain and the episode succeed.
+    chain and the episode succeed. ``images=False`` renders nothing: the Episode holds the
+    positions each tick's frames are rendered from and the scene as JSON (a state file,
+    :mod:`sdp_drake.systems.render`).
 
     The closed loop is built once per process and reused (diagrams do not pickle, so every
-    collection worker builds its own); a randomised scene builds its own for each episode."""
+    collection worker builds its own); a randomised scene builds its own for each episode, or,
+    without images, one for each set of objects (colours, camera and light change no physics)."""
     options = SceneRandomization(**(randomize or {}))
     if after_tasks:
         from sdp_drake.systems.chains import run_after_chain
@@ -328,41 +361,68 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         check_after_tasks(after_tasks, task, randomize=options.active, scenario=scenario, block_region=block_region,
                           meshcat_html=meshcat_html, action_noise=action_noise, grasp_offset=grasp_offset,
                           excursions=excursions, max_seconds=max_seconds, from_skill=from_skill)
-        result = run_after_chain(_worker_loop(None, None), task, seed, after_tasks)
+        base = load_scenario(scenario) if scenario else load_scenario()
+        result = run_after_chain(_worker_loop(None, None, images), task, seed, after_tasks)
+        if result is not None and not images:
+            result.scene = scenario_json(base)
         return None if result is None else episode_from_result(result)
     if options.active:
-        loop, instance, colour_words = _randomized_loop(task, seed, scenario, options, block_region, meshcat_html)
+        loop, instance, colour_words, scene = _randomized_loop(task, seed, scenario, options, block_region,
+                                                               meshcat_html, images)
     else:
-        loop, colour_words = _worker_loop(scenario, meshcat_html), None
+        loop, colour_words = _worker_loop(scenario, meshcat_html, images), None
         instance = sample_instance(load_task(task), seed, block_region=block_region)
+        scene = load_scenario(scenario) if scenario else load_scenario()
     result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
                              skill_onset, excursions)
     if result is not None:
         result.colour_words = colour_words
+        result.scene = None if images else scenario_json(scene)
     return None if result is None else episode_from_result(result, finished=result.finished)
 
 
-def _worker_loop(scenario: str | None, meshcat_html: str | None) -> ClosedLoop:
-    """This process's closed loop of ``scenario`` (default: the default scene), built once."""
-    key = f"{scenario}|{meshcat_html is not None}"
+def _worker_loop(scenario: str | None, meshcat_html: str | None, images: bool = True) -> ClosedLoop:
+    """This process's closed loop of ``scenario`` (default: the default scene), built once;
+    ``images=False``: one that renders nothing."""
+    key = f"{scenario}|{meshcat_html is not None}|{images}"
     if key not in _WORKER_LOOPS:
         meshcat = Meshcat() if meshcat_html else None
-        _WORKER_LOOPS[key] = build_closed_loop(load_scenario(scenario) if scenario else None, meshcat=meshcat)
+        loaded = load_scenario(scenario) if scenario else load_scenario()
+        _WORKER_LOOPS[key] = build_closed_loop(loaded if images else scenario_with(loaded, render_cameras=False),
+                                               meshcat=meshcat)
+    return _WORKER_LOOPS[key]
+
+
+def _physics_loop(scene: Scenario, base: Scenario) -> ClosedLoop:
+    """This process's loop for ``scene`` rendering nothing, shared by every scene with its objects:
+    colours, cameras and light only change what a camera sees."""
+    from dataclasses import replace
+
+    physics = scenario_with(scene, render_cameras=False, cameras=base.cameras, table_rgba=None,
+                            light_intensity=base.light_intensity, light_rgb=base.light_rgb,
+                            objects=[replace(o, rgba=None) for o in scene.objects])
+    key = f"physics|{scenario_fingerprint(physics)}"
+    if key not in _WORKER_LOOPS:
+        _WORKER_LOOPS[key] = build_closed_loop(physics)
     return _WORKER_LOOPS[key]
 
 
 def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneRandomization,
-                     block_region: list[float] | None, meshcat_html: str | None):
-    """A closed loop over episode ``seed``'s randomised scene, its task instance and colour words."""
+                     block_region: list[float] | None, meshcat_html: str | None, images: bool = True):
+    """A closed loop over episode ``seed``'s randomised scene, its task instance, colour words and
+    scenario (``images=False``: a shared loop that renders nothing, :func:`_physics_loop`)."""
     from dataclasses import replace
 
     from sdp_drake.systems.evaluate import place_distractors
     from sdp_drake.systems.tasks import load_task_file
 
     spec = load_task(task)
-    scene = randomize_scene(load_scenario(scenario) if scenario else load_scenario(), list(load_task_file().blocks),
-                            task, spec.instructions, options, seed)
-    loop = build_closed_loop(scene.scenario, meshcat=Meshcat() if meshcat_html else None)
+    base = load_scenario(scenario) if scenario else load_scenario()
+    scene = randomize_scene(base, list(load_task_file().blocks), task, spec.instructions, options, seed)
+    if images or meshcat_html:
+        loop = build_closed_loop(scene.scenario, meshcat=Meshcat() if meshcat_html else None)
+    else:
+        loop = _physics_loop(scene.scenario, base)
     instance = sample_instance(spec, seed, block_region=block_region, colour_words=scene.colour_words,
                                templates=scene.templates)
     if scene.distractors:
@@ -371,7 +431,7 @@ def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneR
                  if o.name in DISTRACTOR_KEEP_CLEAR]
         poses = place_distractors(instance, scene.distractors, seed, keep_clear=clear, rest_z=heights)
         instance = replace(instance, block_poses={**instance.block_poses, **poses})
-    return loop, instance, scene.colour_words
+    return loop, instance, scene.colour_words, scene.scenario
 
 
 def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str | None, action_noise: float,

@@ -225,6 +225,18 @@ def scenario_fingerprint(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def scenario_json(scenario: Scenario) -> str:
+    """``scenario`` as JSON text (every field; floats exact), read back by :func:`scenario_from_json`."""
+    return json.dumps(dataclasses.asdict(scenario), sort_keys=True)
+
+
+def scenario_from_json(text: str, origin: str = "stored scenario") -> Scenario:
+    """The :class:`Scenario` of :func:`scenario_json`'s text (JSON is YAML), checked as a file is."""
+    scenario = yaml_load_typed(schema=Scenario, data=text)
+    check_scenario(scenario, origin=origin)
+    return scenario
+
+
 def _portable(url: str) -> str:
     return url if "://" in url else Path(url).name
 

@@ -203,7 +203,10 @@ def test_consolidate_recovers_a_linked_file(tmp_path: Path) -> None:
         ({"agentview_rgb": np.zeros((4, 8, 8, 3), np.float32)}, TypeError),
         ({"eye_in_hand_rgb": np.zeros((4, 8, 8), np.uint8)}, ValueError),
         ({"joint_states": np.zeros((3, 6))}, ValueError),
-        ({"init_state": np.zeros(10)}, ValueError),
+        ({"init_state": np.zeros(3)}, ValueError),  # fewer entries than a tick's state
+        ({"agentview_rgb": None}, ValueError),  # one camera's frames without the other's
+        ({"agentview_rgb": None, "eye_in_hand_rgb": None}, ValueError),  # no frames, nothing to render them from
+        ({"render_positions": np.zeros((4, 5))}, ValueError),  # frames and render positions both
         ({"dones": np.full(4, 2)}, ValueError),
         ({"instruction": ""}, TypeError),
         ({"seed": 1.5}, TypeError),

@@ -549,13 +549,28 @@ def _run_config(args: argparse.Namespace) -> int:
     files = cfg.data_files()
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    summary = train(files, out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
+    summary = train(training_files(files, not args.no_progress), out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
                     resume=resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
                     progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
                     tensorboard=cfg.tensorboard or args.tensorboard, image_cache=cfg.image_cache)
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))
     return 0
+
+
+def training_files(files: list[Path], progress: bool = True) -> list[Path]:
+    """``files``, each checked readable (one line naming a truncated one), with every state file
+    (``collect --images none``) replaced by its frames, rendered first where missing."""
+    from sdp_drake.demos import check_readable
+    from sdp_drake.state_files import is_state_file
+
+    for path in files:
+        check_readable(path)
+    if not any(is_state_file(p) for p in files):
+        return list(files)
+    from sdp_drake.systems.render import with_frames  # imported here: sdp_drake.policy stays free of Drake
+
+    return with_frames(list(files), workers=max(1, min(2, os.cpu_count() or 1)), progress=progress)
 
 
 def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
@@ -604,7 +619,7 @@ def run(args: argparse.Namespace) -> int:
         overrides |= block_overrides(block_columns([Path(p) for p in args.data]), args.instructed_target,
                                      args.target_yaw)
     summary = train(
-        args.data,
+        training_files([Path(p) for p in args.data], not args.no_progress),
         args.out,
         variant=args.variant,
         preset=args.preset,

@@ -1,0 +1,181 @@
+"""State files: demonstrations without images, packed small enough to commit.
+
+``sdp-drake collect --images none`` records no camera frame. Each tick keeps what rendering and
+training need (LIBERO's and robomimic's pattern: states in the file, observations generated from
+them again by ``sdp-drake render``, :mod:`sdp_drake.systems.render`). While a collection runs,
+its episodes are shards as any :class:`~sdp_drake.demos.DemoWriter`'s; consolidation packs them
+into one file whose per-tick arrays are concatenated over episodes (Diffusion Policy's replay
+buffer layout), because HDF5 spends about 27 kB of headers on each episode's group of datasets,
+more than a 2 s start scene's data::
+
+    data                      attrs as a LIBERO file's (env_name, problem_info, env_args, ...)
+                                    + layout = STATE_LAYOUT, num_demos, total, block_columns
+        episode_ends   (N,)   int64, the cumulative tick count after each episode
+        actions        (ΣT, 7)      float64, the recorded actions
+        render_positions (ΣT, nq)   float64, the plant positions each tick's frames render from
+                                    (sampled before that instant's plant update, as the cameras are)
+        rewards, dones, skills, forced_skills (ΣT,)  as in a LIBERO file (forced_skills -1: none)
+        obs/joint_states (ΣT, 6), obs/gripper_states (ΣT, 2)  float32, at the recorded tick
+        init_states    (N, S)  float64, each episode's full first state (positions and velocities)
+        episodes       ()     JSON text (gzip): per episode its task, seed, language_instruction,
+                                    named_blocks and scene (its scenario: colours, objects, cameras, light)
+
+Every dataset is byte-shuffled and gzipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from sdp_drake.demos import demo_keys, py_value
+
+STATE_LAYOUT = "sdp_drake-states-1"
+# per-tick arrays of an episode: its group's dataset name -> the packed file's
+PER_TICK: tuple[str, ...] = ("actions", "render_positions", "rewards", "dones", "skills", "forced_skills",
+                             "obs/joint_states", "obs/gripper_states")
+EPISODE_ATTRS: tuple[str, ...] = ("task", "seed", "language_instruction", "named_blocks", "scene")
+_GZIP_LEVEL = 4
+
+
+class StateFileError(ValueError):
+    """A file that is not a readable state file; the message names the file."""
+
+
+@dataclass
+class StateDemo:
+    """One episode of a state file."""
+
+    index: int
+    arrays: dict[str, np.ndarray]  # PER_TICK name -> (T, ...) (forced_skills absent where none)
+    init_state: np.ndarray  # (S,)
+    attrs: dict[str, Any]  # EPISODE_ATTRS that it has
+
+    @property
+    def num_samples(self) -> int:
+        return int(self.arrays["actions"].shape[0])
+
+
+def is_state_group(group: h5py.Group) -> bool:
+    """Whether a ``data/demo_i`` group (a shard's) was recorded without images."""
+    return "render_positions" in group
+
+
+def is_state_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a packed state file (False for a LIBERO file, or an unreadable one)."""
+    try:
+        with h5py.File(path, "r") as f:
+            return "data" in f and f["data"].attrs.get("layout") == STATE_LAYOUT
+    except OSError:
+        return False
+
+
+def _dataset(group: h5py.Group, name: str, data: np.ndarray) -> None:
+    chunks = None if data.size == 0 else (min(len(data), 8192), *data.shape[1:]) if data.ndim else None
+    group.create_dataset(name, data=data, chunks=chunks, compression="gzip" if chunks else None,
+                         compression_opts=_GZIP_LEVEL if chunks else None, shuffle=bool(chunks))
+
+
+def write_packed(dst: h5py.File, data_attrs: dict[str, Any], demos: list[h5py.Group]) -> None:
+    """Pack the state episodes ``demos`` (``data/demo_i`` groups, in order) into the empty file
+    ``dst`` with the file attrs ``data_attrs``."""
+    data = dst.create_group("data")
+    for key, value in data_attrs.items():
+        data.attrs[key] = value
+    data.attrs["layout"] = STATE_LAYOUT
+    lengths = [int(g["actions"].shape[0]) for g in demos]
+    data.attrs["num_demos"] = len(demos)
+    data.attrs["total"] = int(sum(lengths))
+    _dataset(data, "episode_ends", np.cumsum(lengths, dtype=np.int64))
+    for name in PER_TICK:
+        if name == "forced_skills":
+            parts = [g[name][()] if name in g else np.full(n, -1, np.int64) for g, n in zip(demos, lengths)]
+            if not any(name in g for g in demos):
+                continue
+        else:
+            parts = [g[name][()] for g in demos]
+        widths = {p.shape[1:] for p in parts}
+        if len(widths) > 1:
+            raise StateFileError(f"episodes of one state file must share {name}'s width, got {sorted(widths)}")
+        _dataset(data, name, np.concatenate(parts) if parts else np.zeros((0,)))
+    init = [np.asarray(g.attrs["init_state"]) for g in demos]
+    _dataset(data, "init_states", np.stack(init) if init else np.zeros((0, 0)))
+    episodes = [{k: py_value(g.attrs[k]) for k in EPISODE_ATTRS if k in g.attrs} for g in demos]
+    text = np.frombuffer(json.dumps(episodes).encode(), dtype=np.uint8)
+    _dataset(data, "episodes", text)
+
+
+def _open(path: str | os.PathLike[str]) -> h5py.File:
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise StateFileError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise StateFileError(f"{path}: not a readable HDF5 file (truncated or damaged?): {exc}") from None
+    if "data" not in f or f["data"].attrs.get("layout") != STATE_LAYOUT:
+        f.close()
+        raise StateFileError(f"{path}: not a state file (collected with `sdp-drake collect --images none`)")
+    return f
+
+
+def state_file_attrs(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``data`` attrs of a state file, ``problem_info``, ``env_args`` and ``block_columns``
+    decoded from JSON."""
+    with _open(path) as f:
+        attrs = {k: py_value(v) for k, v in f["data"].attrs.items()}
+    for key in ("problem_info", "env_args", "block_columns"):
+        if isinstance(attrs.get(key), str):
+            attrs[key] = json.loads(attrs[key])
+    return attrs
+
+
+def read_state_demos(path: str | os.PathLike[str]) -> Iterator[StateDemo]:
+    """The episodes of the state file ``path`` in order; StateFileError names a bad file."""
+    with _open(path) as f:
+        data = f["data"]
+        try:
+            ends = data["episode_ends"][()]
+            episodes = json.loads(data["episodes"][()].tobytes().decode())
+            arrays = {name: data[name][()] for name in PER_TICK if name in data}
+            init = data["init_states"][()]
+        except (KeyError, OSError, ValueError) as exc:
+            raise StateFileError(f"{path}: a damaged state file: {exc}") from None
+    if len(episodes) != len(ends) or len(init) != len(ends):
+        raise StateFileError(f"{path}: a damaged state file ({len(ends)} episode ends, {len(episodes)} episodes)")
+    starts = np.r_[0, ends[:-1]] if len(ends) else np.zeros(0, np.int64)
+    for i, (a, b) in enumerate(zip(starts, ends)):
+        per_tick = {name: arr[a:b] for name, arr in arrays.items()}
+        if "forced_skills" in per_tick and not (per_tick["forced_skills"] >= 0).any():
+            del per_tick["forced_skills"]
+        yield StateDemo(i, per_tick, init[i], episodes[i])
+
+
+def state_file_lengths(path: str | os.PathLike[str]) -> list[int]:
+    """Each episode's tick count, reading only ``episode_ends``."""
+    with _open(path) as f:
+        ends = f["data"]["episode_ends"][()]
+    return np.diff(np.r_[0, ends]).astype(int).tolist()
+
+
+def pack_unpacked(path: str | os.PathLike[str]) -> bool:
+    """Pack, in place, a state file consolidated with one group per episode; False (nothing
+    done) when ``path`` is packed already or holds images."""
+    path = Path(path)
+    with h5py.File(path, "r") as src:
+        if src["data"].attrs.get("layout") == STATE_LAYOUT:
+            return False
+        keys = demo_keys(src)
+        if not keys or not is_state_group(src["data"][keys[0]]):
+            return False
+        tmp = path.with_name(path.name + ".packing")
+        with h5py.File(tmp, "w") as dst:
+            write_packed(dst, dict(src["data"].attrs), [src["data"][k] for k in keys])
+    os.replace(tmp, path)
+    return True
