@@ -456,20 +456,20 @@ def _write_task_masks(f: h5py.File) -> None:
 def _pack_states(path: Path, tmp: Path) -> bool:
     """Write the linked index ``path``'s episodes packed as a state file into ``tmp``, if they
     were recorded without images (:mod:`sdp_drake.state_files`); False when they were not."""
-    from contextlib import ExitStack
+    from sdp_drake.state_files import demo_from_group, is_state_group, write_packed
 
-    from sdp_drake.state_files import is_state_group, write_packed
-
-    with h5py.File(path, "r") as src, ExitStack() as stack:
-        groups = []
-        for key in demo_keys(src):
+    with h5py.File(path, "r") as src:
+        demos = []
+        for i, key in enumerate(demo_keys(src)):
             link = src["data"].get(key, getlink=True)
-            shard = stack.enter_context(h5py.File(path.parent / link.filename, "r"))
-            groups.append(shard[link.path])
-        if not groups or not is_state_group(groups[0]):
+            with h5py.File(path.parent / link.filename, "r") as shard:
+                if not is_state_group(shard[link.path]):
+                    return False
+                demos.append(demo_from_group(i, shard[link.path]))
+        if not demos:
             return False
         with h5py.File(tmp, "w") as dst:
-            write_packed(dst, dict(src["data"].attrs), groups)
+            write_packed(dst, dict(src["data"].attrs), demos)
     return True
 
 

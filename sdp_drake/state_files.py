@@ -13,7 +13,8 @@ more than a 2 s start scene's data::
         episode_ends   (N,)   int64, the cumulative tick count after each episode
         actions        (ΣT, 7)      float64, the recorded actions
         render_positions (ΣT, nq)   float64, the plant positions each tick's frames render from
-                                    (sampled before that instant's plant update, as the cameras are)
+                                    (sampled before that instant's plant update, as the cameras are),
+                                    rounded to RENDER_MANTISSA_BITS
         rewards, dones, skills, forced_skills (ΣT,)  as in a LIBERO file (forced_skills -1: none)
         obs/joint_states (ΣT, 6), obs/gripper_states (ΣT, 2)  float32, at the recorded tick
         init_states    (N, S)  float64, each episode's full first state (positions and velocities)
@@ -43,6 +44,10 @@ PER_TICK: tuple[str, ...] = ("actions", "render_positions", "rewards", "dones", 
                              "obs/joint_states", "obs/gripper_states")
 EPISODE_ATTRS: tuple[str, ...] = ("task", "seed", "language_instruction", "named_blocks", "scene")
 _GZIP_LEVEL = 4
+# Mantissa bits kept of the render positions (of float64's 52): a relative error of 1e-12, which
+# changed no frame of 2,232 rendered (30 bits changed 6), at 70% of the exact values' size: the
+# noisy low bits of a double are most of a file (docs/decisions.md#state-files).
+RENDER_MANTISSA_BITS = 40
 
 
 class StateFileError(ValueError):
@@ -77,38 +82,57 @@ def is_state_file(path: str | os.PathLike[str]) -> bool:
         return False
 
 
+def round_mantissa(values: np.ndarray, bits: int = RENDER_MANTISSA_BITS) -> np.ndarray:
+    """``values`` (float64) rounded to the nearest number with ``bits`` mantissa bits."""
+    if not 0 < bits <= 52:
+        raise ValueError(f"bits must be in 1..52, got {bits}")
+    raw = np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
+    drop = np.uint64(52 - bits)
+    if drop == 0:
+        return raw.view(np.float64).copy()
+    half, mask = np.uint64(1) << (drop - np.uint64(1)), ~((np.uint64(1) << drop) - np.uint64(1))
+    return ((raw + half) & mask).view(np.float64)
+
+
 def _dataset(group: h5py.Group, name: str, data: np.ndarray) -> None:
     chunks = None if data.size == 0 else (min(len(data), 8192), *data.shape[1:]) if data.ndim else None
     group.create_dataset(name, data=data, chunks=chunks, compression="gzip" if chunks else None,
                          compression_opts=_GZIP_LEVEL if chunks else None, shuffle=bool(chunks))
 
 
-def write_packed(dst: h5py.File, data_attrs: dict[str, Any], demos: list[h5py.Group]) -> None:
-    """Pack the state episodes ``demos`` (``data/demo_i`` groups, in order) into the empty file
-    ``dst`` with the file attrs ``data_attrs``."""
+def demo_from_group(index: int, group: h5py.Group) -> StateDemo:
+    """The state episode of a ``data/demo_i`` group (a shard's, or an unpacked file's)."""
+    arrays = {name: group[name][()] for name in PER_TICK if name in group}
+    attrs = {k: py_value(group.attrs[k]) for k in EPISODE_ATTRS if k in group.attrs}
+    return StateDemo(index, arrays, np.asarray(group.attrs["init_state"]), attrs)
+
+
+def write_packed(dst: h5py.File, data_attrs: dict[str, Any], demos: list[StateDemo]) -> None:
+    """Pack the state episodes ``demos`` (in order) into the empty file ``dst`` with the file
+    attrs ``data_attrs``."""
     data = dst.create_group("data")
     for key, value in data_attrs.items():
         data.attrs[key] = value
     data.attrs["layout"] = STATE_LAYOUT
-    lengths = [int(g["actions"].shape[0]) for g in demos]
+    lengths = [d.num_samples for d in demos]
     data.attrs["num_demos"] = len(demos)
     data.attrs["total"] = int(sum(lengths))
     _dataset(data, "episode_ends", np.cumsum(lengths, dtype=np.int64))
     for name in PER_TICK:
         if name == "forced_skills":
-            parts = [g[name][()] if name in g else np.full(n, -1, np.int64) for g, n in zip(demos, lengths)]
-            if not any(name in g for g in demos):
+            if not any(name in d.arrays for d in demos):
                 continue
+            parts = [d.arrays.get(name, np.full(n, -1, np.int64)) for d, n in zip(demos, lengths)]
         else:
-            parts = [g[name][()] for g in demos]
+            parts = [d.arrays[name] for d in demos]
         widths = {p.shape[1:] for p in parts}
         if len(widths) > 1:
             raise StateFileError(f"episodes of one state file must share {name}'s width, got {sorted(widths)}")
-        _dataset(data, name, np.concatenate(parts) if parts else np.zeros((0,)))
-    init = [np.asarray(g.attrs["init_state"]) for g in demos]
+        joined = np.concatenate(parts) if parts else np.zeros((0,))
+        _dataset(data, name, round_mantissa(joined) if name == "render_positions" else joined)
+    init = [d.init_state for d in demos]
     _dataset(data, "init_states", np.stack(init) if init else np.zeros((0, 0)))
-    episodes = [{k: py_value(g.attrs[k]) for k in EPISODE_ATTRS if k in g.attrs} for g in demos]
-    text = np.frombuffer(json.dumps(episodes).encode(), dtype=np.uint8)
+    text = np.frombuffer(json.dumps([d.attrs for d in demos]).encode(), dtype=np.uint8)
     _dataset(data, "episodes", text)
 
 
@@ -164,18 +188,22 @@ def state_file_lengths(path: str | os.PathLike[str]) -> list[int]:
     return np.diff(np.r_[0, ends]).astype(int).tolist()
 
 
-def pack_unpacked(path: str | os.PathLike[str]) -> bool:
-    """Pack, in place, a state file consolidated with one group per episode; False (nothing
-    done) when ``path`` is packed already or holds images."""
+def pack_file(path: str | os.PathLike[str]) -> bool:
+    """Write, in place, a state file packed as consolidation packs it today (either layout in,
+    e.g. one group per episode, or positions rounded otherwise); False (nothing done) for a
+    file of camera images."""
     path = Path(path)
     with h5py.File(path, "r") as src:
-        if src["data"].attrs.get("layout") == STATE_LAYOUT:
-            return False
-        keys = demo_keys(src)
-        if not keys or not is_state_group(src["data"][keys[0]]):
-            return False
-        tmp = path.with_name(path.name + ".packing")
-        with h5py.File(tmp, "w") as dst:
-            write_packed(dst, dict(src["data"].attrs), [src["data"][k] for k in keys])
+        attrs = dict(src["data"].attrs)
+        if attrs.get("layout") == STATE_LAYOUT:
+            demos = list(read_state_demos(path))
+        else:
+            keys = demo_keys(src)
+            if not keys or not is_state_group(src["data"][keys[0]]):
+                return False
+            demos = [demo_from_group(i, src["data"][k]) for i, k in enumerate(keys)]
+    tmp = path.with_name(path.name + ".packing")
+    with h5py.File(tmp, "w") as dst:
+        write_packed(dst, attrs, demos)
     os.replace(tmp, path)
     return True
