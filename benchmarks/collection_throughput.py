@@ -16,8 +16,7 @@ and, as its last line, one JSON object:
 
     python benchmarks/collection_throughput.py [--attempts 2] [--recipes configs/data/sdp.yaml ...]
 
-Rendering is timed inside the camera holds' samples and the deferred frames of mid-task scenes;
-the prefix is the time from an attempt's start to its first recorded row, less the building and
+Rendering is timed inside the camera holds' outputs (they render a tick when it is read); the prefix is the time from an attempt's start to its first recorded row, less the building and
 rendering inside it.
 """
 
@@ -86,16 +85,7 @@ def instrument(clock: Clock) -> None:
         setattr(owner, name, wrapper)
 
     timed(rollout, "build_closed_loop", "build")
-    timed(rollout, "deferred_frames", "render")
-    sample = frame_hold.FrameHold._sample
-
-    def hold_sample(self, context, state):
-        start = time.perf_counter()
-        sample(self, context, state)
-        if not self.deferred:
-            clock.add("render", time.perf_counter() - start)
-
-    frame_hold.FrameHold._sample = hold_sample
+    timed(frame_hold.FrameHold, "_output", "render")  # a hold renders a tick when it is first read
     record = rollout.StepRecorder._record
 
     def recorder(self, context):

@@ -180,9 +180,8 @@ def run_after_chain(loop, task: str, seed: int, prefix: int, time_limit: float |
     it (the arm where the last one ended, the drawer and the blocks where they were left), an
     :class:`~sdp_drake.systems.rollout.EpisodeResult` of that episode alone, or None when a
     task of the chain fails. The chain is drawn from ``seed``; the cameras render nothing
-    before the recorded episode (systems/frame_hold.py)."""
+    before the recorded episode, which reads them first (systems/frame_hold.py)."""
     from sdp_drake.systems.expert import ScriptedExpert
-    from sdp_drake.systems.frame_hold import set_deferred
     from sdp_drake.systems.rollout import EpisodeResult
 
     if not isinstance(loop.policy, ScriptedExpert):  # its prefix is run without images
@@ -193,7 +192,6 @@ def run_after_chain(loop, task: str, seed: int, prefix: int, time_limit: float |
     world, scene = _reset_chain_scene(loop, seed)
     steps = sample_chain_ending(rng, scene.blocks, task, prefix)
     loop.recorder.reset(enabled=False)
-    set_deferred(loop.station, loop.defer_frames)  # nothing before the recorded episode is read
     t = 0.0
     for j, step in enumerate(steps):
         inst = _subtask_instance(step, world, scene.blocks, rng, seed)

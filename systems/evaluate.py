@@ -280,6 +280,7 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     from sdp_drake.systems.rollout import run_episode
 
     loop = closed_loop(spec, cameras=video is not None, html=html is not None)
+    loop.record_frames = video is not None  # otherwise the cameras render only what the policy reads
     instance = episode_instance(loop, task, seed, index, spec.phrasings)
     start = time.perf_counter()
     if spec.skill_plan is not None:

@@ -1,13 +1,14 @@
-"""A camera's RGB hold that can put off rendering until a frame turns out to be needed.
+"""A camera's RGB hold that renders a tick's frame only when something reads it.
 
-:class:`FrameHold` samples its camera at the policy rate exactly as a ``ZeroOrderHold`` would
-(period, offset 0, the input evaluated from the state of the tick). While ``deferred`` it keeps
-the plant's state of each tick instead of rendering: a mid-task scene (``--from-skill``)
-records nothing before the expert starts its skill, yet about half of its simulated time is
-that prefix, and rendering is a large part of a tick's cost (docs/data.md). When the recording
-starts, :func:`deferred_frames` renders the tick's frame from the state held, in a second
-context of the station: the image depends on the geometry's poses alone, so it is the frame
-the hold would have sampled (tests/systems/test_frame_hold.py compares them).
+:class:`FrameHold` samples its camera at the policy rate as a ``ZeroOrderHold`` would (period,
+offset 0, the state of the tick), but what it holds is the plant's state of the tick, not the
+image: its output renders that state's frame on first read, in a second context of the station
+(the image depends on the geometry's poses alone), and Drake caches it until the next sample. So
+a learned policy, which reads the cameras once per chunk, renders one tick in ten; a mid-task
+scene renders nothing before its first recorded tick; and an evaluation that keeps no frames
+renders only what the policy reads. ``eager`` renders every tick in the main context, as a
+``ZeroOrderHold`` of the camera did: the reference that tests/systems/test_frame_hold.py compares
+the lazy frames with, bit for bit.
 """
 
 from __future__ import annotations
@@ -24,49 +25,56 @@ if TYPE_CHECKING:
 
 
 class FrameHold(LeafSystem):
-    """Holds ``sensor``'s colour image sampled every ``period`` s; see the module docstring."""
+    """Holds ``sensor``'s colour image of each tick of ``period`` s; see the module docstring."""
 
     def __init__(self, sensor: RgbdSensor, period: float, width: int, height: int, plant_state_size: int):
         super().__init__()
         self.sensor = sensor
-        self.deferred = False  # set per episode (StepRecorder.reset); read by each sample
+        self.eager = False  # render at every sample, in the main context (the reference)
+        self.station: Station | None = None  # set by build_station: whose second context renders
+        self._blank = ImageRgba8U(width, height)
         self._image_input = self.DeclareAbstractInputPort("image", AbstractValue.Make(ImageRgba8U(width, height)))
         self._plant_state_input = self.DeclareVectorInputPort("plant_state", plant_state_size)
-        self._image = self.DeclareAbstractState(AbstractValue.Make(ImageRgba8U(width, height)))
-        self.DeclareStateOutputPort("image", self._image)
+        # [sampled (0 before the first tick), plant state of the last tick]
+        self._held = self.DeclareDiscreteState(plant_state_size + 1)
+        self._image = self.DeclareAbstractState(AbstractValue.Make(ImageRgba8U(width, height)))  # eager's
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
-        # The plant state of the last tick sampled while deferred. Kept outside the context, as
-        # the recorder keeps its rows: it is read from a publish event, which sees only its own
-        # system's context, and a rollout never rewinds a context.
-        self.held_plant_state: np.ndarray | None = None
+        self.DeclareAbstractOutputPort(
+            "image", lambda: AbstractValue.Make(ImageRgba8U(width, height)), self._output,
+            prerequisites_of_calc={self.discrete_state_ticket(self._held), self.abstract_state_ticket(self._image)})
 
     def _sample(self, context: Context, state: State) -> None:
-        if self.deferred:  # the plant's state is all a later render needs
-            self.held_plant_state = np.array(self._plant_state_input.Eval(context), copy=True)
-        else:
+        plant_state = self._plant_state_input.Eval(context)
+        state.get_mutable_discrete_state(self._held).set_value(np.r_[1.0, plant_state])
+        if self.eager:
             state.get_mutable_abstract_state(self._image).set_value(self._image_input.Eval(context))
 
+    def _output(self, context: Context, output) -> None:
+        held = context.get_discrete_state(self._held).value()
+        if self.eager:
+            output.set_value(context.get_abstract_state(self._image).get_value())
+        elif held[0] == 0.0:  # before the first tick
+            output.set_value(self._blank)
+        else:
+            output.set_value(render_state(self.station, self.sensor, held[1:]))
 
-def set_deferred(station: Station, deferred: bool) -> None:
-    """Defer (or resume) the sampling of every RGB hold of ``station``."""
-    for hold in station.frame_holds.values():
-        hold.deferred, hold.held_plant_state = deferred, None
 
-
-def deferred_frames(station: Station) -> dict[str, np.ndarray]:
-    """Each RGB hold's frame of the last tick it sampled while deferred, ``{port: (H, W, 3)
-    uint8}``, rendered now in a second context of the station from the plant state it held."""
-    from sdp_drake.systems.station import rgb_pixels
-
+def render_state(station: Station, sensor: RgbdSensor, plant_state: np.ndarray) -> ImageRgba8U:
+    """``sensor``'s colour image of the plant in ``plant_state`` (positions, or positions and
+    velocities), rendered in the station's second context."""
     if station.render_context is None:  # its own copy of the render engine and the plant state
         station.render_context = station.diagram.CreateDefaultContext()
     scratch = station.render_context
     plant_context = station.diagram.GetMutableSubsystemContext(station.plant, scratch)
-    frames = {}
-    for name, hold in station.frame_holds.items():
-        if hold.held_plant_state is None:
-            raise RuntimeError(f"the {name} hold has sampled no tick since it was deferred")
-        station.plant.SetPositionsAndVelocities(plant_context, hold.held_plant_state)
-        sensor = hold.sensor
-        frames[name] = rgb_pixels(sensor.color_image_output_port().Eval(station.diagram.GetSubsystemContext(sensor, scratch)))
-    return frames
+    if len(plant_state) == station.plant.num_positions():
+        station.plant.SetPositions(plant_context, plant_state)
+    else:
+        station.plant.SetPositionsAndVelocities(plant_context, plant_state)
+    return sensor.color_image_output_port().Eval(station.diagram.GetSubsystemContext(sensor, scratch))
+
+
+def set_eager(station: Station, eager: bool) -> None:
+    """Render every tick of every RGB hold of ``station`` in its main context (True), or only
+    what is read (False, the default)."""
+    for hold in station.frame_holds.values():
+        hold.eager = eager

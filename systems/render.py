@@ -88,7 +88,7 @@ class _SceneRenderer:
 
         self.loop = build_closed_loop(scenario_from_json(scene_json))
         st = self.loop.station
-        self.context = st.diagram.CreateDefaultContext()
+        self.context = st.diagram.CreateDefaultContext()  # forward kinematics; frames render in the hold's
         self.plant_context = st.diagram.GetMutableSubsystemContext(st.plant, self.context)
         self.q_index, _ = instance_state_indices(st.plant, st.arm.instance, st.arm.joint_names)
         missing = [port for port in CAMERA_PORTS.values() if port not in st.frame_holds]
@@ -97,6 +97,7 @@ class _SceneRenderer:
 
     def episode(self, demo: StateDemo) -> dict[str, np.ndarray]:
         """The frames and forward kinematics of every tick of ``demo``."""
+        from sdp_drake.systems.frame_hold import render_state
         from sdp_drake.systems.station import rgb_pixels
 
         st, ctx, pc = self.loop.station, self.context, self.plant_context
@@ -109,11 +110,9 @@ class _SceneRenderer:
         ee = np.empty((len(render_q), 6))
         ee_port = st.diagram.GetOutputPort("ee_pose")
         for t, q in enumerate(render_q):
+            for key, port in CAMERA_PORTS.items():  # as the camera's hold renders a tick it held
+                frames[key][t] = rgb_pixels(render_state(st, st.frame_holds[port].sensor, q))
             st.plant.SetPositions(pc, q)
-            for key, port in CAMERA_PORTS.items():
-                sensor = st.frame_holds[port].sensor
-                frames[key][t] = rgb_pixels(sensor.color_image_output_port().Eval(
-                    st.diagram.GetSubsystemContext(sensor, ctx)))
             arm_q = st.plant.GetPositions(pc, st.arm.instance)
             arm_q[self.q_index] = joints[t]  # the recorded tick's joints, not the render's
             st.plant.SetPositions(pc, st.arm.instance, arm_q)

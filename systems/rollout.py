@@ -24,7 +24,6 @@ from sdp_drake.data_recipe import SceneRandomization
 from sdp_drake.systems.randomize import DISTRACTOR_KEEP_CLEAR, DISTRACTOR_SHAPES, randomize_scene
 from sdp_drake.systems.scenario import (Scenario, executed_steps, load_scenario, scenario_fingerprint, scenario_json,
                                         scenario_with)
-from sdp_drake.systems.frame_hold import deferred_frames, set_deferred
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
 from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
 
@@ -83,16 +82,13 @@ class StepRecorder(LeafSystem):
         self._ports["skill_scores"] = self.DeclareVectorInputPort("skill_scores", NUM_SKILLS)
         self.DeclarePeriodicPublishEvent(policy.period, 2 * POLICY_OFFSET, self._record)
 
-    def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None,
-              defer_frames: bool = False) -> None:
+    def reset(self, enabled: bool = True, from_skill: tuple[int, int] | None = None, frames: bool = True) -> None:
         """Empty the rows for a new episode. ``from_skill = (skill, n)``: record nothing before
         the tick at which the policy's skill becomes ``skill`` for the n-th time (n >= 1), and
-        every tick from it on. ``defer_frames`` (for a policy that reads no image, the expert):
-        the cameras render nothing before that tick, whose frames are rendered when it comes
-        (systems/frame_hold.py); otherwise the holds render every tick, read or not."""
-        self.rows, self.enabled, self.from_skill = [], enabled, from_skill
+        every tick from it on. ``frames=False`` keeps no camera frame in the rows, so that the
+        cameras render only what the policy reads (systems/frame_hold.py)."""
+        self.rows, self.enabled, self.from_skill, self.frames = [], enabled, from_skill, frames
         self._onsets, self._previous_skill = 0, -1
-        set_deferred(self._station, defer_frames and enabled and from_skill is not None)
 
     def _record(self, context: Context) -> None:
         if not self.enabled:
@@ -105,15 +101,14 @@ class StepRecorder(LeafSystem):
             if self._onsets < self.from_skill[1]:
                 return
         row = {}
-        if not self.rows and any(h.deferred for h in self._station.frame_holds.values()):
-            row = deferred_frames(self._station)  # this tick's, as the holds would have sampled
-            set_deferred(self._station, False)  # the holds sample from the next tick on
         if self._render_positions is not None:
             row["render_positions"] = self._render_positions.positions
         for name, port in self._ports.items():
-            if name not in row:
-                value = port.Eval(context)
-                row[name] = rgb_pixels(value) if name.endswith("rgb") else np.array(value, copy=True)
+            if name.endswith("rgb"):
+                if self.frames:
+                    row[name] = rgb_pixels(port.Eval(context))
+            else:
+                row[name] = np.array(port.Eval(context), copy=True)
         self.rows.append(row)
 
 
@@ -126,9 +121,9 @@ class ClosedLoop:
     recorder: StepRecorder
     simulator: Simulator
     meshcat: Meshcat | None = None
-    # Mid-task scenes of the expert render no frame before their first recorded tick
-    # (systems/frame_hold.py); False renders every tick, as a learned policy's rollout does.
-    defer_frames: bool = True
+    # Keep each tick's camera frames in the rows (demonstrations, videos); False: render only
+    # what the policy reads (evaluation)
+    record_frames: bool = True
 
 
 PolicyFactory = Callable[[Station], ChunkedPolicySystem]
@@ -239,7 +234,7 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     elif action_noise or grasp_offset or excursions:
         raise ValueError("action_noise, grasp_offset and excursions apply to the scripted expert only")
     loop.instruction.text = instance.instruction
-    loop.recorder.reset(record, from_skill, defer_frames=loop.defer_frames and isinstance(loop.policy, ScriptedExpert))
+    loop.recorder.reset(record, from_skill, frames=loop.record_frames)
     init_state = station.plant.GetPositionsAndVelocities(plant_context).copy()
     recording = meshcat_html is not None and station.visualizer is not None
     if recording:

@@ -96,7 +96,7 @@ class Station:
     visualizer: MeshcatVisualizer | None
     meshcat: Meshcat | None
     frame_holds: dict[str, FrameHold] = field(default_factory=dict)  # RGB port -> its hold
-    render_context: Context | None = None  # frame_hold.deferred_frames' own context
+    render_context: Context | None = None  # where the holds render what is read (frame_hold.render_state)
 
 
 class _EePose(LeafSystem):
@@ -269,7 +269,10 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
     diagram = builder.Build()
     diagram.set_name("station")
-    return Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
+    station = Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
+    for hold in frame_holds.values():
+        hold.station = station  # renders its held ticks in the station's second context
+    return station
 
 
 def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chunk_id: float,

@@ -7,6 +7,7 @@ import pytest
 
 from sdp_drake.systems.chains import CHAIN_TASKS, run_after_chain, sample_chain_ending
 from sdp_drake.systems.collect import check_after_tasks
+from sdp_drake.systems.frame_hold import set_eager
 from sdp_drake.systems.rollout import build_closed_loop, episode_from_result
 
 BLOCKS = ["red_block", "green_block", "blue_block", "yellow_block"]
@@ -47,7 +48,10 @@ def test_the_episode_starts_where_the_chain_left_the_scene():
     assert result.instance.drawer_opening > 0.05  # the chain's open_drawer left it open
     arm = episode.joint_states[0]
     assert np.abs(arm - home[:6]).max() > 0.1  # the arm where open_drawer ended, not at home
-    loop.defer_frames = False  # the same chain, rendered at every tick
-    again = run_after_chain(loop, "close_drawer", 5, 1)
+    set_eager(loop.station, True)  # the same chain, rendered at every tick in the main context
+    try:
+        again = run_after_chain(loop, "close_drawer", 5, 1)
+    finally:
+        set_eager(loop.station, False)
     for key in ("static_rgb", "wrist_rgb", "plant_state", "action"):
         np.testing.assert_array_equal(result.series(key), again.series(key), err_msg=key)
