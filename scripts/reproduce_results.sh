@@ -6,7 +6,8 @@
 #   bash scripts/reproduce_results.sh                        # sdp, lcdp and dp (configs/train/sdp.yaml's data)
 #   CONFIGS="sdp_scratch" bash scripts/reproduce_results.sh  # any configs/train/NAME.yaml
 #
-# Every step skips what is done: collection skips finished files and goes on with interrupted ones,
+# Every step skips what is done: collection skips finished files (the recipes' state files are
+# committed under data/) and goes on with interrupted ones,
 # training resumes from its last checkpoint, evaluations whose results.json exists are kept and
 # interrupted ones go on with the episodes they finished (sdp-drake eval --resume).
 # Each config is trained and then evaluated before the next starts; the first also on every
@@ -29,8 +30,8 @@ names = {r for c in sys.argv[1:] for r in load_train_config(f"configs/train/{c}.
 print(" ".join(sorted(names)))
 EOF
 )
-for recipe in $recipes; do
-  sdp-drake collect --recipe "$recipe" --out "data/$(basename "$recipe" .yaml)" --workers 2 --no-progress
+for recipe in $recipes; do  # state files (no images): the committed ones are skipped, training renders them
+  sdp-drake collect --recipe "$recipe" --out "data/$(basename "$recipe" .yaml)" --images none --workers 2 --no-progress
 done
 
 cols=()
