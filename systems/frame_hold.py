@@ -13,6 +13,7 @@ the lazy frames with, bit for bit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,7 +32,9 @@ class FrameHold(LeafSystem):
         super().__init__()
         self.sensor = sensor
         self.eager = False  # render at every sample, in the main context (the reference)
-        self.station: Station | None = None  # set by build_station: whose second context renders
+        # set by build_station: whose second context renders. A weak reference: the diagram (C++)
+        # owns this system, so a strong one would be a cycle Python's collector cannot see
+        self.station_ref: Callable[[], Station | None] = lambda: None
         self._blank = ImageRgba8U(width, height)
         self._image_input = self.DeclareAbstractInputPort("image", AbstractValue.Make(ImageRgba8U(width, height)))
         self._plant_state_input = self.DeclareVectorInputPort("plant_state", plant_state_size)
@@ -56,7 +59,7 @@ class FrameHold(LeafSystem):
         elif held[0] == 0.0:  # before the first tick
             output.set_value(self._blank)
         else:
-            output.set_value(render_state(self.station, self.sensor, held[1:]))
+            output.set_value(render_state(self.station_ref(), self.sensor, held[1:]))
 
 
 def render_state(station: Station, sensor: RgbdSensor, plant_state: np.ndarray) -> ImageRgba8U:

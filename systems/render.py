@@ -124,12 +124,32 @@ class _SceneRenderer:
         return cam.height, cam.width
 
 
-def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], progress: bool = True) -> RenderSummary:
-    """Render the state file ``source`` into the LIBERO file ``out`` (which must not exist).
+# Episodes a rendering worker renders before it is replaced: building a station leaks about 6 MB
+# (a reference cycle through pybind11 that Python's collector cannot see), and a randomised file
+# builds one an episode (docs/decisions.md#demonstrations-are-kept-as-states).
+EPISODES_PER_WORKER = 20
+_WORKER_RENDERER: dict[str, _SceneRenderer] = {}
+
+
+def _render_episode(demo: StateDemo) -> dict[str, np.ndarray]:
+    """One episode's frames and kinematics, in a worker that keeps the station of its last scene."""
+    scene = str(demo.attrs["scene"])
+    if scene not in _WORKER_RENDERER:
+        _WORKER_RENDERER.clear()
+        _WORKER_RENDERER[scene] = _SceneRenderer(scene)
+    return _WORKER_RENDERER[scene].episode(demo)
+
+
+def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], workers: int = 1,
+                progress: bool = True) -> RenderSummary:
+    """Render the state file ``source`` into the LIBERO file ``out`` (which must not exist), its
+    episodes on ``workers`` processes, written in order by this one.
 
     Every check runs before anything is written: the station's fingerprint, and each episode's
     scene against the one collection draws for it today; RenderMismatch names the first mismatch."""
-    from sdp_drake.demos import DemoWriter, Episode, collection_options
+    import multiprocessing
+
+    from sdp_drake.demos import DemoWriter, collection_options
 
     source, out = Path(source), Path(out)
     if out.exists():
@@ -143,22 +163,18 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], pro
             raise RenderMismatch(f"{source}: episode {demo.index}'s scene is not the one collection draws for it "
                                  "today (the randomisation or the scenario changed): collect it again")
     start = time.perf_counter()
-    renderers: dict[str, _SceneRenderer] = {}
     env_args = attrs.get("env_args", {})
     env_args.setdefault("collection", {})["images"] = "rendered"
     out.parent.mkdir(parents=True, exist_ok=True)
-    ticks = 0
-    with DemoWriter(out, str(attrs.get("env_name", "sdp_drake")), attrs.get("problem_info", {}), env_args,
-                    attrs.get("block_columns")) as writer:
-        for demo in tqdm(demos, desc=f"render {source.name}", unit="ep", disable=not progress, dynamic_ncols=True):
-            scene = str(demo.attrs["scene"])
-            if scene not in renderers:
-                renderers.clear()  # a randomised file has one scene an episode: keep one station
-                renderers[scene] = _SceneRenderer(scene)
-            rendered = renderers[scene].episode(demo)
-            writer.add(_episode(demo, rendered))
-            ticks += demo.num_samples
-    return RenderSummary(source, out, len(demos), ticks, time.perf_counter() - start)
+    ctx = multiprocessing.get_context("spawn")  # Drake is not fork-safe
+    with ctx.Pool(max(1, min(workers, len(demos))), maxtasksperchild=EPISODES_PER_WORKER) as pool, \
+            DemoWriter(out, str(attrs.get("env_name", "sdp_drake")), attrs.get("problem_info", {}), env_args,
+                       attrs.get("block_columns")) as writer:
+        rendered = pool.imap(_render_episode, demos)  # in order
+        for demo, frames in tqdm(zip(demos, rendered), total=len(demos), desc=f"render {source.name}", unit="ep",
+                                 disable=not progress, dynamic_ncols=True):
+            writer.add(_episode(demo, frames))
+    return RenderSummary(source, out, len(demos), sum(d.num_samples for d in demos), time.perf_counter() - start)
 
 
 def _episode(demo: StateDemo, rendered: dict[str, np.ndarray]):
@@ -188,36 +204,27 @@ def state_files_under(data: Path) -> list[Path]:
     return files
 
 
-def _render_job(job: tuple[str, str]) -> RenderSummary:
-    return render_file(job[0], job[1], progress=False)
-
-
 def render_data(data: str | os.PathLike[str], out: str | os.PathLike[str], workers: int = 1,
                 progress: bool = True) -> list[RenderSummary]:
     """Render a state file, or every state file under a folder into the same tree under ``out``
-    (which must not exist), on ``workers`` processes, a file each."""
-    from sdp_drake.parallel import run_unordered
+    (which must not exist), each file's episodes on ``workers`` processes."""
     from sdp_drake.state_files import is_state_file
 
     data, out = Path(data), Path(out)
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to render over it")
     files = state_files_under(data)
-    for f in files:
+    for f in files:  # every file checked before any is rendered
         if not is_state_file(f):
             state_file_attrs(f)  # raises the one-line reason: unreadable, or not a state file
-    if data.is_file():
-        return [render_file(data, out, progress)]
-    jobs = [(str(f), str(out / f.relative_to(data))) for f in files]
-    for f in files:  # every file checked before any is rendered
         check_station(f, state_file_attrs(f))
+    if data.is_file():
+        return [render_file(data, out, workers, progress)]
     summaries = []
-    bar = tqdm(total=len(jobs), desc="render", unit="file", disable=not progress, dynamic_ncols=True)
-    for summary in run_unordered(_render_job, jobs, workers):
-        summaries.append(summary)
-        bar.write(summary.line())
-        bar.update(1)
-    bar.close()
+    for f in files:
+        summaries.append(render_file(f, out / f.relative_to(data), workers, progress))
+        if progress:
+            tqdm.write(summaries[-1].line())
     return summaries
 
 
@@ -242,7 +249,7 @@ def register(subparsers: Any) -> None:
         "HDF5 files, as a camera-on collection of the same jobs writes them.")
     p.add_argument("data", type=Path, help="a state file, or a folder of them (e.g. data/sdp)")
     p.add_argument("--out", type=Path, required=True, help="the output file, or folder for a folder (must not exist)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes, a file each (default 1)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes rendering a file's episodes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_cli)
 
@@ -270,7 +277,6 @@ def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_D
     """``files`` with each state file replaced by its rendering under ``frames_dir``, rendered
     now where it is missing or was rendered from another version of the file (sha256 recorded)."""
     from sdp_drake.demos import collection_options, data_attrs
-    from sdp_drake.parallel import run_unordered
     from sdp_drake.state_files import is_state_file
 
     out, jobs = [], []
@@ -287,15 +293,12 @@ def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_D
         out.append(target)
     if jobs:
         print(f"rendering the frames of {len(jobs)} state files into {frames_dir}/ ({workers} workers)", flush=True)
-        bar = tqdm(total=len(jobs), desc="render", unit="file", disable=not progress, dynamic_ncols=True)
-        for summary in run_unordered(_render_cached, jobs, workers):
-            bar.write(summary.line())
-            bar.update(1)
-        bar.close()
+        for job in jobs:
+            print(_render_cached(job, workers, progress).line(), flush=True)
     return out
 
 
-def _render_cached(job: tuple[str, str, str]) -> RenderSummary:
+def _render_cached(job: tuple[str, str, str], workers: int, progress: bool) -> RenderSummary:
     """Render into a temporary name, recording the source's sha256, then move it in place: a
     frames file that exists is complete."""
     import h5py
@@ -308,7 +311,7 @@ def _render_cached(job: tuple[str, str, str]) -> RenderSummary:
         import shutil
 
         shutil.rmtree(Path(str(tmp) + ".parts"))
-    summary = render_file(source, tmp, progress=False)
+    summary = render_file(source, tmp, workers, progress)
     with h5py.File(tmp, "r+") as f:
         env_args = json.loads(f["data"].attrs["env_args"])
         env_args.setdefault("collection", {})["rendered_from"] = digest

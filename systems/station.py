@@ -30,6 +30,8 @@ images are rendered only when read, from the state of that moment, unless a came
 
 from __future__ import annotations
 
+import weakref
+
 import re
 
 from dataclasses import dataclass, field
@@ -271,7 +273,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     diagram.set_name("station")
     station = Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
     for hold in frame_holds.values():
-        hold.station = station  # renders its held ticks in the station's second context
+        hold.station_ref = weakref.ref(station)  # renders its held ticks in the station's second context
     return station
 
 
