@@ -14,7 +14,9 @@ heads away from the red block, so for it only what holds of any sound policy is 
 from __future__ import annotations
 
 import functools
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +32,9 @@ from sdp_drake.systems.sdp_policy import sdp_policy_factory
 from sdp_drake.systems.sim_cli import main_job_instance
 from sdp_drake.systems.tasks import WorldView
 
+REPO = Path(__file__).resolve().parents[1]
+STORED_MAIN_JOB = REPO / "results" / "main_job_seeds0-9" / "sdp_default" / "seed_0" / "summary.json"
+FIRST_CHUNK = REPO / "tests" / "artifacts" / "sdp_default_first_chunk.npz"  # make_sdp_default_first_chunk.py
 INSTRUCTION = "put the red block in the bin"
 SEED = 0
 CHUNKS = 2
@@ -122,3 +127,21 @@ def test_chunks_head_for_the_named_block(name):
     if model.router is not None:  # the router's skill is the expert's on the same ticks: translate
         expert = expert_skills(len(skills), run.period)
         assert (expert == SKILLS.index("translate")).all() and (skills == expert).all(), (name, skills, expert)
+
+
+def test_the_main_job_repeats_its_stored_run(tmp_path):
+    """The Quick start's main job with the shipped sdp_default, seed 0: the outcome, duration and
+    skill sequence of the run stored in the results, and the first chunk pinned from it."""
+    from sdp_drake.cli import main as cli
+
+    pinned = np.load(FIRST_CHUNK)
+    run = first_chunks("sdp_default")
+    k = run.model.chunk_size
+    np.testing.assert_allclose(run.actions[:k], pinned["actions"], atol=1e-6)
+    np.testing.assert_array_equal(run.skills[:k], pinned["skills"])
+    out = tmp_path / "sim"
+    assert cli(["sim", "--instruction", INSTRUCTION, "--seed", str(SEED), "--out", str(out)]) == 0
+    got, stored = json.loads((out / "summary.json").read_text()), json.loads(STORED_MAIN_JOB.read_text())
+    assert got["success"] and stored["success"]
+    assert got["duration_s"] == pytest.approx(stored["duration_s"], abs=1e-9)
+    assert got["skills"] == stored["skills"]
