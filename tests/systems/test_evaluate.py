@@ -132,7 +132,7 @@ def test_chain_mode_expert(tmp_path):
     (chain,) = c["rollouts"]
     planned = chain["planned"]
     assert len(planned) == 5 and all(a != b for a, b in zip(planned, planned[1:]))
-    assert chain["completed"] >= 1, chain  # the expert does at least the first subtask without reset
+    assert chain["completed"] == len(planned), chain  # the expert does every planned task without a reset
     assert c["average_length"]["mean"] == chain["completed"] == sum(rates)
     assert "Avg. Len." in (tmp_path / "chains" / "results.md").read_text()
 
