@@ -268,9 +268,15 @@ def _sha256(path: Path) -> str:
 
 
 def frames_file(state_file: Path, frames_dir: Path = FRAMES_DIR) -> Path:
-    """Where :func:`with_frames` keeps the rendering of ``state_file``."""
-    relative = state_file.resolve().relative_to(Path.cwd().resolve()) if state_file.is_absolute() else state_file
-    return frames_dir / relative
+    """Where :func:`with_frames` keeps the rendering of ``state_file``: its path below the working
+    folder, under ``frames_dir`` (a file elsewhere: by its absolute path's hash and its name)."""
+    path = state_file.resolve()
+    try:
+        return frames_dir / path.relative_to(Path.cwd().resolve())
+    except ValueError:
+        import hashlib
+
+        return frames_dir / "elsewhere" / f"{hashlib.sha256(str(path).encode()).hexdigest()[:12]}_{path.name}"
 
 
 def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_DIR, progress: bool = True) -> list[Path]:
