@@ -50,3 +50,23 @@ def test_a_closed_pipe_stops_a_command_quietly(tmp_path) -> None:
     proc.stdout.close()  # before the child has printed anything
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 141 and b"Traceback" not in err, err.decode()[-2000:]
+
+
+def test_train_on_a_truncated_data_file_names_the_file_in_one_line(tmp_path, capsys) -> None:
+    import numpy as np
+
+    from sdp_drake.demos import DemoWriter
+    from tests.test_demos import make_episode
+
+    whole = tmp_path / "whole.hdf5"
+    with DemoWriter(whole, "stack_blocks", {"problem_name": "stack_blocks"}, {"type": 2}) as writer:
+        for seed in range(3):
+            writer.add(make_episode(seed, T=6, hw=(32, 32)))
+    cut = tmp_path / "cut.hdf5"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size * 2 // 3])  # a copy that stopped short
+    assert np.isclose(cut.stat().st_size, whole.stat().st_size * 2 / 3, atol=1)
+    code = main(["train", "--data", str(cut), "--preset", "tiny", "--steps", "1", "--out", str(tmp_path / "run"),
+                 "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "cut.hdf5" in err[0] and "truncated" in err[0], err
+    assert not (tmp_path / "run").exists()
