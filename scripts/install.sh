@@ -124,6 +124,11 @@ main() {
     apt_install libegl1 libegl-mesa0 libgl1-mesa-dri
   fi
 
+  # Xvfb: RenderEngineGl (--renderer gl) needs an X display; the commands start one themselves.
+  if ! command -v Xvfb >/dev/null 2>&1; then
+    apt_install xvfb
+  fi
+
   # Graphviz's `dot`: the notebooks draw the systems' diagrams with it.
   if ! command -v dot >/dev/null 2>&1; then
     apt_install graphviz

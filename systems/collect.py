@@ -280,6 +280,8 @@ def collect_demos(
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(first, episodes)
     ]
+    from sdp_drake.systems.renderer import current_renderer  # which engine rendered the frames
+
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     # robomimic's env metadata: its EnvGym makes our gymnasium env from env_name and env_kwargs;
     # the collection options, which no env takes, have their own key (read by collection_options)
@@ -293,6 +295,7 @@ def collect_demos(
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
                                "scenario": str(scenario) if scenario else None,
                                "images": "rgb" if images else "none",
+                               "renderer": current_renderer() if images else None,
                                "station": station_fingerprint(scenario)}}
 
     block_columns = None
@@ -422,6 +425,9 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
 
 def _run_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
+    from sdp_drake.systems.renderer import apply_renderer
+
+    apply_renderer(args)
 
     if args.recipe is not None:
         return _run_recipe_cli(args)
@@ -587,4 +593,7 @@ def register(subparsers: Any) -> None:
         help=f"episode function (task, seed, **kwargs) -> Episode | None (default {DEFAULT_RUN_EPISODE})",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from sdp_drake.systems.renderer import add_renderer_argument
+
+    add_renderer_argument(p)
     p.set_defaults(run=_run_cli)

@@ -684,6 +684,9 @@ def results_markdown(res: dict) -> str:
 
 def _run_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
+    from sdp_drake.systems.renderer import apply_renderer
+
+    apply_renderer(args)
 
     if not args.tasks and not args.chains:
         raise CliError("give --tasks (and --episodes), --chains, or both")
@@ -760,4 +763,7 @@ def register(subparsers: Any) -> None:
                    help="execute the first N actions of each chunk, then predict again (default: all)")
     add_sampler_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from sdp_drake.systems.renderer import add_renderer_argument
+
+    add_renderer_argument(p)
     p.set_defaults(run=_run_cli)

@@ -164,7 +164,9 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], wor
                                  "today (the randomisation or the scenario changed): collect it again")
     start = time.perf_counter()
     env_args = attrs.get("env_args", {})
-    env_args.setdefault("collection", {})["images"] = "rendered"
+    from sdp_drake.systems.renderer import current_renderer
+
+    env_args.setdefault("collection", {}).update(images="rendered", renderer=current_renderer())
     out.parent.mkdir(parents=True, exist_ok=True)
     ctx = multiprocessing.get_context("spawn")  # Drake is not fork-safe
     with ctx.Pool(max(1, min(workers, len(demos))), maxtasksperchild=EPISODES_PER_WORKER) as pool, \
@@ -231,7 +233,9 @@ def render_data(data: str | os.PathLike[str], out: str | os.PathLike[str], worke
 def _run_cli(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
     from sdp_drake.parallel import check_workers
+    from sdp_drake.systems.renderer import apply_renderer
 
+    apply_renderer(args)
     try:
         check_workers(args.workers)
         summaries = render_data(args.data, args.out, args.workers, progress=not args.no_progress)
@@ -251,6 +255,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, required=True, help="the output file, or folder for a folder (must not exist)")
     p.add_argument("--workers", type=int, default=1, help="worker processes rendering a file's episodes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from sdp_drake.systems.renderer import add_renderer_argument
+
+    add_renderer_argument(p)
     p.set_defaults(run=_run_cli)
 
 
@@ -281,9 +288,11 @@ def frames_file(state_file: Path, frames_dir: Path = FRAMES_DIR) -> Path:
 
 def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_DIR, progress: bool = True) -> list[Path]:
     """``files`` with each state file replaced by its rendering under ``frames_dir``, rendered
-    now where it is missing or was rendered from another version of the file (sha256 recorded)."""
+    now where it is missing, or was rendered from another version of the file (sha256 recorded)
+    or by another render engine than this process's (systems/renderer.py)."""
     from sdp_drake.demos import collection_options, data_attrs
     from sdp_drake.state_files import is_state_file
+    from sdp_drake.systems.renderer import current_renderer
 
     out, jobs = [], []
     for path in map(Path, files):
@@ -291,7 +300,8 @@ def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_D
             out.append(path)
             continue
         target, digest = frames_file(path, frames_dir), _sha256(path)
-        if target.is_file() and collection_options(data_attrs(target).get("env_args", {})).get("rendered_from") == digest:
+        made = collection_options(data_attrs(target).get("env_args", {})) if target.is_file() else {}
+        if made.get("rendered_from") == digest and made.get("renderer", "vtk") == current_renderer():
             out.append(target)
             continue
         target.unlink(missing_ok=True)

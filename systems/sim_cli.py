@@ -27,6 +27,9 @@ def skill_segments(times: np.ndarray, skills: np.ndarray) -> list[tuple[float, f
 
 def _run(args: argparse.Namespace) -> int:
     from sdp_drake.cli import CliError
+    from sdp_drake.systems.renderer import apply_renderer
+
+    apply_renderer(args)
 
     out: Path = args.out
     if out.exists() and any(out.iterdir()):
@@ -173,4 +176,7 @@ def register(subparsers: Any) -> None:
                    help="execute the first N actions of each chunk, then predict again (default: all)")
     add_sampler_arguments(p)
     p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
+    from sdp_drake.systems.renderer import add_renderer_argument
+
+    add_renderer_argument(p)
     p.set_defaults(run=_run)

@@ -45,12 +45,10 @@ from pydrake.geometry import (
     DepthRange,
     DepthRenderCamera,
     LightParameter,
-    MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     RenderCameraCore,
-    RenderEngineVtkParams,
     Rgba,
     Role,
     SceneGraph,
@@ -69,6 +67,7 @@ from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
 from sdp_drake.systems.arm import ArmModel, add_arm, instance_state_indices
 from sdp_drake.systems.controller import TrajectoryController
 from sdp_drake.systems.frame_hold import FrameHold
+from sdp_drake.systems.renderer import make_render_engine
 from sdp_drake.systems.scenario import (
     CameraConfig, Scenario, executed_steps, load_scenario, model_url, resolve_model_url, scenario_with,
 )
@@ -167,13 +166,12 @@ def _add_model(parser: Parser, url: str, rgba: list[float] | None) -> ModelInsta
     return instance
 
 
-def _render_params(scenario: Scenario) -> RenderEngineVtkParams:
-    """Drake's default lighting (one white headlight per camera) unless the scenario varies it."""
+def _lights(scenario: Scenario) -> list[LightParameter]:
+    """Drake's default lighting (none given: one white headlight per camera) unless the scenario varies it."""
     if scenario.light_intensity == 1.0 and list(scenario.light_rgb) == [1.0, 1.0, 1.0]:
-        return RenderEngineVtkParams()
-    light = LightParameter(type="directional", frame="camera", intensity=scenario.light_intensity,
-                           color=Rgba(*scenario.light_rgb, 1.0), direction=[0.0, 0.0, 1.0])
-    return RenderEngineVtkParams(lights=[light])
+        return []
+    return [LightParameter(type="directional", frame="camera", intensity=scenario.light_intensity,
+                           color=Rgba(*scenario.light_rgb, 1.0), direction=[0.0, 0.0, 1.0])]
 
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
@@ -257,7 +255,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
 
     frame_holds: dict[str, FrameHold] = {}
     if scenario.render_cameras:
-        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(_render_params(scenario)))
+        scene_graph.AddRenderer(RENDERER, make_render_engine(_lights(scenario)))  # this process's kind
         for cam in scenario.cameras:
             for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
                 if isinstance(port, FrameHold):

@@ -149,3 +149,42 @@ def test_training_renders_state_files_once_and_again_when_they_change(collected:
     with_frames([state], progress=False)
     assert first.stat().st_mtime_ns != stamp
     assert with_frames([collected / "rgb" / FILES[0]], progress=False) == [collected / "rgb" / FILES[0]]
+
+
+def test_gl_frames_of_a_state_file_are_a_gl_collections_frames(tmp_path: Path) -> None:
+    """The same under RenderEngineGl (--renderer gl, Xvfb started by the command itself)."""
+    job = ["--task", "pick_block", "--episodes", "2", "--max-seconds", "1", "--seed", "3", "--renderer", "gl",
+           "--no-progress"]
+    sdp_drake("collect", *job, "--out", str(tmp_path / "rgb.hdf5"))
+    sdp_drake("collect", *job, "--out", str(tmp_path / "states.hdf5"), "--images", "none")
+    sdp_drake("render", str(tmp_path / "states.hdf5"), "--out", str(tmp_path / "rendered.hdf5"), "--renderer", "gl",
+              "--no-progress")
+    vtk = next(read_demos(collected_vtk_start(tmp_path), ("agentview_rgb",)))
+    for want, got in zip(read_demos(tmp_path / "rgb.hdf5", ("agentview_rgb", "eye_in_hand_rgb")),
+                         read_demos(tmp_path / "rendered.hdf5", ("agentview_rgb", "eye_in_hand_rgb"))):
+        for key in ("agentview_rgb", "eye_in_hand_rgb"):
+            assert want.obs[key].any()
+            np.testing.assert_array_equal(got.obs[key], want.obs[key], err_msg=key)
+    gl = next(read_demos(tmp_path / "rgb.hdf5", ("agentview_rgb",))).obs["agentview_rgb"].astype(int)
+    difference = np.abs(gl - vtk.obs["agentview_rgb"].astype(int))
+    assert 0 < difference.mean() < 3  # another engine: the same scene, outlines a little apart
+
+
+def collected_vtk_start(tmp_path: Path) -> Path:
+    out = tmp_path / "vtk.hdf5"
+    sdp_drake("collect", "--task", "pick_block", "--episodes", "1", "--max-seconds", "1", "--seed", "3",
+              "--no-progress", "--out", str(out))
+    return out
+
+
+def test_gl_without_a_display_or_xvfb_says_what_to_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                             capsys: pytest.CaptureFixture) -> None:
+    from sdp_drake.cli import main
+    from sdp_drake.systems import renderer
+
+    monkeypatch.setenv(renderer.ENV, "vtk")  # restored afterwards: the command sets it
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setattr(renderer.shutil, "which", lambda name: None)
+    code = main(["render", str(tmp_path / "any.hdf5"), "--out", str(tmp_path / "out.hdf5"), "--renderer", "gl"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "apt-get install xvfb" in err[0] and "--renderer vtk" in err[0], err
