@@ -25,9 +25,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from sdp_drake.demos import CAMERA_FILE_KEYS
 from sdp_drake.state_files import StateDemo, StateFileError, read_state_demos, state_file_attrs
 
-CAMERA_PORTS: dict[str, str] = {"agentview_rgb": "static_rgb", "eye_in_hand_rgb": "wrist_rgb"}
+# the file's key of each camera's frames -> the station's port of them
+CAMERA_PORTS: dict[str, str] = {key: f"{camera}_rgb" for camera, key in CAMERA_FILE_KEYS.items()}
 
 
 class RenderMismatch(ValueError):
