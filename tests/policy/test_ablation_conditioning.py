@@ -1,0 +1,96 @@
+"""Each ablation row's skill conditioning reaches the model: with the same observation and the
+same sampler noise, forcing another skill changes the chunk in every row with skills, and the
+rows without a router have no skill to force; the load-balancing weight adds its term to the loss.
+(tests/policy/test_train_config.py only checks that every row trains a step.)"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.data import Normalizer
+from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.train_config import load_train_config
+
+ABLATION = Path(__file__).resolve().parents[2] / "configs" / "train" / "ablation"
+PROPRIO_DIM = 8
+WITH_SKILLS = ("skill", "sdp", "sdp_add", "sdp_concat", "sdp_film", "sdp_paper")
+WITHOUT = ("dp", "lcdp", "prior")
+
+
+def row_model(row: str) -> SdpModel:
+    """The row's model at the tiny preset, its weights perturbed so that no zero-initialised layer
+    (the AdaLN controller, the skill FFN's output) hides what conditions it."""
+    cfg, _ = load_train_config(ABLATION / f"{row}.yaml")
+    fields = {k: v for k, v in cfg.policy_overrides([], blocks=[]).items() if not k.startswith("aux")}
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    normalizers = {"actions": Normalizer.fit(rng.normal(0.3, 0.2, (200, 7)), "minmax"),
+                   "proprio": Normalizer.fit(rng.normal(-0.1, 0.5, (200, PROPRIO_DIM)), "minmax")}
+    model = SdpModel(make_config("tiny", cfg.variant, **fields), PROPRIO_DIM, normalizers)
+    noise = torch.Generator().manual_seed(1)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.2 * torch.randn(p.shape, generator=noise))
+    return model.eval()
+
+
+def denoised(model: SdpModel, skill: int | None) -> np.ndarray:
+    """The denoiser's output (before any clamping) on one fixed observation and noisy chunk, the
+    router's choice replaced by ``skill``."""
+    rng = np.random.default_rng(3)
+    static = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    wrist = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    proprio = rng.normal(-0.1, 0.5, PROPRIO_DIM).astype(np.float32)
+    with torch.no_grad():
+        s, w, p = model.observation_tensors(static, wrist, proprio)
+        forced = None if skill is None else torch.tensor([skill])
+        cond = model.encode(s, w, p, ["put the red block in the bin"], forced)
+        x = torch.randn(1, model.chunk_size, 7, generator=torch.Generator().manual_seed(7))
+        return model.denoise(x, torch.tensor([1.0]), cond).numpy()
+
+
+@pytest.mark.parametrize("row", WITH_SKILLS)
+def test_forcing_another_skill_changes_the_chunk(row: str) -> None:
+    model = row_model(row)
+    assert model.cfg.model.skill_cond == {"sdp_add": "add", "sdp_concat": "concat", "sdp_film": "film"}.get(
+        row, model.cfg.model.skill_cond)
+    outputs = [denoised(model, s) for s in range(8)]
+    np.testing.assert_array_equal(denoised(model, 2), outputs[2])  # the same skill: the same output
+    scale = np.abs(outputs[0]).mean()
+    gaps = [np.abs(outputs[s] - outputs[0]).mean() / scale for s in range(1, 8)]
+    # every other skill moves it, by at least 1e-4 of its size with these random weights,
+    # where an unconditioned model gives the same output bit for bit
+    assert min(gaps) > 1e-4, (row, gaps)
+
+
+@pytest.mark.parametrize("row", WITHOUT)
+def test_rows_without_a_router_have_no_skill_to_force(row: str) -> None:
+    model = row_model(row)
+    assert model.router is None
+    rng = np.random.default_rng(3)
+    image = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    with pytest.raises(ValueError, match="no skills"):
+        model.predict_chunk(image, image, np.zeros(PROPRIO_DIM, np.float32), "put the red block in the bin",
+                            skill_override=1)
+
+
+def test_the_balance_weight_adds_its_term_to_the_loss() -> None:
+    losses = {}
+    for row in ("sdp_paper", "sdp_paper_balance"):
+        model = row_model(row).train()
+        g = torch.Generator().manual_seed(5)
+        k = model.chunk_size
+        batch = {"static": torch.rand(4, 3, 32, 32, generator=g), "wrist": torch.rand(4, 3, 32, 32, generator=g),
+                 "proprio": torch.randn(4, PROPRIO_DIM, generator=g), "actions": torch.randn(4, k, 7, generator=g),
+                 "instruction": ["put the red block in the bin"] * 4}
+        losses[row] = model(batch, torch.full((4,), 0.5), torch.randn(4, k, 7, generator=g))
+    plain, balanced = losses["sdp_paper"], losses["sdp_paper_balance"]
+    assert "balance" not in plain and balanced["balance"] > 0
+    weight = row_model("sdp_paper_balance").cfg.optim.router_balance_weight
+    assert weight == 0.01
+    torch.testing.assert_close(balanced["loss"] - plain["loss"], weight * balanced["balance"])
