@@ -57,8 +57,7 @@ def denoised(model: SdpModel, skill: int | None) -> np.ndarray:
 @pytest.mark.parametrize("row", WITH_SKILLS)
 def test_forcing_another_skill_changes_the_chunk(row: str) -> None:
     model = row_model(row)
-    assert model.cfg.model.skill_cond == {"sdp_add": "add", "sdp_concat": "concat", "sdp_film": "film"}.get(
-        row, model.cfg.model.skill_cond)
+    assert model.cfg.model.skill_cond == {"sdp_add": "add", "sdp_concat": "concat", "sdp_film": "film"}.get(row, "ffn")
     outputs = [denoised(model, s) for s in range(8)]
     np.testing.assert_array_equal(denoised(model, 2), outputs[2])  # the same skill: the same output
     scale = np.abs(outputs[0]).mean()
