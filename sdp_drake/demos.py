@@ -212,23 +212,19 @@ EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode))
 REQUIRED_EPISODE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Episode) if f.default is MISSING)
 
 
-def _compressed(group: h5py.Group, name: str, data: np.ndarray) -> None:
-    """A dataset of a state file: byte-shuffled and gzipped (an object at rest repeats its pose)."""
-    group.create_dataset(name, data=data, compression="gzip", compression_opts=_GZIP_LEVEL, shuffle=True)
-
-
 def _write_state_demo(group: h5py.Group, ep: Episode) -> None:
-    """A state file's episode: what rendering and training need, no images (module docstring)."""
+    """A state file's episode, as a shard: what rendering and training need, no images. Not
+    compressed: consolidation packs and compresses the shards (sdp_drake.state_files)."""
     assert ep.render_positions is not None and ep.scene is not None
     for name, data in (("actions", ep.actions), ("render_positions", ep.render_positions), ("rewards", ep.rewards),
                        ("dones", ep.dones), ("skills", ep.skills)):
-        _compressed(group, name, data)
+        group.create_dataset(name, data=data)
     if ep.forced_skills is not None:
-        _compressed(group, "forced_skills", ep.forced_skills)
+        group.create_dataset("forced_skills", data=ep.forced_skills)
     # float32, as training reads them: the float64 noise of the mantissa is most of a file's size
     obs = group.create_group("obs")
-    _compressed(obs, "joint_states", ep.joint_states.astype(np.float32))
-    _compressed(obs, "gripper_states", ep.gripper_states.astype(np.float32))
+    obs.create_dataset("joint_states", data=ep.joint_states.astype(np.float32))
+    obs.create_dataset("gripper_states", data=ep.gripper_states.astype(np.float32))
     group.attrs["scene"] = ep.scene
 
 
@@ -483,29 +479,32 @@ def consolidate(path: str | os.PathLike[str]) -> None:
     parts = parts_dir(path)
     if not path.exists():
         raise FileNotFoundError(f"{path} does not exist")
-    if _is_linked(path) and _pack_states(path, parts / "consolidated.hdf5.tmp"):
-        _fsync(parts / "consolidated.hdf5.tmp")
-        os.replace(parts / "consolidated.hdf5.tmp", path)
-    elif _is_linked(path):
-        tmp = parts / "consolidated.hdf5.tmp"
-        with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
-            data = dst.create_group("data")
-            for key, value in src["data"].attrs.items():
-                data.attrs[key] = value
-            for key in demo_keys(src):
-                link = src["data"].get(key, getlink=True)
-                if isinstance(link, h5py.ExternalLink):
-                    # Copy from the shard itself: h5py's copy does not follow external links
-                    # of the parent file when given the link's target.
-                    with h5py.File(path.parent / link.filename, "r") as shard:
-                        shard.copy(shard[link.path], data, name=key)
-                else:
-                    src.copy(src["data"][key], data, name=key)
-            _write_task_masks(dst)
+    tmp = parts / "consolidated.hdf5.tmp"
+    if _is_linked(path):
+        if not _pack_states(path, tmp):  # episodes with images: copied as they are
+            _copy_linked(path, tmp)
         _fsync(tmp)
         os.replace(tmp, path)
     if parts.is_dir():
         shutil.rmtree(parts)
+
+
+def _copy_linked(path: Path, tmp: Path) -> None:
+    """The linked index ``path``'s episodes copied, as they are, into one file at ``tmp``."""
+    with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
+        data = dst.create_group("data")
+        for key, value in src["data"].attrs.items():
+            data.attrs[key] = value
+        for key in demo_keys(src):
+            link = src["data"].get(key, getlink=True)
+            if isinstance(link, h5py.ExternalLink):
+                # Copy from the shard itself: h5py's copy does not follow external links
+                # of the parent file when given the link's target.
+                with h5py.File(path.parent / link.filename, "r") as shard:
+                    shard.copy(shard[link.path], data, name=key)
+            else:
+                src.copy(src["data"][key], data, name=key)
+        _write_task_masks(dst)
 
 
 # -- reading ---------------------------------------------------------------------------------

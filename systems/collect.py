@@ -34,6 +34,7 @@ from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, parts_dir, read
 from sdp_drake.gym import ENV_ID
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.skills import SKILL_INDEX, SKILLS
+from sdp_drake.systems.renderer import current_renderer
 
 RunEpisode = Callable[..., Any]
 """``(task: str, seed: int, **kwargs) -> Episode | None``; must pickle to run in worker processes."""
@@ -280,8 +281,6 @@ def collect_demos(
         (fn, task, seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html) else common)
         for i in range(first, episodes)
     ]
-    from sdp_drake.systems.renderer import current_renderer  # which engine rendered the frames
-
     problem_info = {"problem_name": task, "domain_name": "sdp_drake"}
     # robomimic's env metadata: its EnvGym makes our gymnasium env from env_name and env_kwargs;
     # the collection options, which no env takes, have their own key (read by collection_options)
@@ -295,7 +294,7 @@ def collect_demos(
                                "block_region": region, "episodes": episodes, "randomize": common.get("randomize"),
                                "scenario": str(scenario) if scenario else None,
                                "images": "rgb" if images else "none",
-                               "renderer": current_renderer() if images else None,
+                               "renderer": current_renderer() if images else None,  # the frames' engine
                                "station": station_fingerprint(scenario)}}
 
     block_columns = None

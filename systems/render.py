@@ -212,15 +212,11 @@ def render_data(data: str | os.PathLike[str], out: str | os.PathLike[str], worke
                 progress: bool = True) -> list[RenderSummary]:
     """Render a state file, or every state file under a folder into the same tree under ``out``
     (which must not exist), each file's episodes on ``workers`` processes."""
-    from sdp_drake.state_files import is_state_file
-
     data, out = Path(data), Path(out)
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to render over it")
     files = state_files_under(data)
-    for f in files:  # every file checked before any is rendered
-        if not is_state_file(f):
-            state_file_attrs(f)  # raises the one-line reason: unreadable, or not a state file
+    for f in files:  # every file checked before any is rendered (StateFileError: unreadable, or no state file)
         check_station(f, state_file_attrs(f))
     if data.is_file():
         return [render_file(data, out, workers, progress)]

@@ -7,6 +7,7 @@ The same code runs the scripted expert (demonstrations) and learned policies (ev
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
@@ -53,7 +54,7 @@ class RenderPositions(LeafSystem):
         self._num_positions = num_positions
         self._plant_state = self.DeclareVectorInputPort("plant_state", plant_state_size)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
-        # kept outside the context, as FrameHold.held_plant_state is: a publish event reads it
+        # kept outside the context, as the recorder keeps its rows: a publish event reads it
         self.positions: np.ndarray | None = None
 
     def _sample(self, context: Context, state) -> None:
@@ -68,7 +69,6 @@ class StepRecorder(LeafSystem):
         self.rows: list[dict[str, np.ndarray]] = []
         self._render_positions = render_positions
         self.from_skill: tuple[int, int] | None = None
-        self._station = station
         self.reset()
         sd = station.diagram
         self._ports = {}
@@ -356,24 +356,29 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, sc
         check_after_tasks(after_tasks, task, randomize=options.active, scenario=scenario, block_region=block_region,
                           meshcat_html=meshcat_html, action_noise=action_noise, grasp_offset=grasp_offset,
                           excursions=excursions, max_seconds=max_seconds, from_skill=from_skill)
-        base = load_scenario(scenario) if scenario else load_scenario()
         result = run_after_chain(_worker_loop(None, None, images), task, seed, after_tasks)
         if result is not None and not images:
-            result.scene = scenario_json(base)
+            result.scene = _scene_json(None)
         return None if result is None else episode_from_result(result)
     if options.active:
         loop, instance, colour_words, scene = _randomized_loop(task, seed, scenario, options, block_region,
                                                                meshcat_html, images)
+        scene_json = None if images else scenario_json(scene)
     else:
         loop, colour_words = _worker_loop(scenario, meshcat_html, images), None
         instance = sample_instance(load_task(task), seed, block_region=block_region)
-        scene = load_scenario(scenario) if scenario else load_scenario()
+        scene_json = None if images else _scene_json(scenario)
     result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
                              skill_onset, excursions)
     if result is not None:
-        result.colour_words = colour_words
-        result.scene = None if images else scenario_json(scene)
+        result.colour_words, result.scene = colour_words, scene_json
     return None if result is None else episode_from_result(result, finished=result.finished)
+
+
+@lru_cache(maxsize=4)
+def _scene_json(scenario: str | None) -> str:
+    """The JSON of the scene that a plain episode of ``scenario`` renders, parsed once a process."""
+    return scenario_json(load_scenario(scenario) if scenario else load_scenario())
 
 
 def _worker_loop(scenario: str | None, meshcat_html: str | None, images: bool = True) -> ClosedLoop:

@@ -549,7 +549,8 @@ def _run_config(args: argparse.Namespace) -> int:
     files = cfg.data_files()
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    summary = train(training_files(files, not args.no_progress), out, variant=cfg.variant, preset=cfg.preset, steps=cfg.steps, seed=cfg.seed,
+    summary = train(training_files(files, not args.no_progress), out, variant=cfg.variant, preset=cfg.preset,
+                    steps=cfg.steps, seed=cfg.seed,
                     resume=resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
                     progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
                     tensorboard=cfg.tensorboard or args.tensorboard, image_cache=cfg.image_cache)
