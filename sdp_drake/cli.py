@@ -12,6 +12,8 @@ import importlib
 import os
 import sys
 
+from sdp_drake.errors import CliError
+
 # subcommand -> module that defines register(subparsers) and sets args.run
 _SUBCOMMANDS: dict[str, str] = {
     "tasks": "sdp_drake.systems.tasks_cli",
@@ -27,10 +29,6 @@ _SUBCOMMANDS: dict[str, str] = {
     "diagnose": "sdp_drake.systems.diagnose",
     "export": "sdp_drake.lerobot_export",
 }
-
-
-class CliError(Exception):
-    """An error caused by the user's input: printed as one line, exit status 2."""
 
 
 def add_sampler_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,8 +81,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # Under `python -m`, this file runs as __main__; subcommands raise sdp_drake.cli.CliError,
-    # so dispatch through the imported module for its except clause to match.
-    from sdp_drake.cli import main as _main
-
-    sys.exit(_main())
+    sys.exit(main())

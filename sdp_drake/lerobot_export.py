@@ -214,7 +214,7 @@ def export_lerobot(files: list[Path], out: Path, fps: int, repo_id: str, progres
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     if args.out.exists():
         raise FileExistsError(f"{args.out} already exists; refusing to overwrite it")

@@ -367,7 +367,7 @@ def station_fingerprint(scenario: str | Path | None) -> str:
 
 def _check_task(task: str) -> None:
     """Ask the task registry whether ``task`` exists (imported lazily: it pulls in Drake)."""
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     try:
         tasks = importlib.import_module("sdp_drake.systems.tasks")
@@ -381,7 +381,7 @@ def _check_task(task: str) -> None:
 
 def _check_workers_cli(args: argparse.Namespace) -> None:
     """--workers and --ray, checked before any work (both modes)."""
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     try:
         check_workers(args.workers, args.ray)
@@ -390,7 +390,7 @@ def _check_workers_cli(args: argparse.Namespace) -> None:
 
 
 def _run_recipe_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.data_recipe import format_status, load_recipe, recipe_status, run_recipe
     from sdp_drake.systems.tasks import task_names
 
@@ -423,7 +423,7 @@ def _run_recipe_cli(args: argparse.Namespace) -> int:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.systems.renderer import apply_renderer
 
     apply_renderer(args)

@@ -683,7 +683,7 @@ def results_markdown(res: dict) -> str:
 # ===================================================================== command line
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.systems.renderer import apply_renderer
 
     apply_renderer(args)

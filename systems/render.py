@@ -229,7 +229,7 @@ def render_data(data: str | os.PathLike[str], out: str | os.PathLike[str], worke
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.parallel import check_workers
     from sdp_drake.systems.renderer import apply_renderer
 

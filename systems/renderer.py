@@ -75,7 +75,7 @@ def add_renderer_argument(parser: argparse.ArgumentParser) -> None:
 
 def apply_renderer(args: argparse.Namespace) -> None:
     """Make ``--renderer`` this process's and its workers' choice; one line if it cannot run."""
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     if getattr(args, "renderer", None):
         os.environ[ENV] = args.renderer

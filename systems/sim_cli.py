@@ -26,7 +26,7 @@ def skill_segments(times: np.ndarray, skills: np.ndarray) -> list[tuple[float, f
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.systems.renderer import apply_renderer
 
     apply_renderer(args)

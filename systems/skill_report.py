@@ -108,7 +108,7 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
     from sdp_drake.systems.sim_cli import resolve_checkpoint
 
     try:

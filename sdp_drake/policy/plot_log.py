@@ -99,7 +99,7 @@ def plot_log(log: dict[str, Any], entries: list[dict[str, Any]], path: str | Pat
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     path = log_path(args.run_dir)
     try:

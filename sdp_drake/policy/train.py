@@ -190,7 +190,7 @@ def validation_losses(model: SdpModel, batch: dict[str, Any], sigma: torch.Tenso
 
 def _check_tensorboard() -> None:
     """A one-line error now, before anything is written, if TensorBoard logging cannot work."""
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     message = "--tensorboard needs the tensorboard package: pip install 'sdp-drake[tensorboard]'"
     if importlib.util.find_spec("tensorboard") is None:
@@ -520,7 +520,7 @@ def _run_config(args: argparse.Namespace) -> int:
     """``sdp-drake train --config FILE [KEY=VALUE ...] --out DIR [--resume]``."""
     import yaml
 
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     flags = {"--data": args.data, "--variant": args.variant, "--preset": args.preset, "--steps": args.steps,
              "--seed": args.seed, "--batch-size": args.batch_size, "--init": args.init, "--threads": args.threads,
@@ -584,7 +584,7 @@ def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sdp_drake.cli import CliError
+    from sdp_drake.errors import CliError
 
     if args.config is not None:
         return _run_config(args)

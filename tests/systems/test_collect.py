@@ -255,9 +255,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
-# Not `python -m sdp_drake.cli`: run as __main__, cli.py's CliError is a second class, distinct
-# from the sdp_drake.cli.CliError that subcommands raise (the console script has no such issue).
-CLI = [sys.executable, "-c", "import sys; from sdp_drake.cli import main; sys.exit(main())"]
+CLI = [sys.executable, "-m", "sdp_drake.cli"]
 
 
 def _cli_env() -> dict[str, str]:
