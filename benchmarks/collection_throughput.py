@@ -27,6 +27,7 @@ import json
 import tempfile
 import time
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 RECIPES = ("configs/data/sdp.yaml", "configs/data/random.yaml", "configs/data/excursions.yaml",
@@ -70,7 +71,7 @@ class Clock:
 def instrument(clock: Clock) -> None:
     """Time the phases by wrapping the functions that do them (before any loop is built)."""
     from sdp_drake import demos
-    from sdp_drake.systems import frame_hold, rollout
+    from sdp_drake.systems import collect, expert_episode, frame_hold, rollout
 
     def timed(owner, name: str, phase: str) -> None:
         inner = getattr(owner, name)
@@ -84,7 +85,7 @@ def instrument(clock: Clock) -> None:
 
         setattr(owner, name, wrapper)
 
-    timed(rollout, "build_closed_loop", "build")
+    timed(expert_episode, "build_closed_loop", "build")  # where collection's loops are built
     timed(frame_hold.FrameHold, "_output", "render")  # a hold renders a tick when it is first read
     record = rollout.StepRecorder._record
 
@@ -107,7 +108,7 @@ def instrument(clock: Clock) -> None:
             clock.totals[clock.setting]["write"] += time.perf_counter() - start
 
     demos.DemoWriter.add = write
-    expert = rollout.run_expert_episode
+    expert = collect.run_expert_episode
 
     def attempt(*args, **kwargs):
         clock.begin()
@@ -118,7 +119,7 @@ def instrument(clock: Clock) -> None:
         finally:
             clock.end(episode is not None)
 
-    rollout.run_expert_episode = attempt
+    collect.run_expert_episode = attempt  # the name collect_demos calls
 
 
 def main() -> None:
@@ -148,8 +149,8 @@ def main() -> None:
                     out = Path(tmp) / setting / recipe.name / job.group / f"{job.task}.hdf5"
                     out.parent.mkdir(parents=True, exist_ok=True)
                     start = time.perf_counter()
-                    summary = collect_demos(job.task, args.attempts, out, workers=1, progress=False, images=images,
-                                            **job.collect_kwargs())
+                    summary = collect_demos(replace(job, episodes=args.attempts), out, workers=1, progress=False,
+                                            images=images)
                     wall = time.perf_counter() - start
                     ticks = _ticks(out)
                     outcomes[setting].append(ticks)

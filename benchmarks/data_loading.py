@@ -99,9 +99,8 @@ def main() -> None:
     p.add_argument("--recipe-ticks", type=int, default=FULL_RECIPE_TICKS, help="ticks to scale the memory to")
     p.add_argument("--train-steps", type=int, default=0, help="training steps timed on each, alternating (0: none)")
     args = p.parse_args()
-    from sdp_drake.policy.image_cache import cache_dir
-
     from sdp_drake.demos import parts_dir
+    from sdp_drake.policy.image_cache import cache_dir
 
     # finished files only: not the shards of a file being written, nor a file still growing
     files = sorted({f for pattern in args.data for f in glob.glob(pattern, recursive=True)

@@ -46,7 +46,7 @@ def _scenario(setting: str, cameras: bool = True):
 
 def _run(loop, instances: list[tuple[str, int]], seed: int) -> tuple[float, list[bool], int, float]:
     """Wall seconds, successes, policy ticks and inference seconds of the episodes."""
-    from sdp_drake.systems.evaluate import episode_instance
+    from sdp_drake.systems.policy_loop import episode_instance
     from sdp_drake.systems.rollout import run_episode
 
     wall, successes, ticks, inference = 0.0, [], 0, 0.0

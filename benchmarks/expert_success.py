@@ -36,7 +36,7 @@ def _attempt(job: tuple[str, int, int]) -> tuple[str, int, bool, float, list[tup
 
 
 def main() -> None:
-    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.scene import episode_seed
     from sdp_drake.systems.tasks import task_names
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -28,8 +28,8 @@ def main() -> None:
     parser.add_argument("--checkpoint", default="sdp_default")
     args = parser.parse_args()
 
-    from sdp_drake.systems.evaluate import PolicySpec, closed_loop, episode_instance
     from sdp_drake.systems.frame_hold import set_eager
+    from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
     from sdp_drake.systems.rollout import run_episode
 
     loop = closed_loop(PolicySpec(checkpoint=args.checkpoint, threads=1))

@@ -37,8 +37,10 @@ def main() -> None:
     if not 0 < args.warmup < args.rounds:
         parser.error("need 0 < --warmup < --rounds")
 
+    from sdp_drake.data_recipe import CollectJob
     from sdp_drake.systems.collect import collect_demos
-    from sdp_drake.systems.evaluate import PolicySpec, run_eval_episode
+    from sdp_drake.systems.evaluate import run_eval_episode
+    from sdp_drake.systems.policy_loop import PolicySpec
 
     spec = PolicySpec(checkpoint=args.checkpoint, threads=1)
     readings = []
@@ -49,7 +51,7 @@ def main() -> None:
                     run_eval_episode(spec, task, args.seed, r)
                 else:  # a file per attempt, as a recipe job writes its file
                     out = Path(tmp) / f"{task}_{r}.hdf5"
-                    collect_demos(task, 1, out, seed=args.seed + r, progress=False, images=args.mode == "collect-rgb")
+                    collect_demos(CollectJob("", task, 1, seed=args.seed + r), out, progress=False, images=args.mode == "collect-rgb")
                     out.unlink(missing_ok=True)
             gc.collect()
             readings.append(round(rss_mb(), 1))

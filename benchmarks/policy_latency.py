@@ -25,9 +25,8 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from sdp_drake.policy.config import make_config
+from sdp_drake.policy.config import make_config, parse_overrides
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.train import parse_overrides
 
 INSTRUCTION = "put the red cube in the bowl and close the drawer"
 

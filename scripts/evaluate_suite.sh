@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every evaluation the robust-policy targets name, for one checkpoint, into one folder:
 #
-#   bash scripts/evaluate_suite.sh CHECKPOINT OUT      # e.g. runs/sdp/policy.safetensors results/suite/sdp
+#   bash scripts/evaluate_suite.sh CHECKPOINT OUT      # e.g. runs/sdp/policy.safetensors results/current/<name>
 #
 #   OUT/protocol            every task, 7 episodes per task and seed, seeds 100-102 (189 episodes;
 #                           PROTOCOL=DIR: an evaluation of those already made)

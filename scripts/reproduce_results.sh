@@ -12,14 +12,14 @@
 # interrupted ones go on with the episodes they finished (sdp-drake eval --resume).
 # Each config is trained and then evaluated before the next starts; the first also on every
 # scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 3 h 15 min of training
-# per config at 33 samples/s (results/training_speed; 1 h 20 min at the 80 some machines give)
+# per config at 33 samples/s (results/evidence/training-speed; 1 h 20 min at the 80 some machines give)
 # and 25 min of evaluation per config; the collection times are in docs/data.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CONFIGS=${CONFIGS:-"sdp lcdp dp"}
 SEEDS=${SEEDS:-"100 101 102"}
 EPISODES=${EPISODES:-7}  # per task and seed
-OUT=${OUT:-results/recipe_protocol}
+OUT=${OUT:-results/current}  # OUT/NAME/protocol for configs/train/NAME.yaml, the suite's scenes beside it
 EVAL_ARGS=${EVAL_ARGS:-}  # more sdp-drake eval options, e.g. --skill-analysis (the router against the expert)
 SUITE=${SUITE:-1}  # 1: scripts/evaluate_suite.sh for the first config, before the next is trained
 
@@ -38,12 +38,16 @@ cols=()
 for c in $CONFIGS; do
   if [ -f "runs/$c/train_state.pt" ]; then resume=--resume; else resume=; fi
   sdp-drake train --config "configs/train/$c.yaml" --out "runs/$c" --no-progress $resume
-  name=${c##*/}  # results/.../NAME: compare names each column after its folder
-  [ -f "$OUT/$name/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
-    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --resume $EVAL_ARGS --out "$OUT/$name"
-  cols+=("$OUT/$name")
+  name=${c##*/}
+  [ -f "$OUT/$name/protocol/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
+    --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --resume $EVAL_ARGS --out "$OUT/$name/protocol"
+  cols+=("$name")
   if [ "$SUITE" = 1 ] && [ "$c" = "${CONFIGS%% *}" ]; then  # every scene of the targets, for the first config
-    PROTOCOL="$OUT/$name" bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "results/suite/$name"
+    bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "$OUT/$name"  # its protocol is there already
   fi
 done
-sdp-drake compare "${cols[@]}" --out "$OUT/comparison.md"
+# compare names each column after its folder, and every run's is "protocol": link each under its config's name
+named=$(mktemp -d)
+trap 'rm -rf "$named"' EXIT
+for name in "${cols[@]}"; do ln -s "$(cd "$OUT/$name/protocol" && pwd)" "$named/$name"; done
+sdp-drake compare "${cols[@]/#/$named/}" --out "$OUT/comparison.md"

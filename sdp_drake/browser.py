@@ -29,6 +29,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+
 def meshcat_payload(html: str | Path) -> bytes:
     """The commands a Meshcat static HTML file (``Meshcat.StaticHtml()``) replays, joined: it
     embeds the scene and its animation as base64 msgpack blobs, which name the objects and the

@@ -14,30 +14,21 @@ import sys
 
 from sdp_drake.errors import CliError
 
-# subcommand -> module that defines register(subparsers) and sets args.run
-_SUBCOMMANDS: dict[str, str] = {
-    "tasks": "sdp_drake.systems.tasks_cli",
-    "collect": "sdp_drake.systems.collect",
-    "render": "sdp_drake.systems.render",
-    "train": "sdp_drake.policy.train",
-    "plot-log": "sdp_drake.policy.plot_log",
-    "eval": "sdp_drake.systems.evaluate",
-    "sim": "sdp_drake.systems.sim_cli",
-    "compare": "sdp_drake.comparison",
-    "targets": "sdp_drake.targets",
-    "skill-report": "sdp_drake.systems.skill_report",
-    "diagnose": "sdp_drake.systems.diagnose",
-    "export": "sdp_drake.lerobot_export",
+# subcommand -> (module that defines register(subparsers) and sets args.run, its line in `--help`)
+_SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "tasks": ("sdp_drake.systems.tasks_cli", "list the tasks and their instructions"),
+    "collect": ("sdp_drake.systems.collect_cli", "collect expert demonstrations into an HDF5 file (LIBERO layout)"),
+    "render": ("sdp_drake.systems.render", "render the camera frames of state files (collect --images none) into LIBERO files"),
+    "train": ("sdp_drake.policy.train", "train a policy on HDF5 demonstrations"),
+    "plot-log": ("sdp_drake.policy.plot_log", "draw a training run's log.json as a PNG"),
+    "eval": ("sdp_drake.systems.evaluate", "evaluate a policy checkpoint (or the expert) in closed loop"),
+    "sim": ("sdp_drake.systems.sim_cli", "simulate one instruction with a policy in the station"),
+    "compare": ("sdp_drake.comparison", "one table of several `sdp-drake eval` results"),
+    "targets": ("sdp_drake.targets", "the robust policy's targets, met or missed, from an evaluation suite"),
+    "skill-report": ("sdp_drake.systems.skill_report", "skill timeline, router scores, a forced skill, prompt similarity"),
+    "diagnose": ("sdp_drake.systems.diagnose", "probes of a policy's behaviour: trace an episode, probe its skills"),
+    "export": ("sdp_drake.lerobot_export", "write demonstration files in another tool's format (LeRobot)"),
 }
-
-
-def add_sampler_arguments(p: argparse.ArgumentParser) -> None:
-    """--denoise-steps and --sigma-range, the diffusion sampler's settings (eval and sim)."""
-    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
-                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
-    p.add_argument("--sigma-range", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
-                   help="the sampler's noise levels, log-spaced from MAX down to MIN (default: the "
-                        "checkpoint's: 0.05 2.5, or 0.001 80 for checkpoints trained before that default)")
 
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
@@ -45,11 +36,11 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     # Only import the module of the chosen subcommand (fast --help, no Drake for `train`).
     chosen = next((a for a in argv if a in _SUBCOMMANDS), None)
-    for name, module in _SUBCOMMANDS.items():
-        if chosen is None or name == chosen:
+    for name, (module, summary) in _SUBCOMMANDS.items():
+        if name == chosen:
             importlib.import_module(module).register(sub)
         else:
-            sub.add_parser(name)
+            sub.add_parser(name, help=summary)
     return parser
 
 

@@ -218,7 +218,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("compare", help="one table of several `sdp-drake eval` results",
+    p = subparsers.add_parser("compare",
                               description="One Markdown table of several `sdp-drake eval` output folders "
                                           "(column names: the folder names). DIR+DIR+... is one evaluation run in parts "
                                           "over disjoint tasks, named after its first folder.")

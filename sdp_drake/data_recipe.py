@@ -17,7 +17,7 @@ configs/data/NAME.yaml --out data/NAME`` runs them into ``data/NAME/GROUP/TASK.h
 Every option of ``sdp-drake collect`` is a job key (``action_noise``, ``grasp_offset``,
 ``max_seconds``, ``from_skill``, ``skill_onset``, ``block_region``, ``scenario``, ``excursions``,
 ``after_tasks``), and so is
-``randomize``: the per-episode scene randomisation of systems/randomize.py (``colours``,
+``randomize``: the per-episode scene randomisation of systems/scene.py (``colours``,
 ``distractors``, ``camera_jitter_m``, ``camera_jitter_deg``, ``lighting``, ``phrasings``). Re-running a
 recipe skips each file collected to the end with the same options, goes on with one that was
 interrupted (its ``FILE.parts`` beside it, marked after every attempt) from its first attempt not
@@ -28,23 +28,19 @@ the scenario's fingerprint is one of the options a file records).
 
 from __future__ import annotations
 
-import shutil
-import time
 import typing
 from dataclasses import asdict, dataclass, field, fields, make_dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from sdp_drake.demos import collection_options, data_attrs, parts_dir, read_progress
+from sdp_drake.chain_tasks import CHAIN_TASKS
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping, unknown_key_message
 
 
 @dataclass(frozen=True)
 class SceneRandomization:
-    """What collection draws per episode (systems/randomize.py; all off by default: the
+    """What collection draws per episode (systems/scene.py; all off by default: the
     evaluation's scene)."""
 
     colours: bool = False
@@ -55,7 +51,7 @@ class SceneRandomization:
     phrasings: bool = False
 
     def __post_init__(self) -> None:
-        if not 0 <= self.distractors <= 4:  # systems/randomize.py has 4 distractor shapes
+        if not 0 <= self.distractors <= 4:  # systems/scene.py has 4 distractor shapes
             raise ValueError(f"distractors must be in [0, 4], got {self.distractors}")
         if self.camera_jitter_m < 0 or self.camera_jitter_deg < 0:
             raise ValueError("camera_jitter_m and camera_jitter_deg must be >= 0")
@@ -67,36 +63,75 @@ class SceneRandomization:
 
 @dataclass(frozen=True)
 class CollectJob:
-    """One collection: ``episodes`` attempts of ``task`` into ``GROUP/TASK.hdf5``."""
+    """One collection: ``episodes`` attempts of ``task`` into ``GROUP/TASK.hdf5``, from a recipe
+    entry or ``sdp-drake collect``'s flags, and passed whole to the workers. Checked when made:
+    ValueError, one line naming the field."""
 
-    group: str
-    task: str
-    episodes: int
-    seed: int = 0
-    action_noise: float = 0.0
-    grasp_offset: float = 0.0
-    max_seconds: float | None = None
-    from_skill: str | None = None
-    skill_onset: int = 1
-    block_region: tuple[float, float, float, float] | None = None
-    scenario: str | None = None
-    randomize: SceneRandomization = SceneRandomization()
-    excursions: int = 0
-    after_tasks: int = 0
+    group: str                      # the recipe group, the file's folder ("" on the command line)
+    task: str                       # the task (`sdp-drake tasks`)
+    episodes: int                   # attempts; the failed ones are dropped
+    seed: int = 0                   # run seed: attempt i has the instance seed episode_seed(seed, i)
+    action_noise: float = 0.0       # m: random walk of the executed free-space chunks (labels stay on the plan)
+    grasp_offset: float = 0.0       # m: descents, grasps and releases executed up to this far off the plan
+    max_seconds: float | None = None  # record only this long: each episode's start, or from from_skill
+    from_skill: str | None = None   # record max_seconds from the skill_onset-th start of this skill (mid-task)
+    skill_onset: int = 1            # which start of from_skill
+    block_region: tuple[float, float, float, float] | None = None  # blocks drawn here, not in the task file's region
+    scenario: str | None = None     # scenario YAML (None: the default scene)
+    randomize: SceneRandomization = SceneRandomization()  # per-episode colours, distractors, camera, light, wording
+    excursions: int = 0             # single skills executed from states along the plan and undone, per episode
+    after_tasks: int = 0            # start where this many chained tasks left the scene (a chainable task, alone)
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        for name in ("action_noise", "grasp_offset"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.max_seconds is not None and not self.max_seconds > 0.0:
+            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
+        if self.from_skill is not None:
+            if self.from_skill not in SKILL_INDEX:
+                raise ValueError(f"from_skill: unknown skill {self.from_skill!r}; one of {', '.join(SKILL_INDEX)}")
+            if self.max_seconds is None:
+                raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
+        if self.skill_onset < 1:
+            raise ValueError(f"skill_onset must be >= 1, got {self.skill_onset}")
+        if isinstance(self.excursions, bool) or not isinstance(self.excursions, int) or self.excursions < 0:
+            raise ValueError(f"excursions must be an integer >= 0, got {self.excursions!r}")
+        if self.excursions and self.from_skill is not None:  # a mid-task scene's rows start at a skill's onset
+            raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
+        region = self.block_region
+        if region is not None:
+            region = tuple(float(v) for v in region)
+            if len(region) != 4 or not (region[0] < region[1] and region[2] < region[3]):
+                raise ValueError(f"block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
+            object.__setattr__(self, "block_region", region)
+        if isinstance(self.randomize, dict):
+            object.__setattr__(self, "randomize", SceneRandomization(**self.randomize))
+        self._check_after_tasks()
+
+    def _check_after_tasks(self) -> None:
+        """``after_tasks`` (N >= 0): when > 0 the task is chainable and no other scene option is set."""
+        if isinstance(self.after_tasks, bool) or not isinstance(self.after_tasks, int) or self.after_tasks < 0:
+            raise ValueError(f"after_tasks must be an integer >= 0, got {self.after_tasks!r}")
+        if not self.after_tasks:
+            return
+        if self.task not in CHAIN_TASKS:
+            raise ValueError(f"after_tasks: {self.task!r} cannot follow a chain; chainable: {', '.join(CHAIN_TASKS)}")
+        others = {"scenario": self.scenario, "action_noise": self.action_noise, "grasp_offset": self.grasp_offset,
+                  "max_seconds": self.max_seconds, "from_skill": self.from_skill, "block_region": self.block_region,
+                  "randomize": self.randomize.active, "excursions": self.excursions}
+        given = sorted(k for k, v in others.items() if v not in (None, 0, 0.0, False))
+        if given:
+            raise ValueError(f"after_tasks cannot be combined with {', '.join(given)}")
 
     @property
     def path(self) -> Path:
         """The file this job writes, relative to the recipe's output folder."""
         return Path(self.group) / f"{self.task}.hdf5"
-
-    def collect_kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`sdp_drake.systems.collect.collect_demos` besides task/episodes/out."""
-        kwargs = asdict(self)
-        for key in ("group", "task", "episodes"):
-            kwargs.pop(key)
-        kwargs["block_region"] = None if self.block_region is None else list(self.block_region)
-        kwargs["randomize"] = asdict(self.randomize) if self.randomize.active else None
-        return kwargs
 
     def recorded_options(self) -> dict[str, Any]:
         """What a file collected by this job records of its options (``collection_options``)."""
@@ -108,6 +143,12 @@ class CollectJob:
                 "episodes": self.episodes,
                 "randomize": asdict(self.randomize) if self.randomize.active else None,
                 "excursions": self.excursions, "after_tasks": self.after_tasks}
+
+    def as_dict(self) -> dict[str, Any]:
+        """The job as a recipe entry of one task (what a recipe's output folder records)."""
+        d = asdict(self)
+        d["block_region"] = None if self.block_region is None else list(self.block_region)
+        return d
 
 
 # A recipe entry as written: one group, several tasks (a list, or {task: episodes}), and the
@@ -180,139 +221,8 @@ def _expand(spec: Any, where: str, known_tasks: list[str] | None) -> list[Collec
             raise ConfigError(f"{where}: unknown task {task!r}; one of {', '.join(known_tasks)}")
         if episodes < 1:
             raise ConfigError(f"{where}: {task}: episodes must be >= 1, got {episodes}")
-    if spec.seed < 0:
-        raise ConfigError(f"{where}: seed must be >= 0, got {spec.seed}")
-    if spec.action_noise < 0 or spec.grasp_offset < 0:
-        raise ConfigError(f"{where}: action_noise and grasp_offset must be >= 0")
-    if spec.max_seconds is not None and not spec.max_seconds > 0:
-        raise ConfigError(f"{where}: max_seconds must be > 0, got {spec.max_seconds}")
-    if spec.from_skill is not None:
-        if spec.from_skill not in SKILL_INDEX:
-            raise ConfigError(f"{where}: from_skill: unknown skill {spec.from_skill!r}; one of {', '.join(SKILL_INDEX)}")
-        if spec.max_seconds is None:
-            raise ConfigError(f"{where}: from_skill needs max_seconds: how long to record from the skill's onset")
-    if spec.skill_onset < 1:
-        raise ConfigError(f"{where}: skill_onset must be >= 1, got {spec.skill_onset}")
-    if spec.excursions < 0 or (spec.excursions and spec.from_skill is not None):
-        raise ConfigError(f"{where}: excursions must be >= 0, and cannot be combined with from_skill")
-    region = spec.block_region
-    if region is not None and not (region[0] < region[1] and region[2] < region[3]):
-        raise ConfigError(f"{where}: block_region must be [x_min, x_max, y_min, y_max] with min < max, got {list(region)}")
-    if spec.after_tasks:
-        from sdp_drake.systems.collect import check_after_tasks
-
-        for task in counts:
-            try:
-                check_after_tasks(spec.after_tasks, task, action_noise=spec.action_noise, grasp_offset=spec.grasp_offset,
-                                  max_seconds=spec.max_seconds, from_skill=spec.from_skill, block_region=region,
-                                  scenario=spec.scenario, randomize=spec.randomize.active, excursions=spec.excursions)
-            except ValueError as exc:
-                raise ConfigError(f"{where}: {exc}") from None
-    shared = {k: v for k, v in asdict(spec).items() if k not in ("tasks", "episodes")}
-    shared["block_region"] = region
-    shared["randomize"] = spec.randomize
-    return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
-
-
-def _first_other_option(job: CollectJob, target: Path, images: bool = True) -> tuple[str, Any, Any] | None:
-    """The first collection option ``target`` records otherwise than ``job`` asks (with camera
-    images, or as a state file): its name, the recorded value and the job's."""
-    recorded = collection_options(data_attrs(target).get("env_args", {}))
-    wanted = {**job.recorded_options(), "images": "rgb" if images else "none"}
-    if "station" in recorded:  # files collected before it was recorded are taken as they are
-        from sdp_drake.systems.collect import station_fingerprint
-
-        wanted["station"] = station_fingerprint(job.scenario)
-    absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0,  # files from before these were recorded
-              "images": "rgb"}
-    differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
-    return (differ[0], recorded.get(differ[0]), wanted[differ[0]]) if differ else None
-
-
-def job_state(job: CollectJob, out: Path, images: bool = True) -> str:
-    """"done", "todo", "resume" (a FILE.parts beside it, marked by the same job) or "interrupted"
-    (one left by other options or by a writer without marks: collected again); ConfigError for a
-    finished file collected with other options than the job's."""
-    target = out / job.path
-    if parts_dir(target).exists():
-        resumable = (read_progress(target) is not None and target.exists()
-                     and _first_other_option(job, target, images) is None)
-        return "resume" if resumable else "interrupted"
-    if not target.exists():
-        return "todo"
-    if other := _first_other_option(job, target, images):
-        k, value, wanted = other
-        if k == "station":
-            raise ConfigError(f"{target} exists but was collected on another station (scenario fingerprint {value}, "
-                              f"now {wanted}: a camera, an object or a step changed); "
-                              "move it away or use another --out")
-        raise ConfigError(f"{target} exists but was collected with {k}={value!r}, the recipe asks for "
-                          f"{wanted!r}; move it away or use another --out")
-    return "done"
-
-
-def recipe_status(recipe: DataRecipe, out: str | Path, images: bool = True) -> list[dict[str, Any]]:
-    """Per job, without collecting: its file, :func:`job_state` and the attempts made of its
-    ``episodes`` (a file to be redone, "interrupted", counts none)."""
-    out = Path(out)
-    rows = []
-    for job in recipe.jobs:
-        state = job_state(job, out, images)
-        made = {"done": job.episodes, "resume": (read_progress(out / job.path) or {}).get("next_index", 0)}
-        rows.append({"file": job.path.as_posix(), "state": state, "attempts_made": made.get(state, 0),
-                     "attempts": job.episodes})
-    return rows
-
-
-def format_status(recipe: DataRecipe, out: str | Path, rows: list[dict[str, Any]]) -> str:
-    """:func:`recipe_status` as a summary line and one line per file."""
-    count = {k: sum(r["state"] == k for r in rows) for k in ("done", "resume", "interrupted", "todo")}
-    made, total = sum(r["attempts_made"] for r in rows), sum(r["attempts"] for r in rows)
-    width = max(len(r["file"]) for r in rows)
-    lines = [f"{recipe.path} into {out}: {count['done']} of {len(rows)} files done, {count['resume']} to go on "
-             f"with, {count['interrupted'] + count['todo']} to collect; {made:,} of {total:,} attempts made "
-             f"({100 * made / max(total, 1):.0f}%)"]
-    lines += [f"  {r['state']:<11} {r['file']:<{width}}  {r['attempts_made']}/{r['attempts']}" for r in rows]
-    return "\n".join(lines)
-
-
-def run_recipe(recipe: DataRecipe, out: str | Path, workers: int = 1, progress: bool = True,
-               run_episode: Any = None, ray_address: str | None = None, images: bool = True) -> list[dict[str, Any]]:
-    """Collect every job of ``recipe`` not yet done into ``out`` (with ``run_episode``, default
-    the scripted expert, ``ray_address`` and ``images``: see ``collect_demos``); returns one
-    summary per job."""
-    from sdp_drake.parallel import check_workers, ray_session
-    from sdp_drake.systems.collect import collect_demos
-
-    check_workers(workers, ray_address)
-    out = Path(out)
-    states = [job_state(job, out, images) for job in recipe.jobs]  # every mismatch refused before any work
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "recipe.yaml").write_text(yaml.safe_dump(
-        {"recipe": recipe.path.as_posix(), "description": recipe.description,
-         "jobs": [_job_dict(j) for j in recipe.jobs]}, sort_keys=False))
-    summaries = []
-    with ray_session(ray_address, workers):  # one Ray instance (or connection) for every file
-        for job, state in zip(recipe.jobs, states):
-            target = out / job.path
-            if state == "done":
-                summaries.append({"file": str(job.path), "skipped": True})
-                continue
-            if state == "interrupted":
-                target.unlink(missing_ok=True)
-                shutil.rmtree(parts_dir(target))
-            target.parent.mkdir(parents=True, exist_ok=True)
-            start = time.perf_counter()
-            summary = collect_demos(job.task, job.episodes, target, workers=workers, progress=progress,
-                                    run_episode=run_episode, ray_address=ray_address, resume=state == "resume",
-                                    images=images, **job.collect_kwargs())
-            print(f"{job.path}: {summary.line()}", flush=True)
-            summaries.append({"file": str(job.path), "skipped": False, "successes": summary.successes,
-                              "attempts": summary.attempts, "wall_time_s": time.perf_counter() - start})
-    return summaries
-
-
-def _job_dict(job: CollectJob) -> dict[str, Any]:
-    d = asdict(job)
-    d["block_region"] = None if job.block_region is None else list(job.block_region)
-    return d
+    shared = {k: getattr(spec, k) for k in (f.name for f in fields(spec)) if k not in ("tasks", "episodes")}
+    try:
+        return [CollectJob(task=task, episodes=episodes, **shared) for task, episodes in counts.items()]
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None

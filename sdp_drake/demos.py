@@ -60,15 +60,17 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from collections.abc import Iterator, Sequence
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
-from collections.abc import Iterator, Sequence
 from typing import Any
 
 import h5py
 import numpy as np
 
+from sdp_drake.demo_layout import demo_index, demo_keys, py_value
 from sdp_drake.skills import NUM_SKILLS
+from sdp_drake.state_files import demo_from_group, is_state_group, write_packed
 
 # camera -> its key under obs/ (LIBERO's); the only place the file's names for the cameras appear
 CAMERA_FILE_KEYS: dict[str, str] = {"static": "agentview_rgb", "wrist": "eye_in_hand_rgb"}
@@ -397,7 +399,7 @@ class DemoWriter:
             with h5py.File(self._shard(i), "r") as f:
                 self._num_samples.append(int(f[f"data/demo_{i}"].attrs["num_samples"]))
         for stray in self._parts.glob("demo_*"):  # added after the mark, or half-written: collected again
-            if stray.name.endswith(".tmp") or _demo_index(stray.name.split(".")[0]) >= kept:
+            if stray.name.endswith(".tmp") or demo_index(stray.name.split(".")[0]) >= kept:
                 stray.unlink()
         if self.path.exists():  # the instruction the first episode gave the index
             self.problem_info = data_attrs(self.path).get("problem_info", self.problem_info)
@@ -452,8 +454,6 @@ def _write_task_masks(f: h5py.File) -> None:
 def _pack_states(path: Path, tmp: Path) -> bool:
     """Write the linked index ``path``'s episodes packed as a state file into ``tmp``, if they
     were recorded without images (:mod:`sdp_drake.state_files`); False when they were not."""
-    from sdp_drake.state_files import demo_from_group, is_state_group, write_packed
-
     with h5py.File(path, "r") as src:
         demos = []
         for i, key in enumerate(demo_keys(src)):
@@ -508,18 +508,6 @@ def _copy_linked(path: Path, tmp: Path) -> None:
 
 
 # -- reading ---------------------------------------------------------------------------------
-
-
-def _demo_index(key: str) -> int:
-    try:
-        return int(key.split("_", 1)[1])
-    except (IndexError, ValueError):
-        return -1
-
-
-def demo_keys(f: h5py.File) -> list[str]:
-    """``demo_*`` keys of ``f["data"]`` in numeric order (demo_2 before demo_10)."""
-    return sorted((k for k in f["data"] if k.startswith("demo_")), key=_demo_index)
 
 
 def check_readable(path: str | os.PathLike[str]) -> None:
@@ -580,15 +568,6 @@ def collection_options(env_args: dict[str, Any]) -> dict[str, Any]:
     if "collection" in env_args:
         return dict(env_args["collection"])
     return dict(env_args.get("env_kwargs", {})) if env_args.get("type") == "sdp_drake" else {}
-
-
-def py_value(value: Any) -> Any:
-    """An HDF5 attribute as plain Python: bytes decoded, numpy scalars unwrapped."""
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 @dataclass

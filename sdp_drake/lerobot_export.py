@@ -27,6 +27,8 @@ import yaml
 from tqdm import tqdm
 
 from sdp_drake.demos import collection_options, data_attrs, demo_keys, num_demos, read_episode
+from sdp_drake.errors import CliError
+from sdp_drake.models import MODELS_DIR
 from sdp_drake.skills import SKILLS
 
 INTEROP_VENV: Path = Path(__file__).resolve().parents[1] / ".venv-interop"
@@ -63,8 +65,6 @@ def input_files(paths: list[Path]) -> list[Path]:
 
 def _policy_period(path: Path) -> float:
     """Seconds between recorded frames: the policy period of the scenario the file was collected in."""
-    from sdp_drake.models import MODELS_DIR
-
     scenario = collection_options(data_attrs(path).get("env_args", {})).get("scenario")
     scenario_file = Path(scenario) if scenario else MODELS_DIR / "scenarios" / "default.yaml"
     try:
@@ -131,7 +131,7 @@ def import_torchvision() -> Any:
     except RuntimeError as exc:
         if "torchvision::nms" not in str(exc):
             raise
-        import torch
+        import torch  # lazy: optional dependency (LeRobot's torchvision, in .venv-interop)
 
         for name in [m for m in sys.modules if m == "torchvision" or m.startswith("torchvision.")]:
             del sys.modules[name]
@@ -214,8 +214,6 @@ def export_lerobot(files: list[Path], out: Path, fps: int, repo_id: str, progres
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-
     if args.out.exists():
         raise FileExistsError(f"{args.out} already exists; refusing to overwrite it")
     if not args.out.parent.is_dir():
@@ -242,7 +240,7 @@ def _argv(args: argparse.Namespace, fps: int) -> list[str]:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("export", help="write demonstration files in another tool's format (LeRobot)",
+    p = subparsers.add_parser("export",
                               description="Write HDF5 demonstrations as a LeRobotDataset (v3: parquet, "
                                           "videos, meta/), one episode per demo.")
     p.add_argument("--format", choices=["lerobot"], required=True, help="the format to write")

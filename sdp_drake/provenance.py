@@ -10,6 +10,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sdp_drake.policy.checkpoint import read_metadata
+
 PACKAGES: tuple[str, ...] = ("sdp-drake", "drake", "torch")
 
 
@@ -51,7 +53,6 @@ def provenance(checkpoint: str | Path | None) -> dict[str, Any]:
     """The ``provenance`` entry of a results file. ``checkpoint`` is a policy file (its sha256
     and the step of its metadata are recorded) or something else that names the policy
     ("expert", a callable's MODULE:FUNCTION; sha256 and step are then None)."""
-    from sdp_drake.policy.checkpoint import read_metadata
 
     entry: dict[str, Any] = {"checkpoint_sha256": None, "checkpoint_step": None,
                              "command": [Path(sys.argv[0]).name, *sys.argv[1:]],  # the program, not where it lives

@@ -36,7 +36,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from sdp_drake.demos import demo_keys, py_value
+from sdp_drake.demo_layout import demo_keys, py_value
 
 STATE_LAYOUT = "sdp_drake-states-1"
 # per-tick arrays of an episode: its group's dataset name -> the packed file's

@@ -1,7 +1,7 @@
 """The robust policy's targets, read off one evaluation suite (scripts/evaluate_suite.sh's folder):
 each target, what was measured with its 95% interval, and whether it is met and by how much.
 
-`sdp-drake targets results/suite/sdp [--scene protocol=DIR ...] [--lcdp DIR] [--dp DIR] [--out FILE]`
+`sdp-drake targets results/current/<checkpoint> [--scene protocol=DIR ...] [--lcdp DIR] [--dp DIR] [--out FILE]`
 
 Rates pool episodes (Wilson intervals); the scenes that must hold "90% of the in-distribution
 rate" are paired with the protocol on the same episodes, their ratio is the scene's successes
@@ -224,7 +224,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("targets", help="the robust policy's targets, met or missed, from an evaluation suite",
+    p = subparsers.add_parser("targets",
                               description="One Markdown table of the targets read off the folder "
                                           "scripts/evaluate_suite.sh wrote: each measured with its 95%% interval, "
                                           "met or missed, and by how much.")

@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-CHAIN_LENGTH = 5
-# Tasks that can follow each other in one scene (pick_block leaves the block in the hand and
-# block_in_drawer / two_blocks_in_bin are chains of their own).
-CHAIN_TASKS: tuple[str, ...] = ("open_drawer", "close_drawer", "push_block", "rotate_block", "block_in_bin",
-                                "stack_blocks")
+from sdp_drake.chain_tasks import CHAIN_LENGTH, CHAIN_TASKS
+from sdp_drake.systems.expert import ScriptedExpert
+from sdp_drake.systems.rollout import SETTLE_TIME, EpisodeResult, prepare_policy
+from sdp_drake.systems.scene import make_instance, scene_of
+from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, colour_of, load_task, set_initial_state
 
 
 @dataclass(frozen=True)
@@ -31,8 +31,6 @@ def sample_chain(rng: np.random.Generator, blocks: Sequence[str], allowed: Seque
     """``length`` tasks that one scene can do one after the other: the drawer toggles, a block
     put in the bin or stacked (top and base) is used no more; no task twice in a row unless it
     is the only one possible."""
-    from sdp_drake.systems.tasks import load_task
-
     free = list(blocks)
     steps: list[ChainStep] = []
     for _ in range(length):
@@ -65,8 +63,6 @@ def chain_seed(seed: int, index: int) -> int:
 def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.random.Generator, seed: int):
     """The instance of a chain step with the world as it is now: predicates that compare to an
     initial pose (push, rotate) compare to the pose at the start of this subtask."""
-    from sdp_drake.systems.tasks import TaskInstance, colour_of, load_task
-
     spec = load_task(step.task)
     poses = {b: world.body_pose(b) for b in blocks}
     choices = {k: str(v[rng.integers(len(v))]) for k, v in sorted(spec.choices.items())}
@@ -88,9 +84,6 @@ def _subtask_instance(step: ChainStep, world, blocks: Sequence[str], rng: np.ran
 def _reset_chain_scene(loop, seed: int):
     """Reset the world once for a chain: the layout of ``seed``, the drawer closed. Returns the
     world view and the scene."""
-    from sdp_drake.systems.evaluate import make_instance, prepare_policy, scene_of
-    from sdp_drake.systems.tasks import WorldView, load_task, set_initial_state
-
     station, sim = loop.station, loop.simulator
     scene = scene_of(station.scenario)
     layout = make_instance(load_task("open_drawer"), seed, scene)  # no roles: a plain layout, drawer closed
@@ -106,10 +99,6 @@ def _reset_chain_scene(loop, seed: int):
 def _run_subtask(loop, world, inst, first: bool, t: float, time_limit: float | None) -> tuple[bool, float]:
     """Give the policy subtask ``inst`` and run until its predicate has held for
     :data:`~sdp_drake.systems.rollout.SETTLE_TIME` or its time limit; returns (success, time)."""
-    from sdp_drake.systems.expert import ScriptedExpert
-    from sdp_drake.systems.rollout import SETTLE_TIME
-    from sdp_drake.systems.tasks import check_success
-
     sim = loop.simulator
     loop.instruction.text = inst.instruction
     if isinstance(loop.policy, ScriptedExpert):
@@ -181,9 +170,6 @@ def run_after_chain(loop, task: str, seed: int, prefix: int, time_limit: float |
     :class:`~sdp_drake.systems.rollout.EpisodeResult` of that episode alone, or None when a
     task of the chain fails. The chain is drawn from ``seed``; the cameras render nothing
     before the recorded episode, which reads them first (systems/frame_hold.py)."""
-    from sdp_drake.systems.expert import ScriptedExpert
-    from sdp_drake.systems.rollout import EpisodeResult
-
     if not isinstance(loop.policy, ScriptedExpert):  # its prefix is run without images
         raise ValueError("run_after_chain runs the scripted expert's loop only")
     if prefix < 1:

@@ -31,13 +31,21 @@ import json
 from typing import Any
 
 import numpy as np
+import torch
+from pydrake.math import RollPitchYaw
+
+from sdp_drake.policy.skill_probe import probe_checkpoints
+from sdp_drake.skills import SKILLS
+from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
+from sdp_drake.systems.rollout import prepare_policy, run_episode
+from sdp_drake.systems.scene import GENERALIZATIONS, main_job_instance
+from sdp_drake.systems.tasks import WorldView
 
 DEFAULT_DATA = "data/*.hdf5"
 
 
 def yaw_deg(pose) -> float:
     """Rotation about the world z axis of a pose, in degrees."""
-    from pydrake.math import RollPitchYaw
 
     return round(float(np.degrees(RollPitchYaw(pose.rotation()).yaw_angle())), 1)
 
@@ -47,12 +55,6 @@ def trace(checkpoint: str, task: str | None, seed: int, index: int = 0, threads:
     """Run the episode and read, per tick, the skill, TCP, gripper, named blocks and drawer:
     evaluation episode (task, seed, index), or with ``instruction`` the main job's of ``seed``
     (``index`` is then None in the result)."""
-    from sdp_drake.skills import SKILLS
-    from sdp_drake.systems.evaluate import (GENERALIZATIONS, PolicySpec, closed_loop, episode_instance,
-                                            prepare_policy)
-    from sdp_drake.systems.rollout import run_episode
-    from sdp_drake.systems.sim_cli import main_job_instance
-    from sdp_drake.systems.tasks import WorldView
 
     if instruction is not None and generalization != "none":
         raise ValueError("an instruction runs the main job's episode, which is in the default scene: "
@@ -115,10 +117,6 @@ def _run_trace(args: argparse.Namespace) -> int:
 
 
 def _run_skill_probe(args: argparse.Namespace) -> int:
-    import torch
-
-    from sdp_drake.policy.skill_probe import probe_checkpoints
-
     data = args.data if args.data is not None else sorted(glob.glob(DEFAULT_DATA))
     if not data:
         raise FileNotFoundError(f"no demonstrations: {DEFAULT_DATA} matched nothing; pass --data")
@@ -130,9 +128,7 @@ def _run_skill_probe(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    from sdp_drake.systems.evaluate import GENERALIZATIONS  # no Drake: only the scenario names
-
-    p = subparsers.add_parser("diagnose", help="probes of a policy's behaviour: trace an episode, probe its skills",
+    p = subparsers.add_parser("diagnose",
                               description=__doc__.splitlines()[0])
     probes = p.add_subparsers(dest="probe", required=True)
 

@@ -1,7 +1,7 @@
 """Evaluate a policy in closed loop: ``sdp-drake eval``.
 
 * Success rate per task, mean +- std over seeds (the paper's tables), as JSON and Markdown.
-  Episode ``i`` of seed ``s`` uses the task instance of :func:`~sdp_drake.systems.collect.episode_seed`
+  Episode ``i`` of seed ``s`` uses the task instance of :func:`~sdp_drake.systems.scene.episode_seed`
   ``(s, i)`` (collection uses the same derivation: keep evaluation seeds apart from the seeds
   the training data was collected with) and the policy's sampler is seeded from it too, so
   results do not depend on the number of workers.
@@ -25,266 +25,58 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import time
+import traceback
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from sdp_drake.analysis import (
-    format_mean_std, markdown_table, mean_std, normalized_mutual_information, plot_skill_timeline,
-    skill_agreement, write_video,
+    format_mean_std,
+    markdown_table,
+    mean_std,
+    normalized_mutual_information,
+    plot_skill_timeline,
+    skill_agreement,
+    write_video,
 )
+from sdp_drake.chain_tasks import CHAIN_LENGTH, CHAIN_TASKS
+from sdp_drake.checkpoint_names import resolve_checkpoint
+from sdp_drake.errors import CliError
 from sdp_drake.job_journal import FOLDER as JOURNAL_FOLDER, JobJournal
-from sdp_drake.models import MODELS_DIR
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
+from sdp_drake.policy.checkpoint import read_metadata
+from sdp_drake.policy.diffusion import check_sigma_range
+from sdp_drake.provenance import project_relative, provenance
 from sdp_drake.skills import NUM_SKILLS, SKILLS
-from sdp_drake.provenance import project_relative
 from sdp_drake.stats import rate_with_interval
-from sdp_drake.systems.chains import CHAIN_LENGTH, CHAIN_TASKS, chain_seed, chain_summary, run_chain, sample_chain
-
-EXPERT = "expert"
-GENERALIZATIONS: dict[str, str | None] = {
-    "none": None,
-    "unseen": str(MODELS_DIR / "scenarios" / "unseen_object.yaml"),
-    "unseen_shape": str(MODELS_DIR / "scenarios" / "unseen_shape.yaml"),
-    "distractors": str(MODELS_DIR / "scenarios" / "distractors.yaml"),
-    "camera": str(MODELS_DIR / "scenarios" / "moved_camera.yaml"),
-    "phrasing": None,  # the default scene, instructions from HELD_OUT_PHRASINGS
-}
-# generalization -> the phrasing bank its instructions are drawn from instead of the tasks' own
-HELD_OUT_PHRASINGS: dict[str, str] = {"phrasing": str(MODELS_DIR / "tasks" / "phrasings_heldout.yaml")}
-# Distractors: sampled in this table region (x0, x1, y0, y1), this far from blocks and each other.
-# The table ends at x = 0.6 (a 1.2 m square about the arm's base): x1 = 0.55 keeps the longest
-# distractor, the 8 cm bar at any yaw, on it (up to 0.66 put a third of them off the edge).
-DISTRACTOR_REGION = (0.26, 0.55, -0.17, 0.19)
-DISTRACTOR_SPACING = 0.09
-REST_Z = {"orange_cylinder": 0.025 + 1e-4}  # resting height of an object's frame; blocks: half their side
-
-
-# ===================================================================== scenes and instances
-
-@dataclass(frozen=True)
-class Scene:
-    """Which free objects of a scenario play which part.
-
-    ``blocks``: the objects tasks draw their roles from (tasks.yaml's blocks present in the
-    scenario, then novel objects standing in for the missing ones); ``unseen``: those novel
-    stand-ins (the first becomes the task's ``block``); ``distractors``: novel objects beyond
-    that, placed at random at every reset and used by no task.
-    """
-
-    blocks: tuple[str, ...]
-    unseen: tuple[str, ...] = ()
-    distractors: tuple[str, ...] = ()
-    phrasings: str | None = None  # a phrasing bank (YAML) the instructions come from instead of the task's
-
-
-def scene_of(scenario, phrasings: str | None = None) -> Scene:
-    from sdp_drake.systems.tasks import load_task_file
-
-    known_blocks = load_task_file().blocks
-    free = [o.name for o in scenario.objects if not o.fixed]
-    known = [b for b in known_blocks if b in free]
-    novel = [n for n in free if n not in known_blocks]
-    missing = len(known_blocks) - len(known)
-    return Scene(tuple(known + novel[:missing]), tuple(novel[:missing]), tuple(novel[missing:]), phrasings)
-
-
-def _swap_colours(text: str, a: str, b: str) -> str:
-    from sdp_drake.systems.tasks import colour_of
-
-    ca, cb = colour_of(a), colour_of(b)
-    return re.sub(rf"\b({re.escape(ca)}|{re.escape(cb)})\b", lambda m: cb if m.group(1) == ca else ca, text)
-
-
-def _shape_named(text: str, name: str) -> str:
-    """``text`` calling object ``name`` by its shape where the task's phrasing says block: the
-    name's colour then shape (orange_cylinder: "orange block" -> "orange cylinder")."""
-    colour, _, shape = name.partition("_")
-    return re.sub(rf"\b{re.escape(colour)} block\b", f"{colour} {shape}", text) if shape and shape != "block" else text
-
-
-def _resting(poses: dict, name: str) -> dict:
-    """``poses`` with object ``name``'s raised to where it rests on the table, if it is not a
-    block (REST_Z): instances are sampled for blocks."""
-    from pydrake.math import RigidTransform
-
-    if name not in REST_Z or name not in poses:
-        return poses
-    xyz = poses[name].translation().copy()
-    xyz[2] = REST_Z[name]
-    return {**poses, name: RigidTransform(poses[name].rotation(), xyz)}
-
-
-def place_distractors(inst, names: Sequence[str], seed: int, keep_clear: Sequence[tuple[float, float, float]] = (),
-                      rest_z: dict[str, float] | None = None) -> dict:
-    """Random poses for ``names``, away from every block of ``inst``, from a pushed block's path
-    and from the discs ``keep_clear`` ((x, y, radius): fixed objects); each at its ``rest_z``
-    height (default: REST_Z's, else a block's)."""
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    from sdp_drake.systems.tasks import BLOCK_SIZE
-
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xD15]))
-    x0, x1, y0, y1 = DISTRACTOR_REGION
-    taken = [X.translation()[:2] for X in inst.block_poses.values()]
-    pushed = inst.roles.get("block") if inst.spec.success.predicate == "pushed" else None
-    lane = inst.block_poses[pushed].translation()[:2] if pushed else None
-    out = {}
-    for name in names:
-        for _ in range(2000):
-            p = rng.uniform([x0, y0], [x1, y1])
-            if taken and min(np.linalg.norm(p - q) for q in taken) < DISTRACTOR_SPACING:
-                continue
-            if lane is not None and abs(p[0] - lane[0]) < 0.08 and abs(p[1] - lane[1]) < 0.22:
-                continue
-            if any(math.hypot(p[0] - cx, p[1] - cy) < r for cx, cy, r in keep_clear):
-                continue
-            break
-        else:
-            raise RuntimeError(f"no room for distractor {name!r} on the table")
-        taken.append(p)
-        z = (rest_z or REST_Z).get(name, BLOCK_SIZE / 2 + 1e-4)
-        out[name] = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-math.pi, math.pi)), [p[0], p[1], z])
-    return out
-
-
-def make_instance(spec, seed: int, scene: Scene):
-    """The task instance of ``seed`` in ``scene``: roles drawn from the scene's blocks, the unseen
-    object (if any) as the task's block, distractors placed, the instruction from the scene's
-    phrasing bank if it has one (the same roles and layout as without)."""
-    from sdp_drake.systems.randomize import phrasing_bank
-    from sdp_drake.systems.tasks import sample_instance
-
-    templates = phrasing_bank(scene.phrasings)[spec.name] if scene.phrasings else None
-    inst = sample_instance(spec, seed, list(scene.blocks), templates=templates)
-    if scene.unseen and "block" in inst.roles and inst.roles["block"] != scene.unseen[0]:
-        u, old = scene.unseen[0], inst.roles["block"]
-        roles = {r: (u if o == old else old if o == u else o) for r, o in inst.roles.items()}
-        poses = dict(inst.block_poses)
-        poses[u], poses[old] = inst.block_poses[old], inst.block_poses[u]
-        inst = replace(inst, roles=roles, block_poses=poses, instruction=_swap_colours(inst.instruction, old, u))
-    if scene.unseen:
-        u = scene.unseen[0]
-        inst = replace(inst, block_poses=_resting(inst.block_poses, u), instruction=_shape_named(inst.instruction, u))
-    if scene.distractors:
-        inst = replace(inst, block_poses={**inst.block_poses, **place_distractors(inst, scene.distractors, seed)})
-    return inst
-
-
-# ===================================================================== closed loops per process
-
-@dataclass(frozen=True)
-class PolicySpec:
-    """What every worker needs to build its closed loops (pickles)."""
-
-    checkpoint: str                 # "expert", a policy checkpoint path, or the reference of `policy`
-    scenario: str | None = None     # scenario YAML; None: the default scene
-    time_limit: float | None = None  # overrides every task's limit
-    threads: int = 1                # torch threads per worker
-    execute_steps: int | None = None  # actions executed per chunk; None: the scenario's
-    denoise_steps: int | None = None  # diffusion sampling steps per chunk; None: the checkpoint's
-    sigma_range: tuple[float, float] | None = None  # the sampler's (sigma_min, sigma_max); None: the checkpoint's
-    policy: str | None = None       # "MODULE:FUNCTION" of a callable policy (then checkpoint is the same text)
-    phrasings: str | None = None    # a phrasing bank for the instructions (generalization "phrasing")
-    skill_plan: str | None = None   # "skill:seconds, ..." executed instead of the router's choices
-
-    @property
-    def is_expert(self) -> bool:
-        return self.checkpoint == EXPERT
-
-
-_LOOPS: dict[tuple, Any] = {}
-
-
-def run_scenario(path: str | None, execute_steps: int | None):
-    """The scenario episodes run in: ``path`` (None: the default) with ``execute_steps`` set
-    when given (out of range: a ScenarioError)."""
-    from sdp_drake.systems.scenario import load_scenario, scenario_with
-
-    scenario = load_scenario(path) if path else load_scenario()
-    return scenario_with(scenario, execute_steps=execute_steps) if execute_steps is not None else scenario
-
-
-def closed_loop(spec: PolicySpec, *, expert: bool | None = None, cameras: bool = True, html: bool = False):
-    """The process's closed loop for ``spec`` (built once, reused across episodes).
-
-    ``expert`` forces the scripted expert (ground-truth runs); cameras are always rendered for
-    a learned policy, and for the expert only when asked (videos)."""
-    from pydrake.geometry import Meshcat
-
-    from sdp_drake.systems.policy_system import callable_policy_factory, resolve_policy
-    from sdp_drake.systems.rollout import build_closed_loop, expert_factory
-    from sdp_drake.systems.scenario import scenario_with
-    from sdp_drake.systems.sdp_policy import sdp_policy_factory
-
-    use_expert = spec.is_expert if expert is None else expert
-    cameras = cameras or not use_expert
-    key = (use_expert, spec.checkpoint, spec.policy, spec.scenario, spec.execute_steps, spec.denoise_steps,
-           spec.sigma_range, cameras, html)
-    if key not in _LOOPS:
-        scenario = run_scenario(spec.scenario, spec.execute_steps)
-        if not cameras:
-            scenario = scenario_with(scenario, render_cameras=False)
-        factory = (expert_factory if use_expert
-                   else callable_policy_factory(resolve_policy(spec.policy)) if spec.policy
-                   else sdp_policy_factory(spec.checkpoint, 0, spec.threads, spec.denoise_steps, spec.sigma_range))
-        _LOOPS[key] = build_closed_loop(scenario, factory, meshcat=Meshcat() if html else None)
-    return _LOOPS[key]
-
-
-def prepare_policy(loop, policy_seed: int) -> None:
-    """Reseed a learned policy's sampler (or a callable's ``reset``) for one episode (the expert needs nothing)."""
-    from sdp_drake.systems.policy_system import CallablePolicy
-    from sdp_drake.systems.sdp_policy import SdpPolicy
-
-    if isinstance(loop.policy, (SdpPolicy, CallablePolicy)):
-        loop.policy.reseed(policy_seed)
-
-
-def expert_labels(spec: PolicySpec, instance, n: int) -> np.ndarray:
-    """Ground truth for a learned policy's episode: the expert's skill per tick on the same
-    instance, aligned by time; -1 after the expert's episode ended."""
-    from sdp_drake.systems.rollout import run_episode
-
-    loop = closed_loop(spec, expert=True, cameras=False)
-    result = run_episode(loop, instance, time_limit=spec.time_limit)
-    gt = np.full(n, -1, dtype=np.int64)
-    s = result.skills[:n]
-    gt[: len(s)] = s
-    return gt
-
+from sdp_drake.systems.chains import chain_seed, chain_summary, run_chain, sample_chain
+from sdp_drake.systems.policy_loop import EXPERT, PolicySpec, closed_loop, episode_instance, expert_labels
+from sdp_drake.systems.policy_system import resolve_policy
+from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer
+from sdp_drake.systems.rollout import run_episode
+from sdp_drake.systems.scenario import executed_steps
+from sdp_drake.systems.scene import GENERALIZATIONS, HELD_OUT_PHRASINGS, run_scenario
+from sdp_drake.systems.sdp_policy import add_sampler_arguments
+from sdp_drake.systems.skill_plan import parse_plan, run_skill_plan
+from sdp_drake.systems.steer import plot_steer_matrix, run_forced_job, run_steer_job, steer_markdown, steer_summary
+from sdp_drake.systems.tasks import load_task, load_task_file
 
 # ===================================================================== single episodes
-
-def episode_instance(loop, task: str, seed: int, index: int, phrasings: str | None = None):
-    """Episode ``index`` of evaluation ``seed``: its task instance in the loop's scene (its
-    instruction from the bank ``phrasings`` if given), with the policy's sampler reseeded for it
-    (what makes an evaluation episode reproducible)."""
-    from sdp_drake.systems.collect import episode_seed
-    from sdp_drake.systems.tasks import load_task
-
-    inst_seed = episode_seed(seed, index)
-    instance = make_instance(load_task(task), inst_seed, scene_of(loop.station.scenario, phrasings))
-    prepare_policy(loop, inst_seed)
-    return instance
-
 
 def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want_gt: bool = False,
                      timeline: str | None = None, video: str | None = None, html: str | None = None) -> dict:
     """One evaluation episode; returns its JSON record (artefacts are written to the paths given)."""
-    from sdp_drake.systems.rollout import run_episode
 
     loop = closed_loop(spec, cameras=video is not None, html=html is not None)
     loop.record_frames = video is not None  # otherwise the cameras render only what the policy reads
     instance = episode_instance(loop, task, seed, index, spec.phrasings)
     start = time.perf_counter()
     if spec.skill_plan is not None:
-        from sdp_drake.systems.skill_plan import parse_plan, run_skill_plan
 
         result = run_skill_plan(loop, instance, parse_plan(spec.skill_plan), meshcat_html=html)
     else:
@@ -318,11 +110,9 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
 
 def _job(job: tuple) -> tuple[int, dict | None, str | None]:
     """Run one job in a worker; exceptions come back as text (a diverging episode is counted)."""
-    import traceback
 
     index, kind, args, kwargs = job
     try:
-        from sdp_drake.systems.steer import run_forced_job, run_steer_job
 
         fn = {"episode": run_eval_episode, "chain": _chain_job, "forced": run_forced_job, "steer": run_steer_job}[kind]
         return index, fn(*args, **kwargs), None
@@ -339,9 +129,6 @@ def _chain_job(spec: PolicySpec, seed: int, index: int, allowed: Sequence[str]) 
 def _run_jobs(jobs: list[tuple], workers: int, progress: bool, ray_address: str | None = None,
               journal: JobJournal | None = None) -> list[tuple[int, dict | None, str | None]]:
     """Every job's (index, record, error), in job order; each record kept in ``journal`` as it comes."""
-    from contextlib import closing
-
-    from tqdm import tqdm
 
     bar = tqdm(total=len(jobs), desc="eval", unit="job", disable=not progress, dynamic_ncols=True)
     results = []
@@ -362,7 +149,6 @@ def _run_jobs(jobs: list[tuple], workers: int, progress: bool, ray_address: str 
 
 def resolve_tasks(tasks: Sequence[str]) -> list[str]:
     """Task names, with ``all`` and ``long_horizon`` expanded; KeyError for an unknown one."""
-    from sdp_drake.systems.tasks import load_task, load_task_file
 
     out: list[str] = []
     for t in tasks:
@@ -383,8 +169,6 @@ def _check_out(out: Path) -> None:
 def _check_checkpoint(checkpoint: str) -> str:
     if checkpoint == EXPERT:
         return EXPERT
-    from sdp_drake.checkpoint_names import resolve_checkpoint
-    from sdp_drake.policy.checkpoint import read_metadata
 
     try:
         path = resolve_checkpoint(checkpoint)  # a file, or a shipped name (sdp_default, ...)
@@ -423,7 +207,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     with an evaluation into ``out`` that was interrupted, running only the jobs it had not
     finished (the same options and weights are required), to the same results.
     """
-    from sdp_drake.systems.scenario import executed_steps
 
     out = Path(out)
     if resume and (out / "results.json").exists():
@@ -443,7 +226,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if denoise_steps is not None and denoise_steps < 1:
         raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
     if sigma_range is not None:
-        from sdp_drake.policy.diffusion import check_sigma_range
 
         check_sigma_range(*sigma_range)
         sigma_range = (float(sigma_range[0]), float(sigma_range[1]))
@@ -459,7 +241,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if (checkpoint is None) == (policy is None):
         raise ValueError("give a checkpoint or a policy (MODULE:FUNCTION), one of them")
     if policy is not None:
-        from sdp_drake.systems.policy_system import resolve_policy
 
         resolve_policy(policy)  # a bad reference fails here, in one line
     ckpt = policy if policy is not None else _check_checkpoint(str(checkpoint))
@@ -473,7 +254,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if steer < 0 or steer_episodes < 1:
         raise ValueError(f"steer must be >= 0 and steer_episodes >= 1, got {steer} and {steer_episodes}")
     if skill_plan is not None:
-        from sdp_drake.systems.skill_plan import parse_plan
 
         parse_plan(skill_plan)  # a bad plan fails here, in one line
     spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range, policy,
@@ -504,8 +284,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
                 for i in range(min(steer_episodes, max(episodes, 1))):
                     jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
 
-    from sdp_drake.provenance import provenance
-
     prov = provenance(ckpt)  # sha256 and step of the weights, command, versions
     # the job list names every option that decides a result; the hash, the weights
     journal = JobJournal(out, repr((jobs, prov["checkpoint_sha256"] or ckpt)))
@@ -532,7 +310,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
                          "resumed_jobs": len(finished)}  # wall_s: this run's, without theirs
     results["provenance"] = prov
     if "steer" in results:
-        from sdp_drake.systems.steer import plot_steer_matrix
 
         plot_steer_matrix([b for e in results["steer"]["episodes"] for b in e["branches"]], str(out / "steer.png"))
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
@@ -542,8 +319,6 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
 
 
 def _variant(path: str) -> str:
-    from sdp_drake.policy.checkpoint import read_metadata
-
     return read_metadata(path)["variant"]
 
 
@@ -568,7 +343,6 @@ def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_
     res: dict[str, Any] = {"tasks": {}, "errors": [{"job": list(j[2][1:]) if j[1] != "episode" else
                                                     [j[2][1], j[2][2], j[2][3]], "kind": j[1],
                                                     "traceback": e} for j, e in errors]}
-    from sdp_drake.systems.tasks import load_task
 
     eps = [records[j[0]] for j in jobs if j[1] == "episode" and j[0] in records]
     failed_jobs = {(j[2][1], j[2][2], j[2][3]) for j, _ in errors if j[1] == "episode"}
@@ -611,7 +385,6 @@ def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_
         res["forced_skill"] = forced
     steered_eps = [records[j[0]] for j in jobs if j[1] == "steer" and j[0] in records]
     if steered_eps:
-        from sdp_drake.systems.steer import steer_summary
 
         res["steer"] = {**steer_summary(steered_eps), "episodes": steered_eps}
     return res
@@ -672,7 +445,6 @@ def results_markdown(res: dict) -> str:
         lines += [markdown_table(["Forced", "Reported", "dx (cm)", "dy (cm)", "dz (cm)", "Rotation (deg)",
                                   "Gripper (mm)"], rows)]
     if "steer" in res:
-        from sdp_drake.systems.steer import steer_markdown
 
         lines += steer_markdown(res["steer"])
     if res.get("errors"):
@@ -683,9 +455,6 @@ def results_markdown(res: dict) -> str:
 # ===================================================================== command line
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-    from sdp_drake.systems.renderer import apply_renderer
-
     apply_renderer(args)
 
     if not args.tasks and not args.chains:
@@ -712,10 +481,8 @@ def _run_cli(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    from sdp_drake.cli import add_sampler_arguments
-
     p = subparsers.add_parser(
-        "eval", help="evaluate a policy checkpoint (or the expert) in closed loop",
+        "eval",
         description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
                     "mean ± std over seeds, as results.json and results.md in --out.")
     which = p.add_mutually_exclusive_group(required=True)
@@ -763,7 +530,6 @@ def register(subparsers: Any) -> None:
                    help="execute the first N actions of each chunk, then predict again (default: all)")
     add_sampler_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from sdp_drake.systems.renderer import add_renderer_argument
 
     add_renderer_argument(p)
     p.set_defaults(run=_run_cli)

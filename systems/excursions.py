@@ -22,9 +22,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.expert import GRASP_OPENING, Segment, Waypoint
+from sdp_drake.systems.expert_plans import GRASP_OPENING, Segment, Waypoint
+from sdp_drake.systems.motion import Motion, executed_motion, steered
 
 # Magnitudes (drawn uniformly): one chunk lasts 1 s, the skills' nominal speeds are 0.08 m/s
 # vertically, 0.15 m/s sideways, 60 deg/s and 0.08 m/s for the gripper (systems/expert.py).
@@ -47,6 +49,14 @@ class _Saved:
     had no room where it came (both its segments are left out)."""
     waypoint: Waypoint | None = None
     skipped: bool = False
+
+
+def check_excursion_count(excursions: int) -> int:
+    """``excursions`` if it is an integer >= 0 (not a bool): skill excursions per episode."""
+    if isinstance(excursions, bool) or not isinstance(excursions, int) or excursions < 0:
+        raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
+    return excursions
+
 
 
 def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Segment]:
@@ -91,8 +101,6 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
 
 
 def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_rotvec(axis * angle).as_matrix()
 
 
@@ -162,7 +170,6 @@ def excursion_motions(result, chunk_ticks: int = 10) -> list[dict]:
     """Per excursion segment of an expert rollout (``run_episode(..., excursions=N)``): its skill,
     the motion of the chunk that starts it (``chunk_ticks`` rows on) and whether that motion is
     the skill by its written definition; segments too close to the end are left out."""
-    from sdp_drake.systems.steer import Motion, executed_motion, steered
 
     skills, ee, grip = result.skills, result.series("ee_pose"), result.series("gripper_state")[:, 0]
     out = []

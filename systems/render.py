@@ -15,18 +15,33 @@ renders a pixel or two differently where two faces lie at equal depth (docs/deci
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import multiprocessing
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
 from tqdm import tqdm
 
-from sdp_drake.demos import CAMERA_FILE_KEYS
-from sdp_drake.state_files import StateDemo, StateFileError, read_state_demos, state_file_attrs
+from sdp_drake.data_recipe import SceneRandomization
+from sdp_drake.demos import CAMERA_FILE_KEYS, DemoWriter, Episode, collection_options, data_attrs
+from sdp_drake.errors import CliError
+from sdp_drake.parallel import check_workers
+from sdp_drake.state_files import StateDemo, StateFileError, is_state_file, read_state_demos, state_file_attrs
+from sdp_drake.systems.arm import instance_state_indices
+from sdp_drake.systems.frame_hold import render_state
+from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer, current_renderer
+from sdp_drake.systems.rollout import build_closed_loop
+from sdp_drake.systems.scenario import load_scenario, scenario_from_json, scenario_json
+from sdp_drake.systems.scene import randomize_scene, station_fingerprint
+from sdp_drake.systems.station import rgb_pixels
+from sdp_drake.systems.tasks import load_task, load_task_file
 
 # the file's key of each camera's frames -> the station's port of them
 CAMERA_PORTS: dict[str, str] = {key: f"{camera}_rgb" for camera, key in CAMERA_FILE_KEYS.items()}
@@ -52,8 +67,6 @@ class RenderSummary:
 def check_station(path: Path, attrs: dict[str, Any]) -> None:
     """RenderMismatch, in one line, when ``path`` was collected on another station than the one
     this checkout builds from its scenario."""
-    from sdp_drake.demos import collection_options
-    from sdp_drake.systems.collect import station_fingerprint
 
     options = collection_options(attrs.get("env_args", {}))
     recorded = options.get("station")
@@ -65,10 +78,6 @@ def check_station(path: Path, attrs: dict[str, Any]) -> None:
 
 def expected_scene(options: dict[str, Any], demo: StateDemo) -> str:
     """The scene JSON that collection draws for ``demo`` under ``options`` today."""
-    from sdp_drake.data_recipe import SceneRandomization
-    from sdp_drake.systems.randomize import randomize_scene
-    from sdp_drake.systems.scenario import load_scenario, scenario_json
-    from sdp_drake.systems.tasks import load_task, load_task_file
 
     base = load_scenario(options["scenario"]) if options.get("scenario") else load_scenario()
     randomize = SceneRandomization(**(options.get("randomize") or {}))
@@ -84,10 +93,6 @@ class _SceneRenderer:
     """One scene's station, built as collection builds it, and a context to render in."""
 
     def __init__(self, scene_json: str):
-        from sdp_drake.systems.arm import instance_state_indices
-        from sdp_drake.systems.rollout import build_closed_loop
-        from sdp_drake.systems.scenario import scenario_from_json
-
         self.loop = build_closed_loop(scenario_from_json(scene_json))
         st = self.loop.station
         self.context = st.diagram.CreateDefaultContext()  # forward kinematics; frames render in the hold's
@@ -99,8 +104,6 @@ class _SceneRenderer:
 
     def episode(self, demo: StateDemo) -> dict[str, np.ndarray]:
         """The frames and forward kinematics of every tick of ``demo``."""
-        from sdp_drake.systems.frame_hold import render_state
-        from sdp_drake.systems.station import rgb_pixels
 
         st, ctx, pc = self.loop.station, self.context, self.plant_context
         render_q = demo.arrays["render_positions"]
@@ -149,9 +152,6 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], wor
 
     Every check runs before anything is written: the station's fingerprint, and each episode's
     scene against the one collection draws for it today; RenderMismatch names the first mismatch."""
-    import multiprocessing
-
-    from sdp_drake.demos import DemoWriter, collection_options
 
     source, out = Path(source), Path(out)
     if out.exists():
@@ -166,7 +166,6 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], wor
                                  "today (the randomisation or the scenario changed): collect it again")
     start = time.perf_counter()
     env_args = attrs.get("env_args", {})
-    from sdp_drake.systems.renderer import current_renderer
 
     env_args.setdefault("collection", {}).update(images="rendered", renderer=current_renderer())
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -182,8 +181,6 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], wor
 
 
 def _episode(demo: StateDemo, rendered: dict[str, np.ndarray]):
-    from sdp_drake.demos import Episode
-
     a = demo.arrays
     return Episode(
         task=str(demo.attrs["task"]), instruction=str(demo.attrs["language_instruction"]), seed=int(demo.attrs["seed"]),
@@ -229,10 +226,6 @@ def render_data(data: str | os.PathLike[str], out: str | os.PathLike[str], worke
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-    from sdp_drake.parallel import check_workers
-    from sdp_drake.systems.renderer import apply_renderer
-
     apply_renderer(args)
     try:
         check_workers(args.workers)
@@ -246,14 +239,13 @@ def _run_cli(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "render", help="render the camera frames of state files (collect --images none) into LIBERO files",
+        "render",
         description="Render the camera frames of state files (sdp-drake collect --images none) into LIBERO-layout "
         "HDF5 files, as a camera-on collection of the same jobs writes them.")
     p.add_argument("data", type=Path, help="a state file, or a folder of them (e.g. data/sdp)")
     p.add_argument("--out", type=Path, required=True, help="the output file, or folder for a folder (must not exist)")
     p.add_argument("--workers", type=int, default=1, help="worker processes rendering a file's episodes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from sdp_drake.systems.renderer import add_renderer_argument
 
     add_renderer_argument(p)
     p.set_defaults(run=_run_cli)
@@ -263,8 +255,6 @@ FRAMES_DIR = Path("frames")  # where training renders state files it is given (i
 
 
 def _sha256(path: Path) -> str:
-    import hashlib
-
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -279,7 +269,6 @@ def frames_file(state_file: Path, frames_dir: Path = FRAMES_DIR) -> Path:
     try:
         return frames_dir / path.relative_to(Path.cwd().resolve())
     except ValueError:
-        import hashlib
 
         return frames_dir / "elsewhere" / f"{hashlib.sha256(str(path).encode()).hexdigest()[:12]}_{path.name}"
 
@@ -288,9 +277,6 @@ def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_D
     """``files`` with each state file replaced by its rendering under ``frames_dir``, rendered
     now where it is missing, or was rendered from another version of the file (sha256 recorded)
     or by another render engine than this process's (systems/renderer.py)."""
-    from sdp_drake.demos import collection_options, data_attrs
-    from sdp_drake.state_files import is_state_file
-    from sdp_drake.systems.renderer import current_renderer
 
     out, jobs = [], []
     for path in map(Path, files):
@@ -315,14 +301,12 @@ def with_frames(files: list[Path], workers: int = 1, frames_dir: Path = FRAMES_D
 def _render_cached(job: tuple[str, str, str], workers: int, progress: bool) -> RenderSummary:
     """Render into a temporary name, recording the source's sha256, then move it in place: a
     frames file that exists is complete."""
-    import h5py
 
     source, target, digest = job
     tmp = Path(target + ".rendering")
     if tmp.exists():
         tmp.unlink()
     if Path(str(tmp) + ".parts").exists():
-        import shutil
 
         shutil.rmtree(Path(str(tmp) + ".parts"))
     summary = render_file(source, tmp, workers, progress)

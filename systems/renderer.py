@@ -15,6 +15,10 @@ import os
 import shutil
 import subprocess
 
+from pydrake.geometry import MakeRenderEngineGl, MakeRenderEngineVtk, RenderEngineGlParams, RenderEngineVtkParams
+
+from sdp_drake.errors import CliError
+
 ENV = "SDP_DRAKE_RENDERER"
 RENDERERS: tuple[str, ...] = ("vtk", "gl")
 
@@ -33,7 +37,6 @@ def current_renderer() -> str:
 
 def make_render_engine(lights: list) -> object:
     """A render engine of this process's kind with ``lights`` (empty: Drake's default headlight)."""
-    from pydrake.geometry import MakeRenderEngineGl, MakeRenderEngineVtk, RenderEngineGlParams, RenderEngineVtkParams
 
     if current_renderer() == "gl":
         ensure_display()
@@ -75,7 +78,6 @@ def add_renderer_argument(parser: argparse.ArgumentParser) -> None:
 
 def apply_renderer(args: argparse.Namespace) -> None:
     """Make ``--renderer`` this process's and its workers' choice; one line if it cannot run."""
-    from sdp_drake.errors import CliError
 
     if getattr(args, "renderer", None):
         os.environ[ENV] = args.renderer

@@ -7,7 +7,6 @@ The same code runs the scripted expert (demonstrations) and learned policies (ev
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
@@ -18,15 +17,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX
+from sdp_drake.demos import Episode
+from sdp_drake.skills import NUM_SKILLS
 from sdp_drake.systems.expert import ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
-from sdp_drake.data_recipe import SceneRandomization
-from sdp_drake.systems.randomize import DISTRACTOR_KEEP_CLEAR, DISTRACTOR_SHAPES, randomize_scene
-from sdp_drake.systems.scenario import (Scenario, executed_steps, load_scenario, scenario_fingerprint, scenario_json,
-                                        scenario_with)
+from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
-from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, load_task, sample_instance, set_initial_state
+from sdp_drake.systems.tasks import TaskInstance, WorldView, check_success, colour_of, set_initial_state
 
 # Seconds the world must stay successful before an episode counts as solved (objects settle).
 SETTLE_TIME = 0.5
@@ -275,8 +272,6 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
 
 def named_blocks(instance: TaskInstance, colour_words: dict[str, str] | None = None) -> tuple[str, ...]:
     """The blocks bound to the instance's roles, in the order its instruction names them."""
-    from sdp_drake.systems.tasks import colour_of
-
     words = instance.instruction.lower().replace(",", " ").replace(".", " ").split()
     said = {b: (colour_words or {}).get(b, colour_of(b)) for b in instance.roles.values()}
     return tuple(sorted(said, key=lambda b: words.index(said[b]) if said[b] in words else len(words)))
@@ -288,8 +283,6 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
     ``finished=False`` marks a rollout cut short (``dones`` all 0, the LIBERO meaning of an
     episode that goes on): its last actions are not followed by a stop, so a dataset must not
     pad its chunks by repeating the last one."""
-    from sdp_drake.demos import Episode
-
     rows = result.rows
     stack = result.series
     proprio = stack("proprioception")
@@ -317,145 +310,9 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
     )
 
 
-_WORKER_LOOPS: dict[str, ClosedLoop] = {}
-
-
-def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, scenario: str | None = None,
-                       action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
-                       max_seconds: float | None = None, from_skill: str | None = None, skill_onset: int = 1,
-                       block_region: list[float] | None = None, randomize: dict | None = None, after_tasks: int = 0,
-                       images: bool = True, **_ignored):
-    """One expert demonstration of ``task`` from ``seed``: an Episode, or None if it failed.
-    With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
-    recorded actions are not (:meth:`ScriptedExpert.set_task`). ``excursions``: that many single
-    skills executed from states along the plan and undone, their ticks marked in the Episode's
-    ``forced_skills`` (:mod:`sdp_drake.systems.excursions`).
-    With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
-    scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
-    expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
-    the ``skill_onset``-th time the expert starts that skill (a mid-task scene: e.g. ``"move
-    up"``, 1 in stack_blocks is the lift after the grasp, before the move to the base), kept
-    when the expert got there and recorded them all. ``block_region`` replaces the task file's
-    region the blocks are drawn from (see :func:`sample_instance`). ``randomize`` (the fields of
-    :class:`~sdp_drake.systems.randomize.SceneRandomization`) draws the episode's colours,
-    distractors, camera pose, light and phrasing from ``seed``. ``after_tasks`` N > 0: the episode
-    starts where N chained tasks drawn from ``seed`` left the scene (the arm, drawer and blocks
-    as the last one left them, :func:`~sdp_drake.systems.chains.run_after_chain`); kept when the
-    chain and the episode succeed. ``images=False`` renders nothing: the Episode holds the
-    positions each tick's frames are rendered from and the scene as JSON (a state file,
-    :mod:`sdp_drake.systems.render`).
-
-    The closed loop is built once per process and reused (diagrams do not pickle, so every
-    collection worker builds its own); a randomised scene builds its own for each episode, or,
-    without images, one for each set of objects (colours, camera and light change no physics)."""
-    options = SceneRandomization(**(randomize or {}))
-    if after_tasks:
-        from sdp_drake.systems.chains import run_after_chain
-        from sdp_drake.systems.collect import check_after_tasks
-
-        check_after_tasks(after_tasks, task, randomize=options.active, scenario=scenario, block_region=block_region,
-                          meshcat_html=meshcat_html, action_noise=action_noise, grasp_offset=grasp_offset,
-                          excursions=excursions, max_seconds=max_seconds, from_skill=from_skill)
-        result = run_after_chain(_worker_loop(None, None, images), task, seed, after_tasks)
-        if result is not None and not images:
-            result.scene = _scene_json(None)
-        return None if result is None else episode_from_result(result)
-    if options.active:
-        loop, instance, colour_words, scene = _randomized_loop(task, seed, scenario, options, block_region,
-                                                               meshcat_html, images)
-        scene_json = None if images else scenario_json(scene)
-    else:
-        loop, colour_words = _worker_loop(scenario, meshcat_html, images), None
-        instance = sample_instance(load_task(task), seed, block_region=block_region)
-        scene_json = None if images else _scene_json(scenario)
-    result = _expert_rollout(loop, instance, meshcat_html, action_noise, grasp_offset, max_seconds, from_skill,
-                             skill_onset, excursions)
-    if result is not None:
-        result.colour_words, result.scene = colour_words, scene_json
-    return None if result is None else episode_from_result(result, finished=result.finished)
-
-
-@lru_cache(maxsize=4)
-def _scene_json(scenario: str | None) -> str:
-    """The JSON of the scene that a plain episode of ``scenario`` renders, parsed once a process."""
-    return scenario_json(load_scenario(scenario) if scenario else load_scenario())
-
-
-def _worker_loop(scenario: str | None, meshcat_html: str | None, images: bool = True) -> ClosedLoop:
-    """This process's closed loop of ``scenario`` (default: the default scene), built once;
-    ``images=False``: one that renders nothing."""
-    key = f"{scenario}|{meshcat_html is not None}|{images}"
-    if key not in _WORKER_LOOPS:
-        meshcat = Meshcat() if meshcat_html else None
-        loaded = load_scenario(scenario) if scenario else load_scenario()
-        _WORKER_LOOPS[key] = build_closed_loop(loaded if images else scenario_with(loaded, render_cameras=False),
-                                               meshcat=meshcat)
-    return _WORKER_LOOPS[key]
-
-
-def _physics_loop(scene: Scenario, base: Scenario) -> ClosedLoop:
-    """This process's loop for ``scene`` rendering nothing, shared by every scene with its objects:
-    colours, cameras and light only change what a camera sees."""
-    from dataclasses import replace
-
-    physics = scenario_with(scene, render_cameras=False, cameras=base.cameras, table_rgba=None,
-                            light_intensity=base.light_intensity, light_rgb=base.light_rgb,
-                            objects=[replace(o, rgba=None) for o in scene.objects])
-    key = f"physics|{scenario_fingerprint(physics)}"
-    if key not in _WORKER_LOOPS:
-        _WORKER_LOOPS[key] = build_closed_loop(physics)
-    return _WORKER_LOOPS[key]
-
-
-def _randomized_loop(task: str, seed: int, scenario: str | None, options: SceneRandomization,
-                     block_region: list[float] | None, meshcat_html: str | None, images: bool = True):
-    """A closed loop over episode ``seed``'s randomised scene, its task instance, colour words and
-    scenario (``images=False``: a shared loop that renders nothing, :func:`_physics_loop`)."""
-    from dataclasses import replace
-
-    from sdp_drake.systems.evaluate import place_distractors
-    from sdp_drake.systems.tasks import load_task_file
-
-    spec = load_task(task)
-    base = load_scenario(scenario) if scenario else load_scenario()
-    scene = randomize_scene(base, list(load_task_file().blocks), task, spec.instructions, options, seed)
-    if images or meshcat_html:
-        loop = build_closed_loop(scene.scenario, meshcat=Meshcat() if meshcat_html else None)
-    else:
-        loop = _physics_loop(scene.scenario, base)
-    instance = sample_instance(spec, seed, block_region=block_region, colour_words=scene.colour_words,
-                               templates=scene.templates)
-    if scene.distractors:
-        heights = {name: z + 1e-4 for name, z in DISTRACTOR_SHAPES.items()}
-        clear = [(*o.pose.xyz[:2], DISTRACTOR_KEEP_CLEAR[o.name]) for o in scene.scenario.objects
-                 if o.name in DISTRACTOR_KEEP_CLEAR]
-        poses = place_distractors(instance, scene.distractors, seed, keep_clear=clear, rest_z=heights)
-        instance = replace(instance, block_poses={**instance.block_poses, **poses})
-    return loop, instance, scene.colour_words, scene.scenario
-
-
-def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str | None, action_noise: float,
-                    grasp_offset: float, max_seconds: float | None, from_skill: str | None,
-                    skill_onset: int, excursions: int = 0) -> EpisodeResult | None:
-    """The expert's rollout of ``instance`` as :func:`run_expert_episode` records it, or None
-    when it is not kept; ``finished`` set on the result."""
-    if from_skill is not None:
-        if max_seconds is None:
-            raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
-        if skill_onset < 1:
-            raise ValueError(f"skill_onset must be >= 1, got {skill_onset}")
-        rows = max(1, round(max_seconds / loop.station.scenario.policy_period))
-        result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                             grasp_offset=grasp_offset, excursions=excursions, stop_on_success=False,
-                             from_skill=(SKILL_INDEX[from_skill], skill_onset), max_rows=rows)
-        kept = len(result.rows) == rows and not loop.policy.failed
-        result.finished = False
-        return result if kept else None
-    cut_short = max_seconds is not None
-    result = run_episode(loop, instance, meshcat_html=meshcat_html, action_noise=action_noise,
-                         grasp_offset=grasp_offset, excursions=excursions, time_limit=max_seconds,
-                         stop_on_success=not cut_short)
-    if cut_short:
-        result.finished = False
-        return None if loop.policy.failed else result
-    return result if result.success else None
+def prepare_policy(loop: ClosedLoop, policy_seed: int) -> None:
+    """Reseed a learned policy's sampler (or a callable's ``reset``) for one episode; the expert
+    has nothing to reseed."""
+    reseed = getattr(loop.policy, "reseed", None)  # SdpPolicy and CallablePolicy have one
+    if reseed is not None:
+        reseed(policy_seed)

@@ -10,6 +10,7 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
@@ -182,7 +183,6 @@ def resolve_model_url(url: str, origin: str = "", base: str | Path | None = None
     ``base``; :func:`load_scenario` makes relative paths relative to the scenario file's
     folder (as a relative path in any file is read), a scenario built in code (no ``base``)
     relative to the current directory. Raises FileNotFoundError (``origin`` names the entry)."""
-    from urllib.parse import unquote, urlparse
 
     if url.startswith(PACKAGE_PREFIX):
         path = MODELS_DIR / url[len(PACKAGE_PREFIX):]

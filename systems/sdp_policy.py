@@ -7,6 +7,7 @@ controller is ready for the next chunk, with exactly one inference per chunk.
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -14,9 +15,9 @@ import numpy as np
 import torch
 from pydrake.systems.framework import Context
 
+from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.diffusion import check_sigma_range
-from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 
@@ -121,3 +122,12 @@ def sdp_policy_factory(checkpoint: str | Path | SdpModel, seed: int = 0, threads
         return SdpPolicy(checkpoint, sc.chunk_size, sc.policy_period, (static.width, static.height), seed, threads,
                          denoise_steps, sigma_range)
     return factory
+
+
+def add_sampler_arguments(p: argparse.ArgumentParser) -> None:
+    """--denoise-steps and --sigma-range, the diffusion sampler's settings (eval and sim)."""
+    p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
+                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
+    p.add_argument("--sigma-range", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
+                   help="the sampler's noise levels, log-spaced from MAX down to MIN (default: the "
+                        "checkpoint's: 0.05 2.5, or 0.001 80 for checkpoints trained before that default)")

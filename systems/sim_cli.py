@@ -10,8 +10,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydrake.geometry import Meshcat
 
+from sdp_drake.analysis import plot_skill_timeline
+from sdp_drake.errors import CliError
+from sdp_drake.policy.diffusion import check_sigma_range
+from sdp_drake.provenance import project_relative, provenance
 from sdp_drake.skills import SKILLS
+from sdp_drake.systems.policy_loop import resolve_checkpoint
+from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer
+from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
+from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
+from sdp_drake.systems.scene import instruction_task, main_job_instance
+from sdp_drake.systems.sdp_policy import add_sampler_arguments, sdp_policy_factory
+from sdp_drake.systems.tasks import MEANING_THRESHOLD
 
 
 def skill_segments(times: np.ndarray, skills: np.ndarray) -> list[tuple[float, float, int]]:
@@ -26,9 +38,6 @@ def skill_segments(times: np.ndarray, skills: np.ndarray) -> list[tuple[float, f
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-    from sdp_drake.systems.renderer import apply_renderer
-
     apply_renderer(args)
 
     out: Path = args.out
@@ -42,17 +51,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.denoise_steps is not None and args.denoise_steps < 1:
         raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
     if args.sigma_range is not None:
-        from sdp_drake.policy.diffusion import check_sigma_range
 
         check_sigma_range(*args.sigma_range)
-
-    from pydrake.geometry import Meshcat
-
-    from sdp_drake.analysis import plot_skill_timeline
-    from sdp_drake.provenance import project_relative, provenance
-    from sdp_drake.systems.rollout import build_closed_loop, expert_factory, run_episode
-    from sdp_drake.systems.scenario import executed_steps, load_scenario, scenario_with
-    from sdp_drake.systems.sdp_policy import sdp_policy_factory
 
     task = instruction_task(args.instruction)
     instance, matched = main_job_instance(args.instruction, args.seed, args.time_limit, task)
@@ -62,7 +62,6 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f"the scripted expert only follows the tasks' instructions (see `sdp-drake tasks`), "
                        f"not {args.instruction!r}")
     if matched is None:
-        from sdp_drake.systems.tasks import MEANING_THRESHOLD
 
         nearest = ("" if closest is None else f"; the closest task, {closest.spec.name}, is at similarity "
                    f"{closest.similarity:.2f} < {MEANING_THRESHOLD}")
@@ -113,56 +112,8 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.success or matched is None else 1
 
 
-def instruction_task(instruction: str):
-    """What ``sdp-drake sim`` makes of an instruction: ``(matched, closest)``. ``matched`` is
-    the task, roles and choices of one of the tasks' phrasings
-    (:func:`~sdp_drake.systems.tasks.match_instruction`), else those of the task closest in
-    meaning when it is close (:func:`~sdp_drake.systems.tasks.match_instruction_by_meaning`),
-    else None; ``closest`` is that meaning match (None when a phrasing matched)."""
-    from sdp_drake.systems.tasks import match_instruction, match_instruction_by_meaning
-
-    exact = match_instruction(instruction)
-    if exact is not None:
-        return exact, None
-    closest = match_instruction_by_meaning(instruction)
-    if closest is None or not closest.close:
-        return None, closest
-    return (closest.spec, closest.roles, closest.choices), closest
-
-
-def main_job_instance(instruction: str, seed: int, time_limit: float | None = None, task=None):
-    """The task instance ``sdp-drake sim --instruction I --seed S`` runs, and the task, roles
-    and choices :func:`instruction_task` made of I (``task``, when given, is its result; None:
-    no task is close; then a task of its own with no success check, ``time_limit`` or 30 s long)."""
-    from sdp_drake.systems.tasks import SuccessSpec, TaskSpec, sample_instance
-
-    matched, _ = instruction_task(instruction) if task is None else task
-    if matched is None:
-        spec = TaskSpec(name="free", instructions=[instruction], success=SuccessSpec("never", {}),
-                        time_limit=time_limit or 30.0)
-        return sample_instance(spec, seed, instruction=instruction), None
-    spec, roles, choices = matched
-    return sample_instance(spec, seed, roles=roles, choices=choices, instruction=instruction), matched
-
-
-def resolve_checkpoint(value: str | None) -> Path | str:
-    """The checkpoint a `--checkpoint` value names: "expert", a file, a shipped name
-    (sdp_default, ...), or (None) the shipped default."""
-    from sdp_drake.checkpoint_names import resolve_checkpoint as resolve_name
-    from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
-
-    if value == "expert":
-        return "expert"
-    if value is None and not SHIPPED_CHECKPOINT.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {SHIPPED_CHECKPOINT} "
-                                "(the shipped default is missing: train one with `sdp-drake train`)")
-    return SHIPPED_CHECKPOINT if value is None else resolve_name(value)
-
-
 def register(subparsers: Any) -> None:
-    from sdp_drake.cli import add_sampler_arguments
-
-    p = subparsers.add_parser("sim", help="simulate one instruction with a policy in the station",
+    p = subparsers.add_parser("sim",
                               description="Simulate one instruction in closed loop and report what the policy did.")
     p.add_argument("--instruction", required=True, help='e.g. "put the red block in the bin"')
     p.add_argument("--checkpoint", default=None,
@@ -176,7 +127,6 @@ def register(subparsers: Any) -> None:
                    help="execute the first N actions of each chunk, then predict again (default: all)")
     add_sampler_arguments(p)
     p.add_argument("--out", type=Path, required=True, help="output folder (new or empty)")
-    from sdp_drake.systems.renderer import add_renderer_argument
 
     add_renderer_argument(p)
     p.set_defaults(run=_run)

@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sdp_drake.skills import SKILL_INDEX, SKILLS
+from sdp_drake.systems.rollout import run_episode
+from sdp_drake.systems.steer import check_forceable
 
 # A plan written by hand for pick_block, in the order the scripted expert executes it.
 PICK_BLOCK_PLAN = "translate:2, yaw:1, open the gripper:1, move down:2, close the gripper:1, move up:2"
@@ -65,8 +67,6 @@ def plan_schedule(steps: Sequence[PlanStep]) -> list[tuple[float, int]]:
 def run_skill_plan(loop, instance, steps: Sequence[PlanStep], meshcat_html: str | None = None):
     """Run ``instance`` for the plan's duration with each step's skill forced; an EpisodeResult
     whose ``success`` is the task's at the end (a success held before the end counts too)."""
-    from sdp_drake.systems.rollout import run_episode
-    from sdp_drake.systems.steer import check_forceable
 
     check_forceable(loop)
     total = sum(s.seconds for s in steps)

@@ -18,8 +18,26 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
+from sdp_drake.analysis import (
+    cosine_similarity_matrix,
+    normalized_mutual_information,
+    plot_router_scores,
+    plot_similarity_matrices,
+    plot_skill_timeline,
+    plot_tcp_traces,
+    skill_agreement,
+)
+from sdp_drake.errors import CliError
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.prompts import orthogonality_loss
+from sdp_drake.policy.train import initial_model
 from sdp_drake.skills import SKILLS
+from sdp_drake.systems.policy_loop import PolicySpec, expert_labels, resolve_checkpoint
+from sdp_drake.systems.rollout import build_closed_loop, run_episode
+from sdp_drake.systems.sdp_policy import sdp_policy_factory
+from sdp_drake.systems.tasks import match_instruction, sample_instance
 
 
 def grasp_time(times: np.ndarray, gt_skills: np.ndarray) -> float | None:
@@ -32,7 +50,6 @@ def skill_sensitivity(model, row: dict[str, np.ndarray], instruction: str, seed:
     """For one recorded tick, the largest change of the predicted chunk (m for positions, rad
     for rotation vectors, m for the gripper) when each skill is forced instead of skill 0,
     with the same sampler noise: how much the policy's actions depend on its skill."""
-    import torch
 
     chunks = [model.predict_chunk(row["static_rgb"], row["wrist_rgb"], row["proprioception"], instruction,
                                   skill_override=s, generator=torch.Generator().manual_seed(seed))[0]
@@ -42,18 +59,6 @@ def skill_sensitivity(model, row: dict[str, np.ndarray], instruction: str, seed:
 
 def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, seed: int = 0,
                  force: str = "move up", time_limit: float | None = None) -> dict[str, Any]:
-    import torch
-
-    from sdp_drake.analysis import (cosine_similarity_matrix, normalized_mutual_information, plot_router_scores,
-                                    plot_similarity_matrices, plot_skill_timeline, plot_tcp_traces, skill_agreement)
-    from sdp_drake.policy.checkpoint import load_policy
-    from sdp_drake.policy.prompts import orthogonality_loss
-    from sdp_drake.policy.train import initial_model
-    from sdp_drake.systems.evaluate import PolicySpec, expert_labels
-    from sdp_drake.systems.rollout import build_closed_loop, run_episode
-    from sdp_drake.systems.sdp_policy import sdp_policy_factory
-    from sdp_drake.systems.tasks import match_instruction, sample_instance
-
     if force not in SKILLS:
         raise ValueError(f"unknown skill {force!r}; choose one of {', '.join(SKILLS)}")
     matched = match_instruction(instruction)
@@ -108,9 +113,6 @@ def skill_report(checkpoint: str | Path, instruction: str, out: str | Path, *, s
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-    from sdp_drake.systems.sim_cli import resolve_checkpoint
-
     try:
         report = skill_report(resolve_checkpoint(args.checkpoint), args.instruction, args.out, seed=args.seed,
                               force=args.force, time_limit=args.time_limit)
@@ -121,7 +123,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("skill-report", help="skill timeline, router scores, a forced skill, prompt similarity",
+    p = subparsers.add_parser("skill-report",
                               description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", help="policy .safetensors (default: the shipped SDP checkpoint)")
     p.add_argument("--instruction", default="pick up the red block")

@@ -30,10 +30,8 @@ images are rendered only when read, from the state of that moment, unless a came
 
 from __future__ import annotations
 
-import weakref
-
 import re
-
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,7 +58,7 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
-from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, RgbdSensor
 
 from sdp_drake.actions import ACTION_DIM, pose_to_action
 from sdp_drake.models import MODELS_DIR, PACKAGE_NAME
@@ -69,7 +67,13 @@ from sdp_drake.systems.controller import TrajectoryController
 from sdp_drake.systems.frame_hold import FrameHold
 from sdp_drake.systems.renderer import make_render_engine
 from sdp_drake.systems.scenario import (
-    CameraConfig, Scenario, executed_steps, load_scenario, model_url, resolve_model_url, scenario_with,
+    CameraConfig,
+    Scenario,
+    executed_steps,
+    load_scenario,
+    model_url,
+    resolve_model_url,
+    scenario_with,
 )
 from sdp_drake.systems.tasks import colour_of, load_task_file
 

@@ -7,7 +7,9 @@ into a plant context; :func:`check_success` evaluates the task's predicate.
 """
 
 
+import itertools
 import math
+import re
 import zlib
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -21,6 +23,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context
 
 from sdp_drake.models import MODELS_DIR
+from sdp_drake.systems.arm import ARM_JOINTS, FINGER_JOINTS
 
 TASKS_FILE: Path = MODELS_DIR / "tasks" / "tasks.yaml"
 BLOCK_SIZE = 0.045
@@ -101,7 +104,6 @@ def colour_of(object_name: str) -> str:
 def match_instruction(text: str, blocks: list[str] | None = None) -> tuple[TaskSpec, dict[str, str], dict[str, str]] | None:
     """The task, roles and choices of an instruction that one of the tasks' phrasings produces
     (case and a final full stop ignored); None for an instruction outside them."""
-    import re
 
     tf = load_task_file()
     blocks = list(tf.blocks if blocks is None else blocks)
@@ -160,9 +162,7 @@ def match_instruction_by_meaning(text: str, blocks: list[str] | None = None,
     Every (task, roles, choices) is scored by the mean cosine similarity, under the frozen
     ``encoder`` (sdp_drake.policy.text), between the instruction and the task's phrasings filled
     with them; the best is returned."""
-    import itertools
-    import re
-
+    # lazy: keeps torch out of processes that load no model (collection and render workers)
     from sdp_drake.policy.text import load_text_encoder
 
     tf = load_task_file()
@@ -213,7 +213,7 @@ def sample_instance(spec: TaskSpec, seed: int, blocks: list[str] | None = None,
     demonstrations over a wider area than the evaluation draws from. ``colour_words`` (block ->
     the word the instruction uses; default its name's colour) and ``templates`` (drawn from
     instead of the task's phrasings, by a stream of their own so that the layout stays the
-    seed's) serve randomised scenes (systems/randomize.py)."""
+    seed's) serve randomised scenes (systems/scene.py)."""
     tf = load_task_file()
     blocks = list(tf.blocks if blocks is None else blocks)
     rng = np.random.default_rng(seed)
@@ -290,7 +290,6 @@ def set_initial_state(plant: MultibodyPlant, context: Context, instance: TaskIns
     for name, X in instance.block_poses.items():
         plant.SetFreeBodyPose(context, plant.GetBodyByName(name), X)
     plant.GetJointByName("drawer_slide").set_translation(context, instance.drawer_opening)
-    from sdp_drake.systems.arm import ARM_JOINTS, FINGER_JOINTS
 
     for name, q in zip(ARM_JOINTS, home_q):
         plant.GetJointByName(name).set_angle(context, float(q))

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from sdp_drake.systems.expert_plans import plan_skills
+from sdp_drake.systems.tasks import load_task_file
+
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.systems.expert import plan_skills
-    from sdp_drake.systems.tasks import load_task_file
-
     for spec in load_task_file().tasks:
         kind = "long-horizon" if spec.long_horizon else "single-step"
         print(f"{spec.name}  ({kind}; time limit {spec.time_limit:g} s)")
@@ -20,5 +20,5 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("tasks", help="list the tasks and their instructions")
+    p = subparsers.add_parser("tasks")
     p.set_defaults(run=_run)

@@ -7,9 +7,19 @@ import numpy as np
 import pytest
 
 from sdp_drake.analysis import (
-    SKILL_COLOURS, confusion_matrix, cosine_similarity_matrix, format_mean_std, markdown_table, mean_std,
-    normalized_mutual_information, plot_router_scores, plot_similarity_matrices, plot_skill_timeline,
-    plot_tcp_traces, skill_agreement, write_video,
+    SKILL_COLOURS,
+    confusion_matrix,
+    cosine_similarity_matrix,
+    format_mean_std,
+    markdown_table,
+    mean_std,
+    normalized_mutual_information,
+    plot_router_scores,
+    plot_similarity_matrices,
+    plot_skill_timeline,
+    plot_tcp_traces,
+    skill_agreement,
+    write_video,
 )
 from sdp_drake.skills import SKILLS
 

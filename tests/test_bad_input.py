@@ -65,7 +65,7 @@ def test_train_on_a_truncated_data_file_names_the_file_in_one_line(tmp_path, cap
     cut = tmp_path / "cut.hdf5"
     cut.write_bytes(whole.read_bytes()[: whole.stat().st_size * 2 // 3])  # a copy that stopped short
     assert np.isclose(cut.stat().st_size, whole.stat().st_size * 2 / 3, atol=1)
-    code = main(["train", "--data", str(cut), "--preset", "tiny", "--steps", "1", "--out", str(tmp_path / "run"),
+    code = main(["train", "--data", str(cut), "preset=tiny", "steps=1", "--out", str(tmp_path / "run"),
                  "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "cut.hdf5" in err[0] and "truncated" in err[0], err

@@ -62,7 +62,7 @@ def test_a_path_still_works_and_an_existing_file_wins_over_a_name(tmp_path: Path
 
 def test_eval_and_sim_take_names_and_refuse_unknown_ones(tmp_path: Path, capsys) -> None:
     from sdp_drake.systems.evaluate import _check_checkpoint
-    from sdp_drake.systems.sim_cli import resolve_checkpoint as sim_checkpoint
+    from sdp_drake.systems.policy_loop import resolve_checkpoint as sim_checkpoint
 
     assert Path(_check_checkpoint("lcdp_scratch")) == PACKAGE_CHECKPOINTS / "lcdp_scratch.safetensors"
     assert sim_checkpoint("dp_default") == PACKAGE_CHECKPOINTS / "dp_default.safetensors"

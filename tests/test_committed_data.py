@@ -8,9 +8,10 @@ from pathlib import Path
 import h5py
 import pytest
 
-from sdp_drake.data_recipe import job_state, load_recipe
+from sdp_drake.data_recipe import load_recipe
 from sdp_drake.demos import parts_dir
 from sdp_drake.state_files import is_state_file, state_file_lengths
+from sdp_drake.systems.recipe_run import job_state
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"

@@ -5,8 +5,15 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.comparison import (comparison_markdown, episode_outcomes, group_rates, mcnemar_exact_p, merge_results,
-                                  paired_counts, steer_paired_markdown)
+from sdp_drake.comparison import (
+    comparison_markdown,
+    episode_outcomes,
+    group_rates,
+    mcnemar_exact_p,
+    merge_results,
+    paired_counts,
+    steer_paired_markdown,
+)
 
 
 def _results(rates: dict[str, tuple[bool, list[float]]], seeds=(100, 101), episodes=4) -> dict:

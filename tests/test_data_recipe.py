@@ -189,7 +189,7 @@ def test_files_from_before_the_robomimic_env_args_are_still_recognised(tmp_path:
     ("jobs:\n  - {group: d, tasks: [a], episodes: 2, block_region: [0.5, 0.4, 0, 1]}\n", "block_region must be"),
     ("jobs:\n  - {group: d, tasks: [a], episodes: 2, after_tasks: 1}\n", "'a' cannot follow a chain"),
     ("jobs:\n  - {group: d, tasks: [push_block], episodes: 2, after_tasks: 1, action_noise: 0.02}\n",
-     "after-tasks cannot be combined with action_noise"),
+     "after_tasks cannot be combined with action_noise"),
     ("jobz: []\n", "unknown key 'jobz' (did you mean 'jobs'?)"),
     ("jobs: [\n", "not valid YAML"),
 ])

@@ -4,10 +4,10 @@ fake interpreters (nothing is installed), and constraints.txt against pyproject.
 import subprocess
 import sys
 import sysconfig
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from packaging.version import Version

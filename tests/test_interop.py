@@ -6,13 +6,11 @@ there by subprocess and hand back what they read, compared here with the HDF5 so
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 

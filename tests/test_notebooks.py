@@ -1,6 +1,5 @@
 """The notebooks run top to bottom (fast mode) and are committed without outputs."""
 
-import os
 from pathlib import Path
 
 import nbformat

@@ -22,10 +22,12 @@ REPO = TESTS.parent
 sys.path.insert(0, str(TESTS / "systems"))  # test_collect's helpers, imported, not copied
 from test_collect import expected, fake_episode, file_arrays  # noqa: E402
 
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake import cli  # noqa: E402
 from sdp_drake.demos import read_episode  # noqa: E402
 from sdp_drake.parallel import run_unordered  # noqa: E402
-from sdp_drake.systems.collect import collect_demos, episode_seed  # noqa: E402
+from sdp_drake.systems.collect import collect_demos
+from sdp_drake.systems.scene import episode_seed  # noqa: E402
 
 
 def _pid(job: int) -> tuple[int, int]:
@@ -59,7 +61,7 @@ def test_collect_through_ray_writes_the_pools_file(ray_local: Any, tmp_path: Pat
     fast = functools.partial(fake_episode, fail_rate=0.3, raise_rate=0.1)  # same arrays, no waiting
     runs = {"w1": dict(workers=1, run_episode=fast), "pool": dict(workers=2, run_episode=fn),
             "ray": dict(workers=2, run_episode=fn, ray_address="local")}
-    summaries = {k: collect_demos("fake", 10, tmp_path / f"{k}.hdf5", seed=4, progress=False, **kw)
+    summaries = {k: collect_demos(CollectJob("", "fake", 10, seed=4), tmp_path / f"{k}.hdf5", progress=False, **kw)
                  for k, kw in runs.items()}
     arrays = {k: file_arrays(tmp_path / f"{k}.hdf5") for k in runs}
     assert arrays["ray"] == arrays["pool"] == arrays["w1"]

@@ -25,15 +25,15 @@ import torch
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.evaluate import PolicySpec, expert_labels
+from sdp_drake.systems.policy_loop import PolicySpec, expert_labels
 from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.scenario import load_scenario
+from sdp_drake.systems.scene import main_job_instance
 from sdp_drake.systems.sdp_policy import sdp_policy_factory
-from sdp_drake.systems.sim_cli import main_job_instance
 from sdp_drake.systems.tasks import WorldView
 
 REPO = Path(__file__).resolve().parents[1]
-STORED_MAIN_JOB = REPO / "results" / "main_job_seeds0-9" / "sdp_default" / "seed_0" / "summary.json"
+STORED_MAIN_JOB = REPO / "results" / "current" / "sdp_default" / "main_job" / "seed_0" / "summary.json"
 FIRST_CHUNK = REPO / "tests" / "artifacts" / "sdp_default_first_chunk.npz"  # make_sdp_default_first_chunk.py
 INSTRUCTION = "put the red block in the bin"
 SEED = 0

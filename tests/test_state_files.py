@@ -11,8 +11,15 @@ import numpy as np
 import pytest
 
 from sdp_drake.demos import DemoWriter, num_demos
-from sdp_drake.state_files import (RENDER_MANTISSA_BITS, StateFileError, is_state_file, pack_file,
-                                   read_state_demos, round_mantissa, state_file_lengths)
+from sdp_drake.state_files import (
+    RENDER_MANTISSA_BITS,
+    StateFileError,
+    is_state_file,
+    pack_file,
+    read_state_demos,
+    round_mantissa,
+    state_file_lengths,
+)
 from tests.test_demos import make_episode
 
 

@@ -4,8 +4,6 @@
 import json
 from pathlib import Path
 
-import pytest
-
 from sdp_drake.cli import main
 from sdp_drake.targets import scene_folders, suite_targets, targets_markdown
 

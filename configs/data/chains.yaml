@@ -4,7 +4,7 @@ description: >-
   blocks in the bin or stacked as they were left. Whole successful expert episodes of each
   chainable task after one and after two chained tasks drawn from the episode's seed
   (systems/chains.py). Without them the policy meets such a start only in evaluation: the
-  shipped sdp_default solves 6 of 8 first subtasks and 1 of 6 later ones (results/chains_sdp_default).
+  shipped sdp_default solves 6 of 8 first subtasks and 1 of 6 later ones (results/current/sdp_default/chains).
 jobs:
   - group: after1
     tasks: [open_drawer, close_drawer, push_block, rotate_block, block_in_bin, stack_blocks]

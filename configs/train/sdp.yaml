@@ -13,7 +13,7 @@ data:
 variant: sdp
 preset: default
 steps: 12000                # ~0.9 passes over the ~440,000 ticks; ~3 h 15 min at the 33 samples/s
-                            # measured on this 2-core machine (results/training_speed), within 4 h
+                            # measured on this 2-core machine (results/evidence/training-speed), within 4 h
 seed: 14
 threads: 2
 fp16_export: true

@@ -1,6 +1,6 @@
 # Visual generalisation, moved camera: the default station with the static camera moved by 4.1 cm
 # and its view turned by 5.0 degrees, beyond the 3 cm per axis and 3 degrees of the randomised
-# training scenes in angle (systems/randomize.py). Do not collect training data with this scene.
+# training scenes in angle (systems/scene.py). Do not collect training data with this scene.
 time_step: 0.004
 policy_period: 0.1
 controller_period: 0.01

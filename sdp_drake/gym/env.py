@@ -19,6 +19,12 @@ import numpy as np
 from gymnasium import spaces
 
 from sdp_drake.actions import ACTION_DIM, GRIPPER_MAX_OPENING
+from sdp_drake.systems.policy_loop import episode_instance
+from sdp_drake.systems.policy_system import as_chunk, callable_policy_factory
+from sdp_drake.systems.rollout import SETTLE_TIME, build_closed_loop, run_episode
+from sdp_drake.systems.scene import episode_seed, place_distractors, run_scenario, scene_of
+from sdp_drake.systems.station import POLICY_OFFSET
+from sdp_drake.systems.tasks import WorldView, check_success, load_task, match_instruction, sample_instance, task_names
 
 # The box the action space declares: TCP position (m), rotation vector (rad), opening (m).
 # Targets outside the arm's reach are rejected by the controller (the arm stops), not clipped.
@@ -49,10 +55,6 @@ class StationEnv(gym.Env):
     def __init__(self, task: str | None = None, scenario: str | Path | None = None, action_mode: str = "chunk",
                  execute_steps: int | None = None, time_limit: float | None = None,
                  render_mode: str | None = None):
-        from sdp_drake.systems.evaluate import run_scenario
-        from sdp_drake.systems.policy_system import callable_policy_factory
-        from sdp_drake.systems.rollout import build_closed_loop
-
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         if action_mode == "action" and execute_steps not in (None, 1):
@@ -93,8 +95,6 @@ class StationEnv(gym.Env):
         ``i`` of ``seed``; ``i`` counts resets since the last seeded one (or ``options["episode"]``).
         ``options``: ``task`` (a name), ``instruction`` (text; it picks the task and roles when it
         is one of the tasks' phrasings), ``episode`` (the index ``i``)."""
-        from sdp_drake.systems.rollout import run_episode
-        from sdp_drake.systems.tasks import WorldView
 
         super().reset(seed=seed)
         options = dict(options or {})
@@ -127,8 +127,6 @@ class StationEnv(gym.Env):
     def step(self, action):
         """Execute one chunk (or action) until the next policy tick that asks for a chunk, the
         episode's success (held ``SETTLE_TIME``) or its time limit."""
-        from sdp_drake.systems.rollout import SETTLE_TIME
-        from sdp_drake.systems.tasks import check_success
 
         if self.instance is None or self._over:
             raise RuntimeError("the episode is over or not started: call reset() first")
@@ -188,22 +186,15 @@ class StationEnv(gym.Env):
         return policy.observation(policy.GetMyContextFromRoot(self._loop.simulator.get_context()))
 
     def _after_tick(self, t: float) -> float:
-        from sdp_drake.systems.station import POLICY_OFFSET
-
         return t + _AFTER_TICK_FACTOR * POLICY_OFFSET
 
     def _as_chunk(self, action) -> np.ndarray:
-        from sdp_drake.systems.policy_system import as_chunk
-
         if self.action_mode == "chunk":
             return as_chunk(action, self.chunk_size)
         return np.tile(as_chunk(action, 1), (self.chunk_size, 1))  # only its first row is executed
 
     def _instance(self, task: str | None, instruction: str | None):
         """Evaluation's instance of this episode; with an instruction, its task and roles."""
-        from sdp_drake.systems.collect import episode_seed
-        from sdp_drake.systems.evaluate import episode_instance, place_distractors, scene_of
-        from sdp_drake.systems.tasks import match_instruction, sample_instance, task_names
 
         if instruction is None:
             if task is None:
@@ -245,7 +236,6 @@ def _proprioception_bounds(arm) -> tuple[np.ndarray, np.ndarray]:
 
 def _task_spec(name: str):
     """The task called ``name``; a ValueError that lists the known tasks otherwise."""
-    from sdp_drake.systems.tasks import load_task
 
     try:
         return load_task(name)

@@ -7,6 +7,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
+
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.systems.rollout import expert_factory
+from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
 
 
 class ExpertPolicy:
@@ -16,8 +21,6 @@ class ExpertPolicy:
     evaluation (where that ends the episode)."""
 
     def __init__(self, env: Any):
-        from sdp_drake.systems.rollout import expert_factory
-
         self.env = env.unwrapped
         self.expert = expert_factory(self.env.station)
         self.context = self.expert.CreateDefaultContext()
@@ -46,21 +49,14 @@ class CheckpointPolicy:
 
     def __init__(self, checkpoint: str | Path | None = None, seed: int = 0, threads: int | None = 1,
                  denoise_steps: int | None = None, sigma_range: tuple[float, float] | None = None):
-        from sdp_drake.policy.checkpoint import load_policy
-        from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT
-
         self.model = load_policy(SHIPPED_CHECKPOINT if checkpoint is None else checkpoint)
         self.threads, self.denoise_steps, self.sigma_range = threads, denoise_steps, sigma_range
         self.reset(seed)
 
     def reset(self, seed: int = 0) -> None:
-        import torch
-
         self.generator = torch.Generator().manual_seed(int(seed))
 
     def __call__(self, obs: dict[str, Any]) -> np.ndarray:
-        import torch
-
         if self.threads is not None:
             torch.set_num_threads(self.threads)
         with torch.inference_mode():

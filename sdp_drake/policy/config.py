@@ -28,6 +28,7 @@ Variants (the paper's ablation ladder, each adds one idea to the previous one):
 from __future__ import annotations
 
 import dataclasses
+import json
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -284,6 +285,31 @@ def flat_overrides(nested: Mapping[str, Any], where: str, prefix: str = "") -> d
                 raise ConfigError(f"{where}: {prefix}{section}: {unknown_key_message(str(name), list(hints))}")
             out[name] = coerce(value, hints[name], f"{where}: {prefix}{section}.{name}")
     return out
+
+
+def parse_overrides(items: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """``SECTION.FIELD=VALUE`` items (JSON values, ``optim.lr=1e-4``), as a benchmark's ``--set``
+    takes them, checked against PolicyConfig's sections and their types, as ``{field: value}``;
+    ConfigError, one line naming the item, for an unknown key, a field without its section or a
+    value of the wrong type. (``sdp-drake train`` takes ``policy.SECTION.FIELD=VALUE`` instead.)"""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = (part.strip() for part in item.split("=", 1))
+        if k in ("variant", "preset"):
+            raise ConfigError(f"--set {k}: use --{k}")
+        section, _, name = k.rpartition(".")
+        nested = {section: {name: _json_value(v)}} if section else {name: None}
+        out |= flat_overrides(nested, f"--set {item}")
+    return out
+
+
+def _json_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
 
 
 # ---------------------------------------------------------------------- migration

@@ -16,10 +16,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
 from torch.nn import functional as F
+
+if TYPE_CHECKING:
+    from .config import ModelConfig
 
 
 def modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -159,30 +163,23 @@ class DiTBlock(nn.Module):
 
 
 class DiT(nn.Module):
-    def __init__(
-        self,
-        *,
-        action_dim: int,
-        chunk_size: int,
-        width: int,
-        heads: int,
-        blocks: int,
-        mlp_ratio: float,
-        cross_attention: bool,
-        skill_cond: str | None,
-        skill_rank: int,
-        hyper_hidden: int,
-        dropout: float,
-    ) -> None:
+    """The denoiser: DiT blocks over the action chunk, sized by ``model`` (its width, heads,
+    dit_blocks, mlp_ratio, skill_rank, hyper_hidden, dropout, action_dim and chunk_size), with
+    cross-attention to the context (``cross_attention``) and the skill conditioning
+    ``skill_cond`` (None: no skill)."""
+
+    def __init__(self, model: ModelConfig, *, cross_attention: bool, skill_cond: str | None) -> None:
         super().__init__()
+        width, blocks = model.width, model.dit_blocks
         self.skill_cond = skill_cond
-        self.in_proj = nn.Linear(action_dim, width)
-        self.pos = nn.Parameter(torch.zeros(chunk_size, width))
+        self.in_proj = nn.Linear(model.action_dim, width)
+        self.pos = nn.Parameter(torch.zeros(model.chunk_size, width))
         nn.init.normal_(self.pos, std=0.02)
         self.noise_embed = NoiseEmbedding(width)
         self.ctx_proj = nn.Sequential(nn.Linear(width, width), nn.RMSNorm(width)) if cross_attention else None
         self.blocks = nn.ModuleList(
-            DiTBlock(width, heads, mlp_ratio, cross_attention, skill_cond == "film", dropout) for _ in range(blocks)
+            DiTBlock(width, model.heads, model.mlp_ratio, cross_attention, skill_cond == "film", model.dropout)
+            for _ in range(blocks)
         )
         # shared AdaLN controller + per-block offsets
         self.adaln = nn.Linear(width, 6 * width)
@@ -192,10 +189,10 @@ class DiT(nn.Module):
             nn.init.zeros_(lin.weight)
             nn.init.zeros_(lin.bias)
         self.final_norm = nn.LayerNorm(width, elementwise_affine=False, eps=1e-6)
-        self.out = nn.Linear(width, action_dim)
+        self.out = nn.Linear(width, model.action_dim)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
-        self.hyper = SkillHyperNetwork(width, skill_rank, hyper_hidden, blocks) if skill_cond == "ffn" else None
+        self.hyper = SkillHyperNetwork(width, model.skill_rank, model.hyper_hidden, blocks) if skill_cond == "ffn" else None
         self.skill_add = nn.Linear(width, width) if skill_cond == "add" else None
         self.skill_token = nn.Linear(width, width) if skill_cond == "concat" else None
 

@@ -7,7 +7,6 @@ of the N_d denoising steps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -124,19 +123,8 @@ class SdpModel(nn.Module):
         if cfg.model.target_blocks:
             self.target_head = StateHead(2 * cfg.model.num_image_tokens, c, cfg.model.target_slot_dims * TARGET_SLOTS)
             self.target_cond = condition_mlp(cfg.model.target_slot_dims * TARGET_SLOTS, c)
-        self.dit = DiT(
-            action_dim=cfg.model.action_dim,
-            chunk_size=cfg.model.chunk_size,
-            width=c,
-            heads=cfg.model.heads,
-            blocks=cfg.model.dit_blocks,
-            mlp_ratio=cfg.model.mlp_ratio,
-            cross_attention=cfg.uses_cross_attention,
-            skill_cond=cfg.model.skill_cond if cfg.uses_skills else None,
-            skill_rank=cfg.model.skill_rank,
-            hyper_hidden=cfg.model.hyper_hidden,
-            dropout=cfg.model.dropout,
-        )
+        self.dit = DiT(cfg.model, cross_attention=cfg.uses_cross_attention,
+                       skill_cond=cfg.model.skill_cond if cfg.uses_skills else None)
         for name in ("action", "proprio"):
             dim = cfg.model.action_dim if name == "action" else self.proprio_dim
             self.register_buffer(f"{name}_offset", torch.zeros(dim))

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from sdp_drake.analysis import SKILL_COLOURS, _pyplot
+from sdp_drake.errors import CliError
 from sdp_drake.skills import SKILLS
 
 LOG_FILE = "log.json"
@@ -99,8 +100,6 @@ def plot_log(log: dict[str, Any], entries: list[dict[str, Any]], path: str | Pat
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-
     path = log_path(args.run_dir)
     try:
         log, entries = load_entries(path)
@@ -114,7 +113,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("plot-log", help="draw a training run's log.json as a PNG",
+    p = subparsers.add_parser("plot-log",
                               description=__doc__.splitlines()[0].replace("``", ""))
     p.add_argument("run_dir", metavar="RUN", help=f"a training run's folder (its {LOG_FILE}) or a log file")
     p.add_argument("--out", type=Path, default=None, metavar="PNG",

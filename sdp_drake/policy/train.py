@@ -6,12 +6,20 @@ Output directory layout::
     OUT/train_state.pt       raw + EMA weights, optimiser, step (for --resume)
     OUT/log.json             config, and per log interval: losses, router skill usage, samples/s
                              (and val_loss with a held-out split, ``val_fraction``)
+    OUT/config.yaml          a training config's run: the resolved config (what --resume compares)
     OUT/tensorboard/         the same per-interval numbers as TensorBoard events (``--tensorboard``)
 
-``--init RUN`` starts a new run from the raw and EMA weights (and normalisation statistics)
-of an earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a
-warm restart, e.g. to train longer or with a changed loss weight (``--set``). ``--init
-FILE.safetensors`` (or a shipped name, ``--init sdp_default``) starts both from a policy
+A run is one training config (:class:`.train_config.TrainConfig`, wrapped in a
+:class:`.train_config.TrainJob`): ``--config FILE`` reads it, ``--data FILE... [--variant V]``
+builds it from the files, and ``KEY=VALUE`` overrides its entries in both (``steps=200``,
+``preset=tiny``, ``seed=3``, ``policy.optim.lr=1e-4``). :func:`train` runs it in four steps:
+:func:`resolve_run` (data, resume, init), :func:`build_run` (data set, model, optimiser),
+:func:`train_loop` and :func:`save_run`.
+
+``init=RUN`` starts a new run from the raw and EMA weights (and normalisation statistics) of an
+earlier run's train_state.pt, with a fresh optimiser and learning-rate schedule: a warm restart,
+e.g. to train longer or with a changed loss weight (``policy.optim.FIELD=VALUE``).
+``init=FILE.safetensors`` (or a shipped name, ``init=sdp_default``) starts both from a policy
 checkpoint's EMA weights. A field that adds parameters (``model.keypoints``) may be set: the new
 ones start from their initialisation and are listed in the log; one that changes or removes
 parameters is an error.
@@ -19,8 +27,8 @@ parameters is an error.
 All randomness of step s (batch indices, noise levels, noise, augmentation) is drawn from
 generators seeded by (seed, s), so a resumed run repeats exactly what an uninterrupted run
 does, and DDP ranks draw the same global batch and keep their own slice of it:
-``--batch-size`` is the global batch. Under ``torchrun`` the process group uses gloo on
-CPU and nccl on GPU.
+``policy.optim.batch_size`` is the global batch. Under ``torchrun`` the process group uses gloo
+on CPU and nccl on GPU.
 """
 
 from __future__ import annotations
@@ -31,54 +39,39 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
-import h5py
 import torch
 from torch import nn
 
 from sdp_drake.checkpoint_names import shipped_checkpoints
-from sdp_drake.typed_config import ConfigError
+from sdp_drake.demos import check_readable
+from sdp_drake.errors import CliError
+from sdp_drake.skills import SKILLS
+from sdp_drake.state_files import is_state_file
 
 from .checkpoint import (
-    CheckpointError, atomic_write, load_train_state, model_metadata, save_policy, save_train_state, staged_replace,
+    CheckpointError,
+    atomic_write,
+    load_train_state,
+    model_metadata,
+    save_policy,
+    save_train_state,
+    staged_replace,
     train_state_from_policy,
 )
-from .config import PRESETS, VARIANTS, PolicyConfig, flat_overrides, make_config
+from .config import FIELD_SECTIONS, VARIANTS, PolicyConfig, make_config
 from .data import DemoDataset, Normalizer, augment_images, jitter_proprio, load_episodes
 from .diffusion import sample_training_sigmas
 from .model import SdpModel
-from .train_config import RUN_CONFIG_FILE, load_train_config, run_record
+from .train_config import RUN_CONFIG_FILE, TrainJob
 
 POLICY_FILE = "policy.safetensors"
 STATE_FILE = "train_state.pt"
 LOG_FILE = "log.json"
 LOGGED_LOSSES: tuple[str, ...] = ("loss", "sm", "orth", "skill_ce", "balance", "aux", "target")
-
-
-def _parse_value(text: str) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``--set SECTION.FIELD=VALUE`` items (JSON values, ``--set optim.lr=1e-4``) checked against
-    PolicyConfig's sections and their types, as ``{field: value}``; ConfigError, one line naming the
-    item, for an unknown key, a field without its section or a value of the wrong type."""
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = (part.strip() for part in item.split("=", 1))
-        if k in ("variant", "preset"):
-            raise ConfigError(f"--set {k}: use --{k}")
-        section, _, name = k.rpartition(".")
-        nested = {section: {name: _parse_value(v)}} if section else {name: None}
-        out |= flat_overrides(nested, f"--set {item}")
-    return out
 
 
 class Ema:
@@ -190,13 +183,11 @@ def validation_losses(model: SdpModel, batch: dict[str, Any], sigma: torch.Tenso
 
 def _check_tensorboard() -> None:
     """A one-line error now, before anything is written, if TensorBoard logging cannot work."""
-    from sdp_drake.errors import CliError
-
     message = "--tensorboard needs the tensorboard package: pip install 'sdp-drake[tensorboard]'"
     if importlib.util.find_spec("tensorboard") is None:
         raise CliError(message)
     try:
-        from torch.utils.tensorboard import SummaryWriter  # noqa: F401
+        from torch.utils.tensorboard import SummaryWriter  # noqa: F401  # lazy: optional dependency
     except ImportError as exc:
         raise CliError(f"{message} ({str(exc).splitlines()[0]})") from None
 
@@ -204,8 +195,6 @@ def _check_tensorboard() -> None:
 def _tensorboard_scalars(entry: dict[str, Any]) -> dict[str, float]:
     """A log entry as TensorBoard scalars: each number under its key, the router's usage as the
     fraction of samples per skill (``skill_usage/NAME``)."""
-    from sdp_drake.skills import SKILLS
-
     out = {k: float(v) for k, v in entry.items() if k not in ("step", "skill_usage")}
     usage = entry.get("skill_usage")
     if usage:
@@ -258,169 +247,255 @@ def train_step(net: nn.Module, model: SdpModel, opt: torch.optim.Optimizer, ema:
     return losses
 
 
-def train(
-    data: Sequence[str | Path],
-    out: str | Path,
-    *,
-    variant: str = "sdp",
-    preset: str = "default",
-    steps: int | None = None,
-    batch_size: int | None = None,
-    seed: int | None = None,
-    resume: bool = False,
-    init: str | Path | None = None,
-    overrides: dict[str, Any] | None = None,
-    fp16_export: bool = False,
-    progress: bool = True,
-    run_config: dict[str, Any] | None = None,
-    tensorboard: bool = False,
-    image_cache: bool = True,
-) -> dict[str, Any]:
-    """Train (or resume) a policy; returns a summary dict.
+# ---------------------------------------------------------------------- the run, step by step
+@dataclass
+class Plan:
+    """What a run starts from (:func:`resolve_run`): its policy config, seed and data, and the
+    state it resumes (``state``) or the weights it starts from (``base``, with ``init``)."""
 
-    ``seed`` (default 0) picks the batches, noise and augmentations of every step, and the
-    episodes ``val_fraction`` holds out; a resumed run keeps the seed it was started with (giving
-    another one is an error). ``run_config`` (a training config's record) is written to
-    ``OUT/config.yaml`` once the data has loaded. ``tensorboard`` also writes the log's entries
-    to ``OUT/tensorboard``. ``image_cache`` memory-maps the resized frames from a cache beside
-    each data file (:mod:`.image_cache`; the same frames, not held in the process's memory)."""
-    rank, world = _dist_info()
+    job: TrainJob
+    cfg: PolicyConfig
+    seed: int
+    files: list[Path]  # the data files the config names
+    data: list[Path]  # what trains: the files, state files replaced by their rendered frames
+    resume: bool = False
+    state: dict[str, Any] | None = None
+    base: dict[str, Any] | None = None
+    normalizers: dict[str, Normalizer] | None = None
+
+
+@dataclass
+class Run:
+    """A run being trained (:func:`build_run`): model, optimiser, EMA, data, log and processes."""
+
+    plan: Plan
+    out: Path
+    model: SdpModel
+    opt: torch.optim.Optimizer
+    ema: Ema
+    dataset: DemoDataset
+    log: dict[str, Any]
+    rank: int = 0
+    world: int = 1
+    start: int = 0  # the step it begins at (a resumed run's saved step)
+    net: nn.Module | None = None  # the model, or its DDP wrapper
+    weights: torch.Tensor | None = None  # per-sample draw weights (data.start_weight)
+    validation: tuple[SdpModel, tuple[dict[str, Any], torch.Tensor, torch.Tensor]] | None = None
+    writer: Any = None  # TensorBoard's SummaryWriter on rank 0 with --tensorboard
+    fp16_export: bool = False
+
+
+def train(job: TrainJob, out: str | Path, *, resume: bool = False, progress: bool = True,
+          tensorboard: bool = False) -> dict[str, Any]:
+    """Train (or resume, ``resume``) the run of ``job`` in ``out``; returns a summary dict.
+
+    The config's ``seed`` (default 0) picks the batches, noise and augmentations of every step,
+    and the episodes ``val_fraction`` holds out. A resumed run keeps its seed and policy config:
+    a value the job gives (seed, preset, a policy field) must be the run's, and only ``steps`` may
+    change. A config file's run writes ``OUT/config.yaml`` once the data has loaded and resumes
+    only with the same config. ``tensorboard`` (or the config's) also writes the log's entries to
+    ``OUT/tensorboard``. The config's ``image_cache`` memory-maps the resized frames from a cache
+    beside each data file (:mod:`.image_cache`; the same frames, not held in the process's memory)."""
+    tensorboard = tensorboard or job.config.tensorboard
     if tensorboard:
         _check_tensorboard()
     out = Path(out)
-    state_path = out / STATE_FILE
-    if resume and init is not None:
-        raise ValueError("--resume continues the run in --out; --init starts a new one: pass one of them")
-    base = None
-    if resume:
-        state = load_train_state(state_path, variant)
-        cfg = PolicyConfig.from_dict(state["config"])
-        normalizers = {k: Normalizer.from_dict(v) for k, v in state["normalizers"].items()}
-        if steps is not None:
-            cfg = cfg.updated(steps=steps)
-        if batch_size is not None and batch_size != cfg.optim.batch_size:
-            raise CheckpointError(f"--batch-size {batch_size} differs from the run's {cfg.optim.batch_size}: cannot resume")
-        stored = state.get("seed")  # absent in runs saved before the seed was stored
-        if seed is not None and stored is not None and seed != stored:
-            raise CheckpointError(f"--seed {seed} differs from the run's {stored}: cannot resume")
-        seed = stored if seed is None else seed
-    else:
-        if state_path.exists():
-            raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
-        values = dict(overrides or {})
-        if steps is not None:
-            values["steps"] = steps
-        if batch_size is not None:
-            values["batch_size"] = batch_size
-        normalizers = None
-        state = None
-        if init is not None:
-            init = Path(init)
-            if init.suffix == ".safetensors" or (not init.exists() and str(init) in shipped_checkpoints()):
-                base = train_state_from_policy(init, variant)
-            else:
-                base = load_train_state(init / STATE_FILE if init.is_dir() else init, variant)
-            cfg = PolicyConfig.from_dict(base["config"]).updated(**values)
-            normalizers = {k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()}
-        else:
-            cfg = make_config(preset, variant, **values)
-    seed = 0 if seed is None else int(seed)
-    if cfg.optim.batch_size % world:
-        raise ValueError(f"batch size {cfg.optim.batch_size} is not divisible by the {world} DDP processes")
+    plan = resolve_run(job, out, resume, progress)
+    run = build_run(plan, out)
+    out.mkdir(parents=True, exist_ok=True)
+    if tensorboard and run.rank == 0:
+        from torch.utils.tensorboard import SummaryWriter  # lazy: optional dependency
 
+        # purge_step: a resumed run hides the events logged after the checkpoint it resumes from
+        run.writer = SummaryWriter(str(out / "tensorboard"), purge_step=run.start + 1 if plan.resume else None)
+    record = job.record(plan.files)
+    if record is not None and not plan.resume:
+        import yaml
+
+        atomic_write(out / RUN_CONFIG_FILE, lambda tmp: tmp.write_text(yaml.safe_dump(record, sort_keys=False)))
+    run.net = run.model
+    if run.world > 1:
+        device = next(run.model.parameters()).device
+        run.net = nn.parallel.DistributedDataParallel(run.model, device_ids=[device.index] if device.type == "cuda" else None)
+    train_loop(run, progress)
+    if run.start >= plan.cfg.run.steps and run.rank == 0:
+        save_run(run, run.start)  # nothing left to do; make sure the outputs exist
+    if run.world > 1:
+        torch.distributed.barrier()
+    return {"out": str(out), "steps": plan.cfg.run.steps, "start": run.start, "world_size": run.world}
+
+
+def resolve_run(job: TrainJob, out: Path, resume: bool, progress: bool = True) -> Plan:
+    """Step 1 of :func:`train`: ``job`` checked against what ``out`` holds, its data files (state
+    files rendered), the torch threads, and the policy config it starts or resumes."""
+    resume = _check_record(job, out, resume)
+    cfg = job.config
+    files = cfg.data_files()
+    if cfg.threads is not None:
+        # Two runs side by side on 2 cores, each with torch's default of 2 threads, measured
+        # 23 samples/s each against 50-60 with one thread each.
+        torch.set_num_threads(cfg.threads)
+    values = cfg.policy_overrides(files)  # the policy fields given, block columns included
+    data = training_files(files, progress)
+    plan = (_resumed_plan if resume else _started_plan)(job, out, values, files, data)
+    world = _dist_info()[1]
+    if plan.cfg.optim.batch_size % world:
+        raise ValueError(f"batch size {plan.cfg.optim.batch_size} is not divisible by the {world} DDP processes")
+    return plan
+
+
+def _check_record(job: TrainJob, out: Path, resume: bool) -> bool:
+    """Whether the run resumes: a config file's run only with the config ``OUT/config.yaml`` holds
+    (a run stopped before its first checkpoint saved nothing to go on from: it starts again)."""
+    saved = (out / STATE_FILE).exists()
+    if job.config_file is None:
+        return resume  # the --data form keeps no record: train_state.pt holds what it resumes
+    import yaml
+
+    record = out / RUN_CONFIG_FILE
+    if resume or (record.is_file() and not saved):
+        if not record.is_file():
+            raise CliError(f"--resume: {out} holds no {RUN_CONFIG_FILE} (not a run of a training config)")
+        stored = yaml.safe_load(record.read_text()).get("resolved", {})
+        if stored != job.raw:
+            key = _first_difference(stored, job.raw)
+            what = "a resumed run keeps its config" if resume else "it holds the start of another run"
+            raise CliError(f"{'--resume: ' if resume else ''}{key} differs from the run's config in {record}: {what}")
+    elif record.exists() or saved:
+        raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
+    return resume and saved
+
+
+def _resumed_plan(train_job: TrainJob, out: Path, values: dict[str, Any], files: list[Path],
+                 data: list[Path]) -> Plan:
+    """The config, seed and state of the run saved in ``out``: the job may extend its ``steps``;
+    any other value it gives must be the run's."""
+    job = train_job.config
+    if job.init is not None:
+        started = (json.loads((out / LOG_FILE).read_text()) if (out / LOG_FILE).is_file() else {}).get("init", {})
+        if started.get("from") != str(Path(job.init)):
+            raise ValueError("--resume continues the run in --out; init starts a new one: pass one of them")
+    state = load_train_state(out / STATE_FILE, job.variant)
+    cfg = PolicyConfig.from_dict(state["config"])
+    if job.steps is not None:
+        cfg = cfg.updated(steps=job.steps)
+    if "preset" in train_job.raw and job.preset != cfg.preset:
+        raise CheckpointError(f"preset={job.preset} differs from the run's {cfg.preset}: cannot resume")
+    for name, value in values.items():
+        section = FIELD_SECTIONS[name]
+        if getattr(getattr(cfg, section), name) != value:
+            raise CheckpointError(f"policy.{section}.{name}={value} differs from the run's "
+                                  f"{getattr(getattr(cfg, section), name)}: cannot resume")
+    stored = state.get("seed")  # absent in runs saved before the seed was stored
+    if "seed" in train_job.raw and stored is not None and job.seed != stored:
+        raise CheckpointError(f"seed={job.seed} differs from the run's {stored}: cannot resume")
+    return Plan(train_job, cfg, int(stored if stored is not None else job.seed), files, data, resume=True,
+                state=state, normalizers={k: Normalizer.from_dict(v) for k, v in state["normalizers"].items()})
+
+
+def _started_plan(train_job: TrainJob, out: Path, values: dict[str, Any], files: list[Path],
+                  data: list[Path]) -> Plan:
+    """The config of a new run: the preset's with the job's values, or with ``init`` the earlier
+    run's (and its weights and statistics)."""
+    job = train_job.config
+    if (out / STATE_FILE).exists():
+        raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
+    values = dict(values)
+    if job.steps is not None:
+        values["steps"] = job.steps
+    if job.init is None:
+        return Plan(train_job, make_config(job.preset, job.variant, **values), int(job.seed), files, data)
+    init = Path(job.init)
+    if init.suffix == ".safetensors" or (not init.exists() and str(init) in shipped_checkpoints()):
+        base = train_state_from_policy(init, job.variant)
+    else:
+        base = load_train_state(init / STATE_FILE if init.is_dir() else init, job.variant)
+    cfg = PolicyConfig.from_dict(base["config"]).updated(**values)
+    return Plan(train_job, cfg, int(job.seed), files, data, base=base,
+                normalizers={k: Normalizer.from_dict(v) for k, v in base["normalizers"].items()})
+
+
+def build_run(plan: Plan, out: Path) -> Run:
+    """Step 2 of :func:`train`: the process group, the data set (and the held-out episodes),
+    the model from the seed, its optimiser and EMA, and the weights of ``init`` or the resumed state."""
+    cfg, seed = plan.cfg, plan.seed
+    rank, world = _dist_info()
     use_cuda = torch.cuda.is_available() and world >= 1 and os.environ.get("SDP_FORCE_CPU") != "1"
     if world > 1 and not torch.distributed.is_initialized():
         torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if use_cuda else "cpu")
 
-    episodes = load_episodes(data, cfg, image_cache=image_cache)
+    episodes = load_episodes(plan.data, cfg, image_cache=plan.job.config.image_cache)
     held = held_out_episodes(len(episodes), cfg.data.val_fraction, seed)
-    dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, normalizers)
+    dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, plan.normalizers)
     model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
-    opt = make_optimizer(model, cfg)
-    ema = Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup)
-    val_model, val_inputs = None, None
+    run = Run(plan, out, model, make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup),
+              dataset, {"config": cfg.to_dict(), "data": [str(p) for p in plan.data], "world_size": world,
+                        "entries": []}, rank, world, fp16_export=plan.job.config.fp16_export)
     if held and rank == 0:
         # statistics of the training episodes only: the held-out ones are unseen data
-        val_inputs = validation_batch(DemoDataset([episodes[i] for i in held], cfg, dataset.normalizers), cfg, seed)
+        inputs = validation_batch(DemoDataset([episodes[i] for i in held], cfg, dataset.normalizers), cfg, seed)
         with torch.random.fork_rng(devices=[]):  # leave the global generator as a run without the split has it
-            val_model = SdpModel(cfg, dataset.proprio_dim, dataset.normalizers).to(device)
-    start = 0
-    log: dict[str, Any] = {"config": cfg.to_dict(), "data": [str(p) for p in data], "world_size": world, "entries": []}
-    if base is not None:
-        own = model.state_dict()
-        new = [k for k in own if k not in base["model"]]
-        try:
-            if set(base["model"]) - set(own):
-                raise RuntimeError(f"parameters not in this model: {sorted(set(base['model']) - set(own))}")
-            model.load_state_dict(base["model"], strict=False)
-        except RuntimeError as exc:
-            raise CheckpointError(f"--init {init}: its weights do not fit this config ({exc})") from None
-        # parameters the earlier run lacks (e.g. keypoint tokens added) start from this run's init
-        ema.shadow = {k: v.to(device) for k, v in base["ema"].items()} | {k: own[k].detach().clone() for k in new}
-        log["init"] = {"from": str(init), "step": int(base["step"]), "new_parameters": new}
-    if state is not None:
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        ema.shadow = {k: v.to(device) for k, v in state["ema"].items()}
-        start = int(state["step"])
-        ema.updates = start  # one update per optimiser step: the warm-up goes on where it was
-        if (out / LOG_FILE).is_file():
-            log = json.loads((out / LOG_FILE).read_text())
-            log["entries"] = [e for e in log["entries"] if e["step"] <= start]
+            run.validation = SdpModel(cfg, dataset.proprio_dim, dataset.normalizers).to(device), inputs
+    if plan.base is not None:
+        _load_init(run, device)
+    if plan.state is not None:
+        _load_state(run, device)
     if held:
-        log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.data.val_fraction}
-    out.mkdir(parents=True, exist_ok=True)
-    writer = None
-    if tensorboard and rank == 0:
-        from torch.utils.tensorboard import SummaryWriter
+        run.log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.data.val_fraction}
+    run.weights = dataset.start_weights(cfg.data.start_weight) if cfg.data.start_weight != 1.0 else None
+    return run
 
-        # purge_step: a resumed run hides the events logged after the checkpoint it resumes from
-        writer = SummaryWriter(str(out / "tensorboard"), purge_step=start + 1 if resume else None)
-    if run_config is not None and not resume:
-        import yaml
 
-        atomic_write(out / RUN_CONFIG_FILE, lambda tmp: tmp.write_text(yaml.safe_dump(run_config, sort_keys=False)))
-    net: nn.Module = model
-    if world > 1:
-        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if use_cuda else None)
+def _load_init(run: Run, device: torch.device) -> None:
+    """``init``'s weights into ``run``'s model and EMA; parameters it lacks keep this run's init."""
+    base, model = run.plan.base, run.model
+    assert base is not None
+    init = Path(run.plan.job.config.init or "")
+    own = model.state_dict()
+    new = [k for k in own if k not in base["model"]]
+    try:
+        if set(base["model"]) - set(own):
+            raise RuntimeError(f"parameters not in this model: {sorted(set(base['model']) - set(own))}")
+        model.load_state_dict(base["model"], strict=False)
+    except RuntimeError as exc:
+        raise CheckpointError(f"init={init}: its weights do not fit this config ({exc})") from None
+    # parameters the earlier run lacks (e.g. keypoint tokens added) start from this run's init
+    run.ema.shadow = {k: v.to(device) for k, v in base["ema"].items()} | {k: own[k].detach().clone() for k in new}
+    run.log["init"] = {"from": str(init), "step": int(base["step"]), "new_parameters": new}
 
-    weights = dataset.start_weights(cfg.data.start_weight) if cfg.data.start_weight != 1.0 else None
+
+def _load_state(run: Run, device: torch.device) -> None:
+    """The resumed state into ``run``: weights, optimiser, EMA, step and the log up to that step."""
+    state = run.plan.state
+    assert state is not None
+    run.model.load_state_dict(state["model"])
+    run.opt.load_state_dict(state["optimizer"])
+    run.ema.shadow = {k: v.to(device) for k, v in state["ema"].items()}
+    run.start = int(state["step"])
+    run.ema.updates = run.start  # one update per optimiser step: the warm-up goes on where it was
+    if (run.out / LOG_FILE).is_file():
+        run.log = json.loads((run.out / LOG_FILE).read_text())
+        run.log["entries"] = [e for e in run.log["entries"] if e["step"] <= run.start]
+
+
+def train_loop(run: Run, progress: bool = True) -> None:
+    """Step 3 of :func:`train`: the optimiser steps from ``run.start``, a log entry every
+    ``log_every`` and a checkpoint every ``checkpoint_every`` steps (and at the last)."""
+    cfg, model = run.plan.cfg, run.model
     usage = torch.zeros(len(model.skills), dtype=torch.long)
     sums: dict[str, float] = {}
     count = 0
     t_last = time.perf_counter()
-
-    def save(step: int) -> None:
-        if rank != 0:
-            return
-        # Both files staged, then renamed back to back: a kill leaves a matching pair.
-        with staged_replace(state_path, out / POLICY_FILE) as (state_tmp, policy_tmp):
-            save_train_state(
-                state_tmp,
-                {
-                    "model": model.state_dict(),
-                    "ema": ema.shadow,
-                    "optimizer": opt.state_dict(),
-                    "step": step,
-                    "seed": seed,
-                    "variant": cfg.variant,
-                    "config": cfg.to_dict(),
-                    "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
-                    "metadata": model_metadata(model, step),
-                },
-            )
-            save_policy(model, policy_tmp, state_dict=ema.shadow, step=step, fp16=fp16_export)
-        atomic_write(out / LOG_FILE, lambda tmp: tmp.write_text(json.dumps(log, indent=1)))
-
     bar = None
-    if progress and rank == 0:
+    if progress and run.rank == 0:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.run.steps, initial=start, desc=f"train {cfg.variant}", dynamic_ncols=True)
+        bar = tqdm(total=cfg.run.steps, initial=run.start, desc=f"train {cfg.variant}", dynamic_ncols=True)
     model.train()
-    for step in range(start, cfg.run.steps):
-        losses = train_step(net, model, opt, ema, dataset, step, seed=seed, weights=weights, rank=rank, world=world)
+    for step in range(run.start, cfg.run.steps):
+        losses = train_step(run.net if run.net is not None else model, model, run.opt, run.ema, run.dataset, step, seed=run.plan.seed,
+                            weights=run.weights, rank=run.rank, world=run.world)
         loss_value = float(losses["loss"].detach())
         if not math.isfinite(loss_value):
             raise FloatingPointError(f"loss became {loss_value} at step {step + 1}")
@@ -435,125 +510,129 @@ def train(
             bar.update(1)
             bar.set_postfix(loss=f"{loss_value:.4f}")
         if done % cfg.run.log_every == 0 or done == cfg.run.steps:
-            stats = torch.tensor([sums.get(k, 0.0) for k in LOGGED_LOSSES] + usage.tolist(), dtype=torch.float64)
-            if world > 1:
-                torch.distributed.all_reduce(stats)
-                stats[: len(LOGGED_LOSSES)] /= world
             now = time.perf_counter()
-            entry = {
-                "step": done,
-                "loss": stats[0].item() / count,
-                "sm": stats[1].item() / count,
-                "samples_per_s": count * cfg.optim.batch_size / max(now - t_last, 1e-9),
-                "lr": learning_rate(cfg, step),
-            }
-            for i, k in enumerate(LOGGED_LOSSES[2:], 2):
-                if k in sums:
-                    entry[k] = stats[i].item() / count
-            if "orth" in sums:
-                entry["skill_usage"] = [int(x) for x in stats[len(LOGGED_LOSSES):].tolist()]
-            if val_model is not None and val_inputs is not None:
-                val_model.load_state_dict(ema.shadow)
-                entry |= validation_losses(val_model, *val_inputs)
-            log["entries"].append(entry)
-            if writer is not None:
-                for tag, value in _tensorboard_scalars(entry).items():
-                    writer.add_scalar(tag, value, done)
-                writer.flush()
+            _log_interval(run, step, sums, usage, count, now - t_last)
             sums, count, t_last = {}, 0, now
             usage.zero_()
         if done % cfg.run.checkpoint_every == 0 or done == cfg.run.steps:
-            save(done)
+            save_run(run, done)
     if bar is not None:
         bar.close()
-    if writer is not None:
-        writer.close()
-    if start >= cfg.run.steps and rank == 0:
-        save(start)  # nothing left to do; make sure the outputs exist
-    if world > 1:
-        torch.distributed.barrier()
-    return {"out": str(out), "steps": cfg.run.steps, "start": start, "world_size": world}
+    if run.writer is not None:
+        run.writer.close()
+
+
+def _log_interval(run: Run, step: int, sums: dict[str, float], usage: torch.Tensor, count: int,
+                  seconds: float) -> None:
+    """The log entry of the ``count`` steps up to ``step`` (their mean losses over the ranks,
+    the router's usage, samples/s, and the held-out loss), appended and sent to TensorBoard."""
+    cfg = run.plan.cfg
+    stats = torch.tensor([sums.get(k, 0.0) for k in LOGGED_LOSSES] + usage.tolist(), dtype=torch.float64)
+    if run.world > 1:
+        torch.distributed.all_reduce(stats)
+        stats[: len(LOGGED_LOSSES)] /= run.world
+    done = step + 1
+    entry = {
+        "step": done,
+        "loss": stats[0].item() / count,
+        "sm": stats[1].item() / count,
+        "samples_per_s": count * cfg.optim.batch_size / max(seconds, 1e-9),
+        "lr": learning_rate(cfg, step),
+    }
+    for i, k in enumerate(LOGGED_LOSSES[2:], 2):
+        if k in sums:
+            entry[k] = stats[i].item() / count
+    if "orth" in sums:
+        entry["skill_usage"] = [int(x) for x in stats[len(LOGGED_LOSSES):].tolist()]
+    if run.validation is not None:
+        val_model, val_inputs = run.validation
+        val_model.load_state_dict(run.ema.shadow)
+        entry |= validation_losses(val_model, *val_inputs)
+    run.log["entries"].append(entry)
+    if run.writer is not None:
+        for tag, value in _tensorboard_scalars(entry).items():
+            run.writer.add_scalar(tag, value, done)
+        run.writer.flush()
+
+
+def save_run(run: Run, step: int) -> None:
+    """Step 4 of :func:`train` (rank 0): train_state.pt, policy.safetensors and log.json at ``step``."""
+    if run.rank != 0:
+        return
+    out, model, ema, cfg = run.out, run.model, run.ema, run.plan.cfg
+    # Both files staged, then renamed back to back: a kill leaves a matching pair.
+    with staged_replace(out / STATE_FILE, out / POLICY_FILE) as (state_tmp, policy_tmp):
+        save_train_state(
+            state_tmp,
+            {
+                "model": model.state_dict(),
+                "ema": ema.shadow,
+                "optimizer": run.opt.state_dict(),
+                "step": step,
+                "seed": run.plan.seed,
+                "variant": cfg.variant,
+                "config": cfg.to_dict(),
+                "normalizers": {k: v.to_dict() for k, v in model.normalizers.items()},
+                "metadata": model_metadata(model, step),
+            },
+        )
+        save_policy(model, policy_tmp, state_dict=ema.shadow, step=step, fp16=run.fp16_export)
+    atomic_write(out / LOG_FILE, lambda tmp: tmp.write_text(json.dumps(run.log, indent=1)))
+
+
+# ---------------------------------------------------------------------- the subcommand
+EPILOG = """\
+KEY=VALUE sets any entry of the training config (configs/train/*.yaml; YAML values), e.g.
+  steps=200 preset=tiny seed=3 threads=1 fp16_export=true image_cache=false
+  init=RUN (an earlier run, a policy .safetensors or a shipped name such as sdp_default)
+  data.aux_blocks=true data.instructed_target=true data.target_yaw=true
+  policy.optim.batch_size=32 policy.optim.lr=1e-4 policy.run.checkpoint_every=500
+A resumed run keeps its config: with --config the same one; with --data steps may grow.
+"""
 
 
 def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
-        "train", help="train a policy on HDF5 demonstrations", description=__doc__.splitlines()[0]
+        "train",
+        description="Train a policy: one training config, read from --config or built from --data,\n"
+        "with KEY=VALUE overriding its entries.",
+        usage="%(prog)s (--config YAML | --data FILE [FILE ...] [--variant V]) --out DIR [options] [KEY=VALUE ...]",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--config", type=Path, default=None, metavar="YAML",
-                   help="a training config (configs/train/NAME.yaml): data, variant, preset, steps, seed and "
-                   "policy fields; KEY=VALUE arguments after it override its entries (steps=200, policy.optim.lr=1e-4)")
-    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="with --config: override a config entry")
-    p.add_argument("--data", nargs="+", default=None, metavar="FILE", help="HDF5 files (LIBERO layout)")
-    p.add_argument("--variant", choices=VARIANTS, default=None, help="default sdp")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--steps", type=int, help="total optimiser steps (default: the preset's)")
-    p.add_argument("--preset", choices=PRESETS, default=None, help="default: default")
-    p.add_argument("--resume", action="store_true", help="continue the run saved in --out")
-    p.add_argument("--init", metavar="RUN", help="start from the weights of an earlier run (its directory or "
-                   "train_state.pt, or a policy .safetensors or shipped name such as sdp_default) with a fresh "
-                   "optimiser and schedule; --set may change loss weights")
-    p.add_argument("--batch-size", type=int, help="global batch size (split across DDP processes)")
-    p.add_argument("--seed", type=int, default=None, help="default 0; a resumed run keeps its own")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field, SECTION.FIELD=VALUE (JSON value; optim.lr=1e-4)")
-    p.add_argument("--aux-blocks", action="store_true",
-                   help="also regress every block's recorded (x, y) from the image tokens (aux_state_columns; needs drake)")
-    p.add_argument("--instructed-target", action="store_true",
-                   help="with --aux-blocks: also regress the (x, y) of the blocks the instruction names and condition "
-                   "the denoiser on them (target_blocks)")
-    p.add_argument("--target-yaw", action="store_true",
-                   help="with --instructed-target: each named block's target also carries its yaw as "
-                   "(cos 4 yaw, sin 4 yaw) (target_yaw_columns)")
-    p.add_argument("--fp16-export", action="store_true", help="store policy.safetensors in float16")
-    p.add_argument("--tensorboard", action="store_true",
-                   help="also log to OUT/tensorboard (pip install 'sdp-drake[tensorboard]'; with --config: or "
-                   "its tensorboard: true)")
-    p.add_argument("--no-image-cache", action="store_true",
-                   help="hold the resized frames in memory instead of memory-mapping them from a cache beside each "
-                   "data file (FILE.hdf5.cache/; with --config: image_cache=false)")
-    p.add_argument("--threads", type=int, default=None,
-                   help="torch threads (default: torch's; use 1 per run when runs share the cores)")
-    p.add_argument("--no-progress", action="store_true")
+    what = p.add_argument_group("what to train (one training config)")
+    what.add_argument("--config", type=Path, default=None, metavar="YAML",
+                      help="a training config, configs/train/NAME.yaml")
+    what.add_argument("--data", nargs="+", default=None, metavar="FILE",
+                      help="or: HDF5 files (LIBERO layout), the config's data.files")
+    what.add_argument("--variant", choices=VARIANTS, default=None, help="with --data (default sdp)")
+    what.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="override a config entry (below)")
+    where = p.add_argument_group("where")
+    where.add_argument("--out", required=True, metavar="DIR", help="the run folder")
+    where.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+    shown = p.add_argument_group("what it shows")
+    shown.add_argument("--tensorboard", action="store_true",
+                       help="also log to OUT/tensorboard (pip install 'sdp-drake[tensorboard]')")
+    shown.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
-def _run_config(args: argparse.Namespace) -> int:
-    """``sdp-drake train --config FILE [KEY=VALUE ...] --out DIR [--resume]``."""
-    import yaml
-
-    from sdp_drake.errors import CliError
-
-    flags = {"--data": args.data, "--variant": args.variant, "--preset": args.preset, "--steps": args.steps,
-             "--seed": args.seed, "--batch-size": args.batch_size, "--init": args.init, "--threads": args.threads,
-             "--set": args.set or None, "--aux-blocks": args.aux_blocks or None,
-             "--instructed-target": args.instructed_target or None, "--target-yaw": args.target_yaw or None,
-             "--fp16-export": args.fp16_export or None, "--no-image-cache": args.no_image_cache or None}
-    given = [k for k, v in flags.items() if v is not None]
-    if given:
-        raise CliError(f"--config sets {', '.join(given)} itself: override its entries as KEY=VALUE instead")
-    cfg, raw = load_train_config(args.config, args.overrides)
-    out = Path(args.out)
-    record = out / RUN_CONFIG_FILE
-    saved = (out / STATE_FILE).exists()
-    if args.resume or (record.is_file() and not saved):
-        if not record.is_file():
-            raise CliError(f"--resume: {out} holds no {RUN_CONFIG_FILE} (not a run of a training config)")
-        stored = yaml.safe_load(record.read_text()).get("resolved", {})
-        if stored != raw:
-            key = _first_difference(stored, raw)
-            what = "a resumed run keeps its config" if args.resume else "it holds the start of another run"
-            raise CliError(f"{'--resume: ' if args.resume else ''}{key} differs from the run's config in {record}: {what}")
-    elif record.exists() or saved:
-        raise FileExistsError(f"{out} already holds a training run; pass --resume or choose another --out")
-    # A run stopped before its first checkpoint saved nothing to go on from: it starts again.
-    resume = args.resume and saved
-    files = cfg.data_files()
-    if cfg.threads is not None:
-        torch.set_num_threads(cfg.threads)
-    summary = train(training_files(files, not args.no_progress), out, variant=cfg.variant, preset=cfg.preset,
-                    steps=cfg.steps, seed=cfg.seed,
-                    resume=resume, overrides=cfg.policy_overrides(files), fp16_export=cfg.fp16_export,
-                    progress=not args.no_progress, run_config=run_record(args.config, raw, args.overrides, files),
-                    tensorboard=cfg.tensorboard or args.tensorboard, image_cache=cfg.image_cache)
+def run(args: argparse.Namespace) -> int:
+    """``sdp-drake train``: the job of the arguments, run by :func:`train`."""
+    if args.config is not None:
+        given = [k for k, v in (("--data", args.data), ("--variant", args.variant)) if v is not None]
+        if given:
+            raise CliError(f"--config sets {', '.join(given)} itself: override its entries as KEY=VALUE instead")
+        job = TrainJob.from_file(args.config, args.overrides)
+    elif args.data:
+        # --data takes the words after it: a KEY=VALUE among them (no such file) is an override
+        late = [a for a in args.data if "=" in a and not Path(a).exists()]
+        files = [a for a in args.data if a not in late]
+        if not files:
+            raise CliError("--data names no files")
+        job = TrainJob.from_data(files, args.variant, [*late, *args.overrides])
+    else:
+        raise CliError("give --config FILE, or --data FILE...")
+    summary = train(job, args.out, resume=args.resume, progress=not args.no_progress, tensorboard=args.tensorboard)
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps(summary))
     return 0
@@ -562,14 +641,11 @@ def _run_config(args: argparse.Namespace) -> int:
 def training_files(files: list[Path], progress: bool = True) -> list[Path]:
     """``files``, each checked readable (one line naming a truncated one), with every state file
     (``collect --images none``) replaced by its frames, rendered first where missing."""
-    from sdp_drake.demos import check_readable
-    from sdp_drake.state_files import is_state_file
-
     for path in files:
         check_readable(path)
     if not any(is_state_file(p) for p in files):
         return list(files)
-    from sdp_drake.systems.render import with_frames  # imported here: sdp_drake.policy stays free of Drake
+    from sdp_drake.systems.render import with_frames  # lazy: keeps sdp_drake.policy free of Drake
 
     return with_frames(list(files), workers=max(1, min(2, os.cpu_count() or 1)), progress=progress)
 
@@ -581,60 +657,3 @@ def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
             if a.get(k) != b.get(k):
                 return _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
     return prefix.rstrip(".") or "the config"
-
-
-def run(args: argparse.Namespace) -> int:
-    from sdp_drake.errors import CliError
-
-    if args.config is not None:
-        return _run_config(args)
-    if args.overrides:
-        raise CliError(f"KEY=VALUE overrides ({args.overrides[0]}) need --config; without one use --set KEY=VALUE")
-    if not args.data:
-        raise CliError("give --config FILE, or --data FILE...")
-    args.variant = args.variant or "sdp"
-    args.preset = args.preset or "default"
-    for f in args.data:
-        if not Path(f).is_file():
-            raise FileNotFoundError(f"dataset file {f} does not exist")
-        if not h5py.is_hdf5(f):
-            raise CliError(f"dataset file {f} is not an HDF5 file")
-    if args.steps is not None and args.steps < 0:
-        raise CliError("--steps must be >= 0")
-    if args.resume and (args.set or args.aux_blocks or args.instructed_target or args.target_yaw):
-        raise CliError("--set, --aux-blocks, --instructed-target and --target-yaw cannot change a run being resumed")
-    if args.instructed_target and not args.aux_blocks:
-        raise CliError("--instructed-target reads the blocks' positions that --aux-blocks loads: pass both")
-    if args.target_yaw and not args.instructed_target:
-        raise CliError("--target-yaw adds the yaw to the instructed target: pass --instructed-target too")
-    if args.threads is not None:
-        if args.threads < 1:
-            raise CliError(f"--threads must be >= 1, got {args.threads}")
-        # Two runs side by side on 2 cores, each with torch's default of 2 threads, measured
-        # 23 samples/s each against 50-60 with one thread each.
-        torch.set_num_threads(args.threads)
-    overrides = parse_overrides(args.set)
-    if args.aux_blocks:  # the columns the data files record (no Drake here)
-        from sdp_drake.policy.train_config import block_columns, block_overrides
-
-        overrides |= block_overrides(block_columns([Path(p) for p in args.data]), args.instructed_target,
-                                     args.target_yaw)
-    summary = train(
-        training_files([Path(p) for p in args.data], not args.no_progress),
-        args.out,
-        variant=args.variant,
-        preset=args.preset,
-        steps=args.steps,
-        batch_size=args.batch_size,
-        seed=args.seed,
-        resume=args.resume,
-        init=args.init,
-        overrides=overrides,
-        fp16_export=args.fp16_export,
-        progress=not args.no_progress,
-        tensorboard=args.tensorboard,
-        image_cache=not args.no_image_cache,
-    )
-    if int(os.environ.get("RANK", "0")) == 0:
-        print(json.dumps(summary))
-    return 0

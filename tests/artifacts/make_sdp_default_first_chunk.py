@@ -4,7 +4,7 @@ torch thread, the sampler seeded by the seed, cameras on), pinned for
 tests/test_shipped_checkpoints.py::test_the_main_job_repeats_its_stored_run.
 
 Ran once, at commit 6a430e3, whose main job repeats the stored run of
-results/main_job_seeds0-9/sdp_default/seed_0 to the tick. Do not rerun it to make a failing test
+results/current/sdp_default/main_job/seed_0 to the tick. Do not rerun it to make a failing test
 pass: a different chunk means that sampling, normalisation, image handling or the station changed.
 
     python tests/artifacts/make_sdp_default_first_chunk.py

@@ -16,10 +16,10 @@ from sdp_drake.cli import main
 from sdp_drake.gym import ENV_ID, CheckpointPolicy, ExpertPolicy  # (registers the environment)
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.systems import evaluate as ev
-from sdp_drake.systems.collect import episode_seed
 from sdp_drake.systems.controller import ControllerWarning
 from sdp_drake.systems.policy_system import resolve_policy
 from sdp_drake.systems.scenario import DEFAULT_SCENARIO
+from sdp_drake.systems.scene import episode_seed
 
 torch.set_num_threads(1)
 SHIPPED = MODELS_DIR / "checkpoints" / "sdp_scratch.safetensors"

@@ -1,5 +1,5 @@
 """Real demonstrations, as ``sdp-drake collect`` writes them, through the training data path:
-:class:`DemoDataset` and ``sdp-drake train --aux-blocks --instructed-target --target-yaw``.
+:class:`DemoDataset` and ``sdp-drake train data.aux_blocks=true data.instructed_target=true data.target_yaw=true``.
 
 The file is read back with h5py (not the package's reader), and the block targets are checked
 against the bodies Drake's pose API names, so a change of the recorded layout, of the state
@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
 
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake.cli import main
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.config import make_config
@@ -35,7 +36,7 @@ BLOCK_COLUMNS = {"aux_state_columns": tuple(block_xy_columns()), "target_blocks"
 def collected(tmp_path_factory) -> Path:
     """One stack_blocks demonstration: two named blocks, "put the yellow block on top of the blue block"."""
     path = tmp_path_factory.mktemp("collected") / "stack_blocks.hdf5"
-    assert collect_demos("stack_blocks", 1, path, seed=5, progress=False).successes == 1
+    assert collect_demos(CollectJob("", "stack_blocks", 1, seed=5), path, progress=False).successes == 1
     return path
 
 
@@ -90,9 +91,9 @@ def test_a_batch_holds_the_recorded_demo_and_the_named_blocks_poses(collected) -
 
 def test_train_on_collected_demos_fits_its_normalisers_to_the_recording(collected, tmp_path) -> None:
     out = tmp_path / "run"
-    assert main(["train", "--data", str(collected), "--out", str(out), "--preset", "tiny", "--steps", "2",
-                 "--batch-size", "4", "--threads", "1", "--no-progress",
-                 "--aux-blocks", "--instructed-target", "--target-yaw"]) == 0
+    assert main(["train", "--data", str(collected), "--out", str(out), "preset=tiny", "steps=2",
+                 "policy.optim.batch_size=4", "threads=1", "--no-progress",
+                 "data.aux_blocks=true", "data.instructed_target=true", "data.target_yaw=true"]) == 0
     log = json.loads((out / "log.json").read_text())
     assert log["entries"] and all(np.isfinite(e["loss"]) for e in log["entries"])
     model = load_policy(out / "policy.safetensors")
@@ -109,13 +110,14 @@ def test_train_on_collected_demos_fits_its_normalisers_to_the_recording(collecte
 
 
 def test_training_on_the_block_columns_needs_no_drake(collected, tmp_path) -> None:
-    """--aux-blocks (and the config's data.aux_blocks) read the columns from the file's own
+    """data.aux_blocks (with --data as with --config) reads the columns from the file's own
     block_columns: training imports no Drake."""
     import subprocess
     import sys
 
-    args = ["train", "--data", str(collected), "--out", str(tmp_path / "run"), "--preset", "tiny", "--steps", "1",
-            "--batch-size", "4", "--threads", "1", "--no-progress", "--aux-blocks", "--instructed-target", "--target-yaw"]
+    args = ["train", "--data", str(collected), "--out", str(tmp_path / "run"), "preset=tiny", "steps=1",
+            "policy.optim.batch_size=4", "threads=1", "--no-progress", "data.aux_blocks=true",
+            "data.instructed_target=true", "data.target_yaw=true"]
     code = (f"import sys; from sdp_drake.cli import main; rc = main({args!r}); "
             "assert rc == 0, rc; assert 'pydrake' not in sys.modules, 'pydrake imported'")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

@@ -14,16 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import PINNED_V1, pinned_v1_config
 
 from sdp_drake.checkpoint_names import shipped_checkpoints
 from sdp_drake.policy.checkpoint import CheckpointError, load_policy, read_metadata, save_policy
-from sdp_drake.policy.config import (
-    CONFIG_VERSION, SECTIONS, PolicyConfig, _V2_SECTIONS, make_config, migrate_config,
-)
+from sdp_drake.policy.config import _V2_SECTIONS, CONFIG_VERSION, SECTIONS, PolicyConfig, make_config, migrate_config
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.typed_config import ConfigError
-
-from conftest import PINNED_V1, pinned_v1_config
 
 EXPECTED = np.load(PINNED_V1.with_name("policy_v1_tiny_expected.npz"))
 

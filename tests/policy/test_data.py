@@ -7,11 +7,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from conftest import write_demo_file
+
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import (
-    DemoDataset, Normalizer, augment_images, block_yaw_features, jitter_proprio, load_episodes, named_blocks, resize_image,
+    DemoDataset,
+    Normalizer,
+    augment_images,
+    block_yaw_features,
+    jitter_proprio,
+    load_episodes,
+    named_blocks,
+    resize_image,
 )
 
 

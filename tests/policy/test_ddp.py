@@ -16,9 +16,9 @@ from sdp_drake.cli import main
 # scales to full-size steps that differ with the process layout (measured: 1.2e-5 apart after 3
 # steps, every other parameter within 1e-6). With 16 channels each group has two and the bias
 # has a real gradient.
-ARGS = ["--preset", "tiny", "--variant", "sdp", "--no-progress", "--batch-size", "8", "--steps", "3",
-        "--set", "data.aug_shift=0", "--set", "data.aug_color=0", "--set", "model.dropout=0.0",
-        "--set", "model.conv_channels=[16, 16]"]
+ARGS = ["preset=tiny", "--variant", "sdp", "--no-progress", "policy.optim.batch_size=8", "steps=3",
+        "policy.data.aug_shift=0", "policy.data.aug_color=0", "policy.model.dropout=0.0",
+        "policy.model.conv_channels=[16, 16]"]
 
 
 def test_two_process_ddp_matches_single_process(demo_file: Path, tmp_path: Path) -> None:

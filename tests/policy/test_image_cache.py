@@ -9,14 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import write_demo_file
 
 from sdp_drake.cli import main
 from sdp_drake.policy import data as data_module
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import load_episodes
 from sdp_drake.policy.image_cache import cache_dir
-
-from conftest import write_demo_file
 
 CFG = make_config("tiny", "sdp")  # image_size 32: the 40 x 40 frames are resized
 
@@ -84,10 +83,10 @@ def test_a_missing_camera_is_named_with_the_cache_too(tmp_path: Path) -> None:
 def test_training_on_the_cache_gives_the_run_held_frames_give(tmp_path: Path) -> None:
     path = write_demo_file(tmp_path / "a.hdf5", n_demos=3)
     logs = []
-    for name, extra in (("held", ["--no-image-cache"]), ("mapped", [])):
+    for name, extra in (("held", ["image_cache=false"]), ("mapped", [])):
         out = tmp_path / name
-        assert main(["train", "--data", str(path), "--out", str(out), "--preset", "tiny", "--no-progress",
-                     "--batch-size", "4", "--steps", "4", "--set", "run.log_every=2", *extra]) == 0
+        assert main(["train", "--data", str(path), "--out", str(out), "preset=tiny", "--no-progress",
+                     "policy.optim.batch_size=4", "steps=4", "policy.run.log_every=2", *extra]) == 0
         logs.append([(e["loss"], e["sm"]) for e in json.loads((out / "log.json").read_text())["entries"]])
     assert logs[0] == logs[1] and len(logs[0]) == 2
 

@@ -9,13 +9,12 @@ import sys
 import numpy as np
 import pytest
 import torch
+from conftest import pinned_v1_config
 
 from sdp_drake.policy.config import VARIANTS, make_config
 from sdp_drake.policy.diffusion import sample_training_sigmas
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.policy.train import make_optimizer
-
-from conftest import pinned_v1_config
 
 
 def test_tiny_model_learns_two_modes_and_weights() -> None:

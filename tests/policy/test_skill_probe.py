@@ -6,13 +6,12 @@ import json
 
 import numpy as np
 import torch
+from conftest import write_demo_file
 
 from sdp_drake.cli import main
 from sdp_drake.policy import skill_probe as probe
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.data import TrainingEpisode
-
-from conftest import write_demo_file
 
 
 def test_probe_reads_a_linearly_coded_skill_and_no_more_than_chance_of_an_absent_one():

@@ -21,7 +21,7 @@ from sdp_drake.policy.config import make_config
 from sdp_drake.policy.model import SdpModel
 from sdp_drake.policy.train import learning_rate
 
-TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
+TINY = ["preset=tiny", "--no-progress", "policy.optim.batch_size=4"]
 
 
 def _train(data: Path, out: Path, *extra: str) -> int:
@@ -30,7 +30,7 @@ def _train(data: Path, out: Path, *extra: str) -> int:
 
 def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
-    assert _train(demo_file, out, "--steps", "6", "--set", "run.checkpoint_every=3", "--set", "run.log_every=2") == 0
+    assert _train(demo_file, out, "steps=6", "policy.run.checkpoint_every=3", "policy.run.log_every=2") == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 6
     log = json.loads((out / "log.json").read_text())
     assert [e["step"] for e in log["entries"]] == [2, 4, 6]
@@ -58,53 +58,53 @@ def test_train_cli_writes_loadable_policy(demo_file: Path, tmp_path: Path, capsy
 
     # an existing run is not overwritten
     with pytest.raises(FileExistsError):
-        from sdp_drake.policy.train import train
+        from sdp_drake.policy.train import TrainJob, train
 
-        train([demo_file], out, preset="tiny", steps=1)
-    assert _train(demo_file, out, "--steps", "1") == 2  # CLI reports it as a one-line error
+        train(TrainJob.from_data([demo_file], overrides=["preset=tiny", "steps=1"]), out)
+    assert _train(demo_file, out, "steps=1") == 2  # CLI reports it as a one-line error
 
 
 def test_threads_flag_sets_torchs_thread_count(demo_file: Path, tmp_path: Path) -> None:
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        assert _train(demo_file, tmp_path / "t", "--steps", "1", "--threads", "1") == 0
+        assert _train(demo_file, tmp_path / "t", "steps=1", "threads=1") == 0
         assert torch.get_num_threads() == 1
-        assert _train(demo_file, tmp_path / "u", "--steps", "1", "--threads", "0") == 2
+        assert _train(demo_file, tmp_path / "u", "steps=1", "threads=0") == 2
     finally:
         torch.set_num_threads(before)
 
 
 def test_resume_equals_uninterrupted(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "4", "--variant", "skill", "--seed", "3") == 0
-    assert _train(demo_file, b, "--steps", "2", "--variant", "skill", "--seed", "3") == 0
-    assert _train(demo_file, b, "--steps", "4", "--variant", "skill", "--resume") == 0  # keeps seed 3
+    assert _train(demo_file, a, "steps=4", "--variant", "skill", "seed=3") == 0
+    assert _train(demo_file, b, "steps=2", "--variant", "skill", "seed=3") == 0
+    assert _train(demo_file, b, "steps=4", "--variant", "skill", "--resume") == 0  # keeps seed 3
     sa = torch.load(a / "train_state.pt", weights_only=False)
     sb = torch.load(b / "train_state.pt", weights_only=False)
     assert sa["step"] == sb["step"] == 4
     for k in sa["model"]:
         assert torch.equal(sa["model"][k], sb["model"][k]), k
         assert torch.equal(sa["ema"][k], sb["ema"][k]), k
-    assert _train(demo_file, b, "--steps", "5", "--variant", "skill", "--resume", "--seed", "4") == 2
+    assert _train(demo_file, b, "steps=5", "--variant", "skill", "--resume", "seed=4") == 2
     # resuming under a different variant is refused with a clear error
     with pytest.raises(CheckpointError, match="wrong variant"):
-        from sdp_drake.policy.train import train
+        from sdp_drake.policy.train import TrainJob, train
 
-        train([demo_file], b, variant="dp", resume=True, steps=5)
+        train(TrainJob.from_data([demo_file], "dp", ["steps=5"]), b, resume=True)
 
 
 def _warm_restart(data: Path, tmp_path: Path, variant: str, steps: int, change: str) -> tuple[dict, dict]:
-    """Runs a (3 steps), then b (``steps``) from a's weights with ``--set change``; their states."""
+    """Runs a (3 steps), then b (``steps``) from a's weights with ``policy.change``; their states."""
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(data, a, "--steps", "3", "--variant", variant) == 0
-    assert _train(data, b, "--steps", str(steps), "--variant", variant, "--init", str(a), "--set", change) == 0
+    assert _train(data, a, "steps=3", "--variant", variant) == 0
+    assert _train(data, b, f"steps={steps}", "--variant", variant, f"init={a}", f"policy.{change}") == 0
     return (torch.load(a / "train_state.pt", weights_only=False), torch.load(b / "train_state.pt", weights_only=False))
 
 
 def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    # --steps 0: the new run saves the state it starts from, which must be a's weights
+    # steps=0: the new run saves the state it starts from, which must be a's weights
     sa, sb = _warm_restart(demo_file, tmp_path, "skill", 0, "optim.skill_label_weight=0.5")
     assert sb["step"] == 0 and sb["config"]["optim"]["skill_label_weight"] == 0.5 != sa["config"]["optim"]["skill_label_weight"]
     assert sb["normalizers"] == sa["normalizers"]
@@ -113,8 +113,8 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
         assert torch.equal(sa["ema"][k], sb["ema"][k]), k
     assert json.loads((b / "log.json").read_text())["init"] == {"from": str(a), "step": 3, "new_parameters": []}
     # a field that adds parameters may change: the shared ones load, the new ones are listed
-    assert _train(demo_file, tmp_path / "k", "--steps", "0", "--variant", "skill", "--init", str(a),
-                  "--set", "model.keypoints=3") == 0
+    assert _train(demo_file, tmp_path / "k", "steps=0", "--variant", "skill", f"init={a}",
+                  "policy.model.keypoints=3") == 0
     sk = torch.load(tmp_path / "k" / "train_state.pt", weights_only=False)
     new = json.loads((tmp_path / "k" / "log.json").read_text())["init"]["new_parameters"]
     assert set(new) == set(sk["model"]) - set(sa["model"]) and any("keypoint_maps" in k for k in new)
@@ -122,27 +122,27 @@ def test_init_starts_a_new_run_from_earlier_weights(demo_file: Path, tmp_path: P
         assert torch.equal(sa["model"][k], sk["model"][k]), k
     for k in new:
         assert torch.equal(sk["ema"][k], sk["model"][k]), k
-    from sdp_drake.policy.train import train
+    from sdp_drake.policy.train import TrainJob, train
 
     with pytest.raises(CheckpointError, match="not in this model"):  # nor can one drop parameters
-        train([demo_file], tmp_path / "e", variant="skill", steps=1, init=tmp_path / "k",
-              overrides={"keypoints": 0})
+        train(TrainJob.from_data([demo_file], "skill", ["steps=1", f"init={tmp_path / 'k'}",
+                                                        "policy.model.keypoints=0"]), tmp_path / "e")
 
     with pytest.raises(CheckpointError, match="do not fit"):  # an architecture change cannot warm-start
-        train([demo_file], tmp_path / "c", variant="skill", steps=1, init=a, overrides={"width": 48})
+        train(TrainJob.from_data([demo_file], "skill", ["steps=1", f"init={a}", "policy.model.width=48"]), tmp_path / "c")
     with pytest.raises(CheckpointError, match="wrong variant"):
-        train([demo_file], tmp_path / "d", variant="dp", steps=1, init=a)
+        train(TrainJob.from_data([demo_file], "dp", ["steps=1", f"init={a}"]), tmp_path / "d")
     with pytest.raises(ValueError, match="one of them"):
-        train([demo_file], a, variant="skill", steps=4, init=a, resume=True)
+        train(TrainJob.from_data([demo_file], "skill", ["steps=4", f"init={a}"]), a, resume=True)
 
 
 def test_init_from_a_policy_checkpoint(demo_file: Path, tmp_path: Path) -> None:
-    """``--init FILE.safetensors`` (e.g. the shipped fp16 checkpoint): its EMA weights start
+    """``init=FILE.safetensors`` (e.g. the shipped fp16 checkpoint): its EMA weights start
     both the raw and the EMA weights, upcast to float32, with its config and statistics."""
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "3", "--variant", "skill", "--fp16-export") == 0
+    assert _train(demo_file, a, "steps=3", "--variant", "skill", "fp16_export=true") == 0
     policy = a / "policy.safetensors"
-    assert _train(demo_file, b, "--steps", "0", "--variant", "skill", "--init", str(policy)) == 0
+    assert _train(demo_file, b, "steps=0", "--variant", "skill", f"init={policy}") == 0
     sa = torch.load(a / "train_state.pt", weights_only=False)
     sb = torch.load(b / "train_state.pt", weights_only=False)
     for k, v in sa["ema"].items():
@@ -151,10 +151,10 @@ def test_init_from_a_policy_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     assert sb["normalizers"] == sa["normalizers"]
     assert {**sb["config"], "run": {**sb["config"]["run"], "steps": 3}} == sa["config"]
     assert json.loads((b / "log.json").read_text())["init"] == {"from": str(policy), "step": 3, "new_parameters": []}
-    from sdp_drake.policy.train import train
+    from sdp_drake.policy.train import TrainJob, train
 
     with pytest.raises(CheckpointError, match="wrong variant"):
-        train([demo_file], tmp_path / "d", variant="dp", steps=1, init=policy)
+        train(TrainJob.from_data([demo_file], "dp", ["steps=1", f"init={policy}"]), tmp_path / "d")
 
 
 def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> None:
@@ -169,41 +169,41 @@ def test_init_adds_the_auxiliary_state_head(demo_file: Path, tmp_path: Path) -> 
     assert all(math.isfinite(e["aux"]) for e in log["entries"]) and "aux" not in json.loads(
         (a / "log.json").read_text())["entries"][-1]
     assert load_policy(b / "policy.safetensors").state_head is not None
-    assert _train(demo_file, b, "--resume", "--aux-blocks") == 2  # refused on a resumed run
+    assert _train(demo_file, b, "--resume", "data.aux_blocks=true") == 2  # refused on a resumed run
 
 
 def test_init_adds_the_instructed_target_head(demo_file: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _train(demo_file, a, "--steps", "3", "--variant", "lcdp", "--set", "model.aux_state_columns=[0, 1]") == 0
-    assert _train(demo_file, b, "--steps", "4", "--variant", "lcdp", "--init", str(a),
-                  "--set", 'model.target_blocks=["red"]') == 0
+    assert _train(demo_file, a, "steps=3", "--variant", "lcdp", "policy.model.aux_state_columns=[0, 1]") == 0
+    assert _train(demo_file, b, "steps=4", "--variant", "lcdp", f"init={a}",
+                  'policy.model.target_blocks=["red"]') == 0
     new = json.loads((b / "log.json").read_text())["init"]["new_parameters"]
     assert new and all(k.startswith(("target_head.", "target_cond.")) for k in new)
     sb = torch.load(b / "train_state.pt", weights_only=False)
     assert len(sb["normalizers"]["target"]["offset"]) == 4  # (x, y) for each of the two slots
     assert all(math.isfinite(e["target"]) for e in json.loads((b / "log.json").read_text())["entries"])
     assert load_policy(b / "policy.safetensors").target_head is not None
-    assert _train(demo_file, tmp_path / "c", "--steps", "1", "--instructed-target") == 2  # needs --aux-blocks
+    assert _train(demo_file, tmp_path / "c", "steps=1", "data.instructed_target=true") == 2  # needs aux_blocks
 
 
 def test_target_yaw_widens_the_instructed_target(demo_file: Path, tmp_path: Path) -> None:
     """With target_yaw_columns each of the two target slots is 4 numbers, (x, y, cos 4 yaw,
     sin 4 yaw): head, condition, statistics and the exported policy all carry 8."""
     out = tmp_path / "yaw"
-    assert _train(demo_file, out, "--steps", "3", "--variant", "lcdp", "--set", "model.aux_state_columns=[0, 1]",
-                  "--set", 'model.target_blocks=["red"]', "--set", "model.target_yaw_columns=[0, 1, 2, 0]") == 0
+    assert _train(demo_file, out, "steps=3", "--variant", "lcdp", "policy.model.aux_state_columns=[0, 1]",
+                  'policy.model.target_blocks=["red"]', "policy.model.target_yaw_columns=[0, 1, 2, 0]") == 0
     state = torch.load(out / "train_state.pt", weights_only=False)
     assert len(state["normalizers"]["target"]["offset"]) == 8
     assert all(math.isfinite(e["target"]) for e in json.loads((out / "log.json").read_text())["entries"])
     policy = load_policy(out / "policy.safetensors")
     assert policy.cfg.model.target_slot_dims == 4 and policy.target_cond[0].in_features == 8
-    assert _train(demo_file, tmp_path / "c", "--steps", "1", "--target-yaw") == 2  # needs --instructed-target
+    assert _train(demo_file, tmp_path / "c", "steps=1", "data.target_yaw=true") == 2  # needs instructed_target
 
 
 def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sdp_drake.cli", "train", "--data", str(demo_file), "--out", str(out), *TINY,
-           "--variant", "dp", "--steps", "1000000", "--set", "run.checkpoint_every=3"]
+           "--variant", "dp", "steps=1000000", "policy.run.checkpoint_every=3"]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
@@ -220,7 +220,7 @@ def test_killed_run_resumes_from_last_checkpoint(demo_file: Path, tmp_path: Path
     # never a partial file; one interval behind only if the kill fell between the two renames
     # (staged_replace: train_state.pt is replaced first, so the resume loses nothing)
     assert read_metadata(out / "policy.safetensors")["step"] in (str(saved), str(saved - 3))
-    assert _train(demo_file, out, "--variant", "dp", "--resume", "--steps", str(saved + 2)) == 0
+    assert _train(demo_file, out, "--variant", "dp", "--resume", f"steps={saved + 2}") == 0
     log = json.loads((out / "log.json").read_text())
     assert torch.load(out / "train_state.pt", weights_only=False)["step"] == saved + 2
     assert read_metadata(out / "policy.safetensors")["step"] == str(saved + 2)
@@ -248,7 +248,7 @@ def test_staged_replace_writes_all_files_or_none(tmp_path: Path) -> None:
 
 def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert _train(demo_file, out, "--steps", "1", "--variant", "lcdp") == 0
+    assert _train(demo_file, out, "steps=1", "--variant", "lcdp") == 0
     ckpt = out / "policy.safetensors"
     wrong = SdpModel(make_config("tiny", "dp"), proprio_dim=8)
     with pytest.raises(CheckpointError, match="holds a 'lcdp' policy, not 'dp'"):
@@ -269,7 +269,7 @@ def test_checkpoint_errors(demo_file: Path, tmp_path: Path) -> None:
         load_policy(tmp_path / "missing.safetensors")
     # fp16 export loads back into fp32 weights close to the original
     half = tmp_path / "half"
-    assert _train(demo_file, half, "--steps", "1", "--variant", "lcdp", "--fp16-export") == 0
+    assert _train(demo_file, half, "steps=1", "--variant", "lcdp", "fp16_export=true") == 0
     assert read_metadata(half / "policy.safetensors")["dtype"] == "float16"
     p16, p32 = load_policy(half / "policy.safetensors"), load_policy(ckpt)
     sd16, sd32 = p16.state_dict(), p32.state_dict()  # same seed, same single step

@@ -12,13 +12,12 @@ import h5py
 import pytest
 import torch
 import yaml
+from conftest import write_demo_file
 from safetensors.torch import load_file
 
 from sdp_drake.cli import main
 from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.train_config import load_train_config
-
-from conftest import write_demo_file
 
 REPO = Path(__file__).resolve().parents[2]
 BLOCKS = [{"body": "red_block", "colour": "red", "xy": [0, 1], "quaternion": [0, 1, 2, 0]},
@@ -55,8 +54,8 @@ def _train(config: Path, out: Path, *extra: str) -> int:
 def test_config_trains_what_the_equivalent_flags_train(demo_file: Path, tmp_path: Path) -> None:
     config = _config(tmp_path, demo_file, policy="  model: {keypoints: 2}")
     assert _train(config, tmp_path / "a") == 0
-    assert main(["train", "--data", str(demo_file), "--out", str(tmp_path / "b"), "--preset", "tiny", "--steps", "3",
-                 "--seed", "2", "--batch-size", "4", "--set", "model.keypoints=2", "--set", "run.log_every=1",
+    assert main(["train", "--data", str(demo_file), "--out", str(tmp_path / "b"), "preset=tiny", "steps=3",
+                 "seed=2", "policy.optim.batch_size=4", "policy.model.keypoints=2", "policy.run.log_every=1",
                  "--no-progress"]) == 0
     a, b = load_file(tmp_path / "a" / "policy.safetensors"), load_file(tmp_path / "b" / "policy.safetensors")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
@@ -171,8 +170,8 @@ def test_bad_configs_are_one_line_and_write_nothing(demo_file: Path, tmp_path: P
 
 
 def test_config_refuses_the_flags_it_sets(demo_file: Path, tmp_path: Path, capsys) -> None:
-    assert _train(_config(tmp_path, demo_file), tmp_path / "r", "--steps", "4") == 2
-    assert "--config sets --steps itself" in capsys.readouterr().err
+    assert _train(_config(tmp_path, demo_file), tmp_path / "r", "--variant", "lcdp") == 2
+    assert "--config sets --variant itself" in capsys.readouterr().err
 
 
 def test_shipped_configs_differ_from_sdp_only_where_they_say() -> None:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from conftest import pinned_v1_config, write_demo_file
 from torch import nn
 
 from sdp_drake.cli import main
@@ -21,9 +22,7 @@ from sdp_drake.policy.data import DemoDataset, load_episodes
 from sdp_drake.policy.train import Ema, held_out_episodes, validation_batch
 from sdp_drake.skills import SKILLS
 
-from conftest import pinned_v1_config, write_demo_file
-
-TINY = ["--preset", "tiny", "--no-progress", "--batch-size", "4"]
+TINY = ["preset=tiny", "--no-progress", "policy.optim.batch_size=4"]
 
 
 class _Toy(nn.Module):
@@ -100,8 +99,8 @@ def test_held_out_episodes_never_train_and_val_loss_is_the_emas_loss_on_them(tmp
 
     monkeypatch.setattr(DemoDataset, "batch", spy)
     out = tmp_path / "run"
-    assert main(["train", "--data", *map(str, files), "--out", str(out), *TINY, "--steps", "6",
-                 "--set", "run.log_every=3", "--set", "data.val_fraction=0.4"]) == 0
+    assert main(["train", "--data", *map(str, files), "--out", str(out), *TINY, "steps=6",
+                 "policy.run.log_every=3", "policy.data.val_fraction=0.4"]) == 0
     log = json.loads((out / "log.json").read_text())
     held_sources = log["validation"]["episodes"]
     assert len(held_sources) == 2  # round(0.4 * 5) whole episodes
@@ -135,14 +134,14 @@ def test_held_out_episodes_never_train_and_val_loss_is_the_emas_loss_on_them(tmp
 def test_a_resumed_run_holds_out_the_same_episodes_and_logs_the_same_val_loss(tmp_path: Path) -> None:
     files = [str(f) for f in _episode_files(tmp_path, 4)]
     a, b = tmp_path / "a", tmp_path / "b"
-    split = ["--set", "data.val_fraction=0.25", "--set", "run.log_every=2", "--set", "run.checkpoint_every=2"]
-    assert main(["train", "--data", *files, "--out", str(a), *TINY, "--steps", "4", *split]) == 0
-    assert main(["train", "--data", *files, "--out", str(b), *TINY, "--steps", "2", *split, "--tensorboard"]) == 0
+    split = ["policy.data.val_fraction=0.25", "policy.run.log_every=2", "policy.run.checkpoint_every=2"]
+    assert main(["train", "--data", *files, "--out", str(a), *TINY, "steps=4", *split]) == 0
+    assert main(["train", "--data", *files, "--out", str(b), *TINY, "steps=2", *split, "--tensorboard"]) == 0
     from torch.utils.tensorboard import SummaryWriter
 
     with SummaryWriter(str(b / "tensorboard")) as killed:  # a run killed after logging past its checkpoint
         killed.add_scalar("val_loss", 999.0, 3)
-    assert main(["train", "--data", *files, "--out", str(b), *TINY, "--steps", "4", "--resume", "--tensorboard"]) == 0
+    assert main(["train", "--data", *files, "--out", str(b), *TINY, "steps=4", "--resume", "--tensorboard"]) == 0
     la, lb = (json.loads((run / "log.json").read_text()) for run in (a, b))
     assert la["validation"] == lb["validation"] and len(la["validation"]["episodes"]) == 1
     assert [e["val_loss"] for e in la["entries"]] == [e["val_loss"] for e in lb["entries"]]
@@ -172,7 +171,7 @@ def _scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
 
 def test_tensorboard_events_hold_the_logs_numbers(demo_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "--steps", "4", "--set", "run.log_every=2",
+    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "steps=4", "policy.run.log_every=2",
                  "--tensorboard"]) == 0
     entries = json.loads((out / "log.json").read_text())["entries"]
     events = _scalars(out / "tensorboard")
@@ -196,7 +195,7 @@ def test_tensorboard_missing_is_a_one_line_error_and_writes_nothing(demo_file: P
                                                                      monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "tensorboard", None)  # as if it were not installed
     out = tmp_path / "run"
-    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "--steps", "1", "--tensorboard"]) == 2
+    assert main(["train", "--data", str(demo_file), "--out", str(out), *TINY, "steps=1", "--tensorboard"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "pip install 'sdp-drake[tensorboard]'" in err
     assert not out.exists()

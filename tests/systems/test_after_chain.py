@@ -5,8 +5,9 @@ them, and its frames are those of the same chain rendered at every tick."""
 import numpy as np
 import pytest
 
-from sdp_drake.systems.chains import CHAIN_TASKS, run_after_chain, sample_chain_ending
-from sdp_drake.systems.collect import check_after_tasks
+from sdp_drake.chain_tasks import CHAIN_TASKS
+from sdp_drake.systems.chains import run_after_chain, sample_chain_ending
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake.systems.frame_hold import set_eager
 from sdp_drake.systems.rollout import build_closed_loop, episode_from_result
 
@@ -34,8 +35,8 @@ def test_a_chain_is_drawn_to_end_in_the_task():
 ])
 def test_after_tasks_is_checked(task, others, message):
     with pytest.raises(ValueError, match=message):
-        check_after_tasks(1, task, **others)
-    assert check_after_tasks(0, task, **others) == 0
+        CollectJob("", task, 1, after_tasks=1, **others)
+    assert CollectJob("", task, 1, after_tasks=0, **others).after_tasks == 0
 
 
 def test_the_episode_starts_where_the_chain_left_the_scene():

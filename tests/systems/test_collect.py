@@ -18,10 +18,12 @@ import h5py
 import numpy as np
 import pytest
 
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake import cli
 from sdp_drake.demos import Episode, num_demos, parts_dir, read_episode
 from sdp_drake.skills import NUM_SKILLS
-from sdp_drake.systems.collect import collect_demos, episode_seed
+from sdp_drake.systems.collect import collect_demos
+from sdp_drake.systems.scene import episode_seed
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parents[1]
@@ -133,22 +135,22 @@ def test_same_seed_same_arrays_whatever_the_worker_count(tmp_path: Path) -> None
     # episode 0 is slow: with two workers the others finish first, and must still come after it
     fn = functools.partial(fake_episode, fail_rate=0.3, delay=0.03, slow_seeds=frozenset([episode_seed(4, 0)]))
     fast = functools.partial(fake_episode, fail_rate=0.3)  # same arrays, no waiting
-    s1 = collect_demos("fake", 10, tmp_path / "w1.hdf5", seed=4, workers=1, run_episode=fast, progress=False)
-    s2 = collect_demos("fake", 10, tmp_path / "w2.hdf5", seed=4, workers=2, run_episode=fn, progress=False)
+    s1 = collect_demos(CollectJob("", "fake", 10, seed=4), tmp_path / "w1.hdf5", workers=1, run_episode=fast, progress=False)
+    s2 = collect_demos(CollectJob("", "fake", 10, seed=4), tmp_path / "w2.hdf5", workers=2, run_episode=fn, progress=False)
     a1, a2 = file_arrays(tmp_path / "w1.hdf5"), file_arrays(tmp_path / "w2.hdf5")
     assert a1.keys() == a2.keys() and a1 == a2
     assert s1.successes == s2.successes == num_demos(tmp_path / "w1.hdf5") > 0
     # in episode-index order, with the seeds derived from (seed, index)
     want = expected("fake", 4, 10, fail_rate=0.3)
     assert [read_episode(tmp_path / "w2.hdf5", i)["seed"] for i in range(len(want))] == [e.seed for e in want]
-    s3 = collect_demos("fake", 10, tmp_path / "other.hdf5", seed=5, workers=1, run_episode=fast, progress=False)
+    s3 = collect_demos(CollectJob("", "fake", 10, seed=5), tmp_path / "other.hdf5", workers=1, run_episode=fast, progress=False)
     assert file_arrays(tmp_path / "other.hdf5") != a1 or s3.successes == 0
 
 
 def test_failures_are_dropped_and_counted(tmp_path: Path) -> None:
     fn = functools.partial(fake_episode, fail_rate=0.4, raise_rate=0.2)
     out = tmp_path / "d.hdf5"
-    summary = collect_demos("fake", 20, out, seed=1, run_episode=fn, progress=False)
+    summary = collect_demos(CollectJob("", "fake", 20, seed=1), out, run_episode=fn, progress=False)
     want = expected("fake", 1, 20, fail_rate=0.6)  # the same draw decides raise or fail
     draws = [np.random.default_rng(episode_seed(1, i)).random() for i in range(20)]
     assert summary.attempts == 20
@@ -165,20 +167,18 @@ def test_failures_are_dropped_and_counted(tmp_path: Path) -> None:
 
 def test_every_attempt_raising_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError, match="FloatingPointError"):
-        collect_demos("fake", 3, tmp_path / "d.hdf5", run_episode=functools.partial(fake_episode, raise_rate=1.0),
-                      progress=False)
+        collect_demos(CollectJob("", "fake", 3), tmp_path / "d.hdf5", run_episode=functools.partial(fake_episode, raise_rate=1.0), progress=False)
 
 
 def test_meshcat_html_goes_to_the_first_episode_only(tmp_path: Path) -> None:
     html = tmp_path / "first.html"
-    collect_demos("fake", 3, tmp_path / "d.hdf5", seed=2, run_episode=fake_episode, progress=False,
-                  meshcat_html=html)
+    collect_demos(CollectJob("", "fake", 3, seed=2), tmp_path / "d.hdf5", run_episode=fake_episode, progress=False, meshcat_html=html)
     assert html.read_text() == f"<html>{episode_seed(2, 0)}</html>"
 
 
 def test_unpicklable_episode_function_is_refused_up_front(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="pickle"):
-        collect_demos("fake", 2, tmp_path / "d.hdf5", workers=2, run_episode=lambda t, s: None, progress=False)
+        collect_demos(CollectJob("", "fake", 2), tmp_path / "d.hdf5", workers=2, run_episode=lambda t, s: None, progress=False)
     assert not (tmp_path / "d.hdf5").exists()
 
 
@@ -186,7 +186,7 @@ def test_existing_output_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "d.hdf5"
     out.write_bytes(b"x")
     with pytest.raises(FileExistsError, match="d.hdf5"):
-        collect_demos("fake", 2, out, run_episode=fake_episode, progress=False)
+        collect_demos(CollectJob("", "fake", 2), out, run_episode=fake_episode, progress=False)
     assert out.read_bytes() == b"x" and not parts_dir(out).exists()
 
 
@@ -197,11 +197,13 @@ KILL_CHILD = textwrap.dedent(
     import functools, sys
     sys.path.insert(0, {tests!r})
     from test_collect import fake_episode
-    from sdp_drake.systems.collect import collect_demos, episode_seed
+    from sdp_drake.data_recipe import CollectJob
+    from sdp_drake.systems.collect import collect_demos
+    from sdp_drake.systems.scene import episode_seed
     fn = functools.partial(fake_episode, fail_rate=0.3, hang_seeds=frozenset([episode_seed(9, 5)]),
                            pid_file=sys.argv[1] + ".hang.pid")
     if __name__ == "__main__":
-        collect_demos("fake", 8, sys.argv[1], seed=9, workers=int(sys.argv[2]), run_episode=fn, progress=False)
+        collect_demos(CollectJob("", "fake", 8, seed=9), sys.argv[1], workers=int(sys.argv[2]), run_episode=fn, progress=False)
     """
 ).format(tests=str(TESTS))
 

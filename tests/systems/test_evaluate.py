@@ -13,7 +13,7 @@ from sdp_drake.browser import meshcat_payload
 from sdp_drake.cli import main
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.systems import evaluate as ev
-from sdp_drake.systems.expert import PLANS, plan_skills
+from sdp_drake.systems.expert_plans import PLANS, plan_skills
 from sdp_drake.systems.scenario import load_scenario
 from sdp_drake.systems.tasks import load_task
 
@@ -200,8 +200,7 @@ def test_distractors_are_placed_wholly_on_the_table():
     fell off the edge.)"""
     from sdp_drake.data_recipe import SceneRandomization
     from sdp_drake.models import MODELS_DIR
-    from sdp_drake.systems.collect import episode_seed
-    from sdp_drake.systems.randomize import DISTRACTOR_SHAPES, randomize_scene
+    from sdp_drake.systems.scene import DISTRACTOR_SHAPES, episode_seed, randomize_scene
     from sdp_drake.systems.tasks import load_task_file
 
     size = re.search(r"<box><size>([\d.]+) ([\d.]+)", (MODELS_DIR / "scene" / "table.sdf").read_text())
@@ -319,7 +318,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoint, tmp_path):
-    from sdp_drake.systems.steer import Motion, steered
+    from sdp_drake.systems.motion import Motion, steered
 
     res = ev.evaluate(tiny_checkpoint, ["pick_block"], 1, [3], tmp_path / "steer", time_limit=3.0, steer=2,
                       progress=False)
@@ -342,7 +341,7 @@ def test_held_out_phrasings_keep_the_protocol_instances():
     from the held-out bank."""
     import yaml
 
-    from sdp_drake.systems.collect import episode_seed
+    from sdp_drake.systems.scene import episode_seed
 
     scenario = load_scenario()
     bank = yaml.safe_load(open(ev.HELD_OUT_PHRASINGS["phrasing"]))

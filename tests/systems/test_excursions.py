@@ -4,9 +4,10 @@ expert's executed excursions in closed loop against the skills' written definiti
 import numpy as np
 import pytest
 
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.excursions import INVERSE, allowed_skills, excursion, excursion_starts, with_excursions
-from sdp_drake.systems.expert import Segment, gripper
+from sdp_drake.systems.expert_plans import Segment, gripper
 
 NO_GRIPPER = [s for s in SKILLS if s not in ("open the gripper", "close the gripper")]
 
@@ -49,8 +50,8 @@ def test_with_excursions_inserts_pairs_at_allowed_gaps_and_keeps_the_plan() -> N
 
 def test_a_descent_without_room_is_left_out_with_its_way_back() -> None:
     from sdp_drake.systems.excursions import DESCENT_M, MIN_CLEARANCE_M
-    from sdp_drake.systems.expert import Waypoint
-    from sdp_drake.systems.steer import MIN_MOVE
+    from sdp_drake.systems.expert_plans import Waypoint
+    from sdp_drake.systems.motion import MIN_MOVE
 
     for z, room in ((MIN_CLEARANCE_M + 0.01, False), (MIN_CLEARANCE_M + DESCENT_M[1], True)):
         go, back = excursion("move down", np.random.default_rng(0))
@@ -67,8 +68,8 @@ def test_a_turn_keeps_the_approach_axis_even_when_the_fingers_lean() -> None:
     from scipy.spatial.transform import Rotation
 
     from sdp_drake.actions import R_DOWN
-    from sdp_drake.systems.expert import Waypoint
-    from sdp_drake.systems.steer import MAX_TURN_DRIFT, MIN_TURN, turn_angles
+    from sdp_drake.systems.expert_plans import Waypoint
+    from sdp_drake.systems.motion import MAX_TURN_DRIFT, MIN_TURN, turn_angles
 
     for lean in (0.0, 20.0):  # pointing down; push_block's spatula roll
         R = Rotation.from_euler("x", lean, degrees=True).as_matrix() @ R_DOWN
@@ -85,8 +86,8 @@ def test_excursion_starts_are_each_segments_first_tick() -> None:
 
 
 def test_expert_excursions_execute_their_skills_and_still_solve_the_task() -> None:
-    from sdp_drake.systems.evaluate import PolicySpec, closed_loop
     from sdp_drake.systems.excursions import excursion_motions
+    from sdp_drake.systems.policy_loop import PolicySpec, closed_loop
     from sdp_drake.systems.rollout import run_episode
     from sdp_drake.systems.tasks import load_task, sample_instance
 
@@ -114,7 +115,7 @@ def test_excursions_are_collected_marked_and_condition_the_denoiser(tmp_path) ->
     from sdp_drake.systems.collect import collect_demos
 
     out = tmp_path / "pick.hdf5"
-    summary = collect_demos("pick_block", 1, out, seed=3, progress=False, excursions=2)
+    summary = collect_demos(CollectJob("", "pick_block", 1, seed=3, excursions=2), out, progress=False)
     assert summary.successes == 1
     demo = read_episode(out, 0, images=False)
     forced, skills = demo["forced_skills"], demo["skills"]

@@ -4,11 +4,17 @@ import numpy as np
 import pytest
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.expert import PLANS, plan_skills
+from sdp_drake.systems.expert_plans import PLANS, plan_skills
 from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.scenario import load_scenario, scenario_with
 from sdp_drake.systems.tasks import (
-    WorldView, check_success, load_task, load_task_file, sample_instance, set_initial_state, task_names,
+    WorldView,
+    check_success,
+    load_task,
+    load_task_file,
+    sample_instance,
+    set_initial_state,
+    task_names,
 )
 
 
@@ -197,7 +203,7 @@ def test_blocks_start_fully_on_the_table():
 def test_start_and_mid_task_scenes_are_slices_of_the_demonstration():
     """``collect --max-seconds`` (the first seconds) and ``--from-skill`` (the seconds from a
     skill's n-th start): the same episode, cut, and marked unfinished."""
-    from sdp_drake.systems.rollout import run_expert_episode
+    from sdp_drake.systems.expert_episode import run_expert_episode
 
     full = run_expert_episode("pick_block", 123)
     start = run_expert_episode("pick_block", 123, max_seconds=1.2)

@@ -7,8 +7,9 @@ import pytest
 
 from sdp_drake.skills import SKILL_INDEX, SKILLS
 from sdp_drake.systems import frame_hold
+from sdp_drake.systems.expert_episode import run_expert_episode
 from sdp_drake.systems.frame_hold import set_eager
-from sdp_drake.systems.rollout import build_closed_loop, run_episode, run_expert_episode
+from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.tasks import load_task, sample_instance
 
 

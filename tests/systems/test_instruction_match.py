@@ -9,7 +9,7 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.systems.sim_cli import instruction_task, main_job_instance
+from sdp_drake.systems.scene import instruction_task, main_job_instance
 from sdp_drake.systems.tasks import MEANING_THRESHOLD, match_instruction, match_instruction_by_meaning
 
 

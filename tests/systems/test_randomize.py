@@ -1,4 +1,4 @@
-"""Randomised training scenes (systems/randomize.py) through the expert's episodes: what the
+"""Randomised training scenes (systems/scene.py) through the expert's episodes: what the
 camera sees changes, the task instance does not, and the labels follow the drawn words."""
 
 from __future__ import annotations
@@ -10,13 +10,19 @@ import numpy as np
 import pytest
 import yaml
 
+from sdp_drake.data_recipe import CollectJob
 from sdp_drake.data_recipe import SceneRandomization
-from sdp_drake.systems.randomize import (
-    DISTRACTOR_SHAPES, HELD_OUT_COLOURS, HELD_OUT_PHRASINGS_FILE, PHRASINGS_FILE, TRAINING_PALETTE, phrasing_bank,
+from sdp_drake.systems.expert_episode import run_expert_episode
+from sdp_drake.systems.scenario import load_scenario, scenario_with
+from sdp_drake.systems.scene import (
+    DISTRACTOR_SHAPES,
+    HELD_OUT_COLOURS,
+    HELD_OUT_PHRASINGS_FILE,
+    PHRASINGS_FILE,
+    TRAINING_PALETTE,
+    phrasing_bank,
     randomize_scene,
 )
-from sdp_drake.systems.rollout import run_expert_episode
-from sdp_drake.systems.scenario import load_scenario, scenario_with
 from sdp_drake.systems.station import block_state_layout, build_station, free_body_position_columns
 from sdp_drake.systems.tasks import TASKS_FILE, load_task, load_task_file
 
@@ -147,7 +153,7 @@ def test_training_targets_of_a_painted_scene_are_the_bound_blocks(tmp_path) -> N
     from sdp_drake.systems.collect import collect_demos
 
     out = tmp_path / "painted.hdf5"
-    collect_demos("stack_blocks", 1, out, seed=3, progress=False, max_seconds=0.3, randomize={"colours": True})
+    collect_demos(CollectJob("", "stack_blocks", 1, seed=3, max_seconds=0.3, randomize={"colours": True}), out, progress=False)
     from sdp_drake.demos import data_attrs
 
     layout = data_attrs(out)["block_columns"]

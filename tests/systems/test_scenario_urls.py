@@ -7,7 +7,13 @@ from pydrake.geometry import Role
 
 from sdp_drake.models import MODELS_DIR
 from sdp_drake.systems.scenario import (
-    DEFAULT_SCENARIO, ObjectConfig, Pose, load_scenario, model_url, resolve_model_url, scenario_with,
+    DEFAULT_SCENARIO,
+    ObjectConfig,
+    Pose,
+    load_scenario,
+    model_url,
+    resolve_model_url,
+    scenario_with,
 )
 from sdp_drake.systems.station import build_station
 

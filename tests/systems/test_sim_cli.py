@@ -5,8 +5,8 @@ import json
 import pytest
 
 from sdp_drake.cli import main
-from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT, _check_layout
 from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.systems.sdp_policy import SHIPPED_CHECKPOINT, _check_layout
 
 
 def test_sim_with_the_expert_writes_timeline_and_recording(tmp_path, capsys):

@@ -37,8 +37,8 @@ def test_the_policy_executes_the_plan_chunk_by_chunk() -> None:
     import torch
 
     torch.set_num_threads(1)
-    from sdp_drake.systems.collect import episode_seed
-    from sdp_drake.systems.evaluate import PolicySpec, closed_loop, make_instance, scene_of
+    from sdp_drake.systems.policy_loop import PolicySpec, closed_loop
+    from sdp_drake.systems.scene import episode_seed, make_instance, scene_of
     from sdp_drake.systems.tasks import load_task
 
     loop = closed_loop(PolicySpec(checkpoint=str(REPO / "models" / "checkpoints" / "sdp_default.safetensors")))

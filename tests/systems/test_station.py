@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from sdp_drake.actions import action_to_pose
 from sdp_drake.systems.kinematics import ArmKinematics
 from sdp_drake.systems.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario
 from sdp_drake.systems.station import build_station
-from sdp_drake.actions import action_to_pose
 from sdp_drake.systems.tasks import load_task, sample_instance, set_initial_state
 
 EXPORTED = {

@@ -5,10 +5,16 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from sdp_drake.actions import action_error
-from sdp_drake.systems.scenario import load_scenario
 from sdp_drake.policy.data import block_yaw_features
-from sdp_drake.systems.station import (block_quaternion_columns, block_xy_columns, build_station, camera_images, execute_chunk,
-                                       free_body_xy_columns)
+from sdp_drake.systems.scenario import load_scenario
+from sdp_drake.systems.station import (
+    block_quaternion_columns,
+    block_xy_columns,
+    build_station,
+    camera_images,
+    execute_chunk,
+    free_body_xy_columns,
+)
 from sdp_drake.systems.tasks import load_task, load_task_file, sample_instance, set_initial_state
 
 

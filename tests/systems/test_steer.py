@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.steer import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
+from sdp_drake.systems.motion import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
 
 STILL_OPEN = dict(opening_before=0.03, opening_after=0.03)
 
