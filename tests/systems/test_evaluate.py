@@ -12,7 +12,7 @@ import torch
 from sdp_drake.browser import meshcat_payload
 from sdp_drake.cli import main
 from sdp_drake.skills import NUM_SKILLS, SKILLS
-from sdp_drake.systems import evaluate as ev
+from sdp_drake.systems import evaluate as ev, policy_loop, scene
 from sdp_drake.systems.expert_plans import PLANS, plan_skills
 from sdp_drake.systems.scenario import load_scenario
 from sdp_drake.systems.tasks import load_task
@@ -61,15 +61,15 @@ def _runs(labels) -> list[int]:
 def test_expert_labels_follow_the_plan_tick_by_tick_and_end_with_the_expert():
     """Ground truth for a learned policy's n ticks: the expert's skill at each tick, in its plan's
     order; -1 for ticks after the expert's episode ended; a prefix for a shorter episode."""
-    instance = ev.make_instance(load_task("pick_block"), 3, ev.scene_of(load_scenario()))
-    spec = ev.PolicySpec("expert", time_limit=5.0)  # the expert's episode: 50 ticks of 0.1 s
-    labels = ev.expert_labels(spec, instance, 56)
+    instance = scene.make_instance(load_task("pick_block"), 3, scene.scene_of(load_scenario()))
+    spec = policy_loop.PolicySpec("expert", time_limit=5.0)  # the expert's episode: 50 ticks of 0.1 s
+    labels = policy_loop.expert_labels(spec, instance, 56)
     assert labels.dtype == np.int64 and labels.shape == (56,)
     assert (labels[:50] >= 0).all() and (labels[50:] == -1).all(), labels
     plan = _runs([SKILLS.index(seg.skill) for seg in PLANS[instance.spec.expert](instance)])
     runs = _runs(labels[:50].tolist())
     assert len(runs) >= 3 and runs == plan[: len(runs)], (runs, plan)
-    np.testing.assert_array_equal(ev.expert_labels(spec, instance, 7), labels[:7])
+    np.testing.assert_array_equal(policy_loop.expert_labels(spec, instance, 7), labels[:7])
 
 
 # Constructed (router, expert) labels per seed, with the skill analysis they must give: an exact
@@ -156,26 +156,26 @@ def test_chain_sampling_respects_the_scene():
 
 
 def test_generalization_instances():
-    unseen = ev.scene_of(load_scenario(ev.GENERALIZATIONS["unseen"]))
+    unseen = scene.scene_of(load_scenario(scene.GENERALIZATIONS["unseen"]))
     assert unseen.unseen == ("purple_block",) and "red_block" not in unseen.blocks
     for seed in range(10):
-        inst = ev.make_instance(load_task("stack_blocks"), seed, unseen)
+        inst = scene.make_instance(load_task("stack_blocks"), seed, unseen)
         assert inst.roles["block"] == "purple_block" and "purple" in inst.instruction
         assert len(set(inst.roles.values())) == 2
-    shape = ev.scene_of(load_scenario(ev.GENERALIZATIONS["unseen_shape"]))
+    shape = scene.scene_of(load_scenario(scene.GENERALIZATIONS["unseen_shape"]))
     assert shape.unseen == ("orange_cylinder",) and "red_block" not in shape.blocks
     for task in ("pick_block", "push_block", "stack_blocks", "open_drawer"):
         for seed in range(5):
-            inst = ev.make_instance(load_task(task), seed, shape)
+            inst = scene.make_instance(load_task(task), seed, shape)
             # resting on the table: half the cylinder's 5 cm length, not a 4.5 cm block's half side
             assert inst.block_poses["orange_cylinder"].translation()[2] == pytest.approx(0.025, abs=2e-4)
             if "block" in inst.roles:  # named by its colour and its shape
                 assert inst.roles["block"] == "orange_cylinder" and "orange cylinder" in inst.instruction
                 assert "red" not in inst.instruction and "orange block" not in inst.instruction
-    distract = ev.scene_of(load_scenario(ev.GENERALIZATIONS["distractors"]))
+    distract = scene.scene_of(load_scenario(scene.GENERALIZATIONS["distractors"]))
     assert distract.distractors == ("purple_block", "orange_cylinder") and not distract.unseen
     for seed in range(10):
-        inst = ev.make_instance(load_task("push_block"), seed, distract)
+        inst = scene.make_instance(load_task("push_block"), seed, distract)
         assert set(distract.distractors) <= set(inst.block_poses) and set(inst.roles.values()) <= set(distract.blocks)
         for d in distract.distractors:
             p = inst.block_poses[d].translation()[:2]
@@ -206,18 +206,18 @@ def test_distractors_are_placed_wholly_on_the_table():
     size = re.search(r"<box><size>([\d.]+) ([\d.]+)", (MODELS_DIR / "scene" / "table.sdf").read_text())
     half_x, half_y = float(size[1]) / 2, float(size[2]) / 2
     placed = []
-    distract = ev.scene_of(load_scenario(ev.GENERALIZATIONS["distractors"]))
+    distract = scene.scene_of(load_scenario(scene.GENERALIZATIONS["distractors"]))
     for task in ("pick_block", "block_in_bin", "push_block", "rotate_block"):
         for seed in (100, 101, 102):
             for i in range(7):
-                inst = ev.make_instance(load_task(task), episode_seed(seed, i), distract)
+                inst = scene.make_instance(load_task(task), episode_seed(seed, i), distract)
                 placed += [(d, inst.block_poses[d].translation()) for d in distract.distractors]
     base, blocks = load_scenario(), list(load_task_file().blocks)
     for i in range(40):
         seed = episode_seed(22, i)  # configs/data/random.yaml's start scenes: three distractors
-        scene = randomize_scene(base, blocks, "stack_blocks", [], SceneRandomization(distractors=3), seed)
-        inst = ev.make_instance(load_task("stack_blocks"), seed, ev.scene_of(scene.scenario))
-        poses = ev.place_distractors(inst, scene.distractors, seed, rest_z=dict(DISTRACTOR_SHAPES))
+        drawn = randomize_scene(base, blocks, "stack_blocks", [], SceneRandomization(distractors=3), seed)
+        inst = scene.make_instance(load_task("stack_blocks"), seed, scene.scene_of(drawn.scenario))
+        poses = scene.place_distractors(inst, drawn.distractors, seed, rest_z=dict(DISTRACTOR_SHAPES))
         placed += list((d, X.translation()) for d, X in poses.items())
     assert len(placed) == 168 + 120
     furniture = [_fixed_footprint(o) for o in load_scenario().objects if o.name in ("bin", "drawer_cabinet")]
@@ -249,7 +249,7 @@ def _fixed_footprint(obj) -> tuple[float, float, float, float]:
 
 @pytest.mark.parametrize("generalization, block", [("unseen", "purple_block"), ("unseen_shape", "orange_cylinder")])
 def test_expert_picks_the_unseen_object(generalization, block):
-    spec = ev.PolicySpec("expert", ev.GENERALIZATIONS[generalization])
+    spec = policy_loop.PolicySpec("expert", scene.GENERALIZATIONS[generalization])
     rec = ev.run_eval_episode(spec, "pick_block", 0, 0)
     assert rec["roles"]["block"] == block and rec["success"], rec
 
@@ -261,9 +261,9 @@ def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
     assert res["config"]["execute_steps"] == 10  # the default scenario executes whole chunks
     assert res["config"]["denoise_steps"] is None  # the checkpoint's own
     # --denoise-steps reaches the policy of the workers' loops (and keys them: the default one is another)
-    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint), denoise_steps=2)).policy.denoise_steps == 2
-    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint))).policy.denoise_steps is None
-    assert ev.closed_loop(ev.PolicySpec(str(tiny_checkpoint), sigma_range=(0.1, 1.0))).policy.sigma_range == (0.1, 1.0)
+    assert policy_loop.closed_loop(policy_loop.PolicySpec(str(tiny_checkpoint), denoise_steps=2)).policy.denoise_steps == 2
+    assert policy_loop.closed_loop(policy_loop.PolicySpec(str(tiny_checkpoint))).policy.denoise_steps is None
+    assert policy_loop.closed_loop(policy_loop.PolicySpec(str(tiny_checkpoint), sigma_range=(0.1, 1.0))).policy.sigma_range == (0.1, 1.0)
     assert res["config"]["sigma_range"] is None
     (episode,) = res["tasks"]["pick_block"]["episodes"]
     assert episode["ticks"] == 15 and not episode["success"]
@@ -347,8 +347,8 @@ def test_held_out_phrasings_keep_the_protocol_instances():
     bank = yaml.safe_load(open(ev.HELD_OUT_PHRASINGS["phrasing"]))
     for task in ("stack_blocks", "push_block", "open_drawer"):
         seed = episode_seed(100, 2)
-        plain = ev.make_instance(load_task(task), seed, ev.scene_of(scenario))
-        worded = ev.make_instance(load_task(task), seed, ev.scene_of(scenario, ev.HELD_OUT_PHRASINGS["phrasing"]))
+        plain = scene.make_instance(load_task(task), seed, scene.scene_of(scenario))
+        worded = scene.make_instance(load_task(task), seed, scene.scene_of(scenario, ev.HELD_OUT_PHRASINGS["phrasing"]))
         assert worded.roles == plain.roles and worded.choices == plain.choices
         assert all(np.allclose(worded.block_poses[b].GetAsMatrix4(), plain.block_poses[b].GetAsMatrix4())
                    for b in plain.block_poses)
@@ -358,7 +358,7 @@ def test_held_out_phrasings_keep_the_protocol_instances():
 
 
 def test_moved_camera_scene_is_moved_and_turned_as_documented():
-    base, moved = load_scenario(), load_scenario(ev.GENERALIZATIONS["camera"])
+    base, moved = load_scenario(), load_scenario(scene.GENERALIZATIONS["camera"])
     a, b = ([c for c in s.cameras if c.name == "static"][0].pose for s in (base, moved))
     va, vb = np.subtract(a.look_at, a.xyz), np.subtract(b.look_at, b.xyz)
     turn = np.degrees(np.arccos(va @ vb / np.linalg.norm(va) / np.linalg.norm(vb)))

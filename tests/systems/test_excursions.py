@@ -137,7 +137,7 @@ def test_excursions_are_collected_marked_and_condition_the_denoiser(tmp_path) ->
 
 @pytest.mark.parametrize("flags, message", [
     (["--excursions", "-1"], "--excursions must be an integer >= 0"),
-    (["--excursions", "2", "--from-skill", "move up", "--max-seconds", "2"], "cannot be combined with from_skill"),
+    (["--excursions", "2", "--from-skill", "move up", "--max-seconds", "2"], "--excursions cannot be combined with --from-skill"),
 ])
 def test_collect_refuses_bad_excursions_in_one_line(tmp_path, capsys, flags, message) -> None:
     from sdp_drake.cli import main
