@@ -35,7 +35,7 @@ from typing import Any
 
 from sdp_drake.chain_tasks import CHAIN_TASKS
 from sdp_drake.skills import SKILL_INDEX
-from sdp_drake.typed_config import ConfigError, from_mapping, load_yaml_mapping, unknown_key_message
+from sdp_drake.typed_config import ConfigError, check_count, from_mapping, load_yaml_mapping, unknown_key_message
 
 
 @dataclass(frozen=True)
@@ -99,8 +99,7 @@ class CollectJob:
                 raise ValueError("from_skill needs max_seconds: how long to record from the skill's onset")
         if self.skill_onset < 1:
             raise ValueError(f"skill_onset must be >= 1, got {self.skill_onset}")
-        if isinstance(self.excursions, bool) or not isinstance(self.excursions, int) or self.excursions < 0:
-            raise ValueError(f"excursions must be an integer >= 0, got {self.excursions!r}")
+        check_count("excursions", self.excursions)
         if self.excursions and self.from_skill is not None:  # a mid-task scene's rows start at a skill's onset
             raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
         region = self.block_region
@@ -115,9 +114,7 @@ class CollectJob:
 
     def _check_after_tasks(self) -> None:
         """``after_tasks`` (N >= 0): when > 0 the task is chainable and no other scene option is set."""
-        if isinstance(self.after_tasks, bool) or not isinstance(self.after_tasks, int) or self.after_tasks < 0:
-            raise ValueError(f"after_tasks must be an integer >= 0, got {self.after_tasks!r}")
-        if not self.after_tasks:
+        if not check_count("after_tasks", self.after_tasks):
             return
         if self.task not in CHAIN_TASKS:
             raise ValueError(f"after_tasks: {self.task!r} cannot follow a chain; chainable: {', '.join(CHAIN_TASKS)}")

@@ -24,6 +24,13 @@ class ConfigError(ValueError):
     """A recipe or config file that does not fit its schema; the message is one line."""
 
 
+def check_count(name: str, value: Any) -> int:
+    """``value`` if it is an integer >= 0 (not a bool); ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    return value
+
+
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """The top-level mapping of a YAML file; ConfigError for a missing file, bad YAML or a non-mapping."""
     path = Path(path)

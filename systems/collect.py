@@ -180,9 +180,9 @@ def collect_demos(job: CollectJob, out: str | Path, *, workers: int = 1, run_epi
     first = int(mark["next_index"]) if mark else 0  # every attempt before it is written or failed
     jobs = [(fn, job.task, job.seed, i, {**common, "meshcat_html": str(meshcat_html)} if (i == 0 and meshcat_html)
              else common) for i in range(first, job.episodes)]
-    # the expert's station: record where its blocks sit in `states`
-    block_columns = block_state_layout(load_scenario(job.scenario) if job.scenario else None) \
-        if run_episode is None else None
+    block_columns = None
+    if run_episode is None:  # the expert's station: record where its blocks sit in `states`
+        block_columns = block_state_layout(load_scenario(job.scenario) if job.scenario else None)
     problem_info = {"problem_name": job.task, "domain_name": "sdp_drake"}
     start = time.perf_counter()
     with DemoWriter(out, job.task, problem_info, _env_args(job, images), block_columns,

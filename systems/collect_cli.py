@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import re
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,8 @@ from sdp_drake.systems.tasks import load_task, task_names
 JOB_FLAGS = ("task", "episodes", "seed", "scenario", "action_noise", "grasp_offset", "max_seconds", "from_skill",
              "skill_onset", "block_region", "excursions", "after_tasks")
 _FIELDS = {f.name for f in fields(CollectJob)}
+# a flag left at this value was not given (its argparse default is the job field's, None where required)
+_UNSET = {f.name: None if f.default is MISSING else f.default for f in fields(CollectJob)}
 
 
 def as_flags(message: str) -> str:
@@ -63,8 +65,7 @@ def _episode_function(args: argparse.Namespace) -> RunEpisode | None:
 
 
 def _run_recipe(args: argparse.Namespace) -> int:
-    defaults = {"seed": 0, "skill_onset": 1, "action_noise": 0.0, "grasp_offset": 0.0, "excursions": 0, "after_tasks": 0}
-    given = [f"--{k.replace('_', '-')}" for k in (*JOB_FLAGS, "meshcat_html") if getattr(args, k) != defaults.get(k)]
+    given = [f"--{k.replace('_', '-')}" for k in (*JOB_FLAGS, "meshcat_html") if getattr(args, k) != _UNSET.get(k)]
     if given:
         raise CliError(f"--recipe sets every collection option itself; drop {', '.join(given)}")
     _check_workers(args)

@@ -51,14 +51,6 @@ class _Saved:
     skipped: bool = False
 
 
-def check_excursion_count(excursions: int) -> int:
-    """``excursions`` if it is an integer >= 0 (not a bool): skill excursions per episode."""
-    if isinstance(excursions, bool) or not isinstance(excursions, int) or excursions < 0:
-        raise ValueError(f"excursions must be an integer >= 0, got {excursions!r}")
-    return excursions
-
-
-
 def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Segment]:
     """``skill`` from wherever the arm is, then its inverse back to that waypoint: excursion
     segments ``number`` and ``number + 1``. A descent with less than ``DESCENT_M[0]`` of room

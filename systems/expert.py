@@ -17,10 +17,11 @@ from pydrake.systems.framework import Context
 
 from sdp_drake.actions import GRIPPER_MAX_OPENING, pose_to_action
 from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX, SKILLS
-from sdp_drake.systems.excursions import check_excursion_count, with_excursions
+from sdp_drake.systems.excursions import with_excursions
 from sdp_drake.systems.expert_plans import PLANS, Segment, Waypoint, interpolate
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.tasks import TaskInstance, WorldView, task_rng
+from sdp_drake.typed_config import check_count
 
 # The expert gives up after this many consecutive chunks the controller rejected.
 MAX_REJECTED_CHUNKS = 10
@@ -77,7 +78,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         ``excursions``: that many single skills inserted into the plan, each executed from where
         the arm is and undone (:mod:`sdp_drake.systems.excursions`); their ticks are
         :attr:`excursion_ticks`."""
-        check_excursion_count(excursions)
+        check_count("excursions", excursions)
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
         for name, value in (("action_noise", action_noise), ("grasp_offset", grasp_offset)):

@@ -39,9 +39,8 @@ from sdp_drake.systems.frame_hold import render_state
 from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer, current_renderer
 from sdp_drake.systems.rollout import build_closed_loop
 from sdp_drake.systems.scenario import load_scenario, scenario_from_json, scenario_json
-from sdp_drake.systems.scene import randomize_scene, station_fingerprint
+from sdp_drake.systems.scene import random_scene, station_fingerprint
 from sdp_drake.systems.station import rgb_pixels
-from sdp_drake.systems.tasks import load_task, load_task_file
 
 # the file's key of each camera's frames -> the station's port of them
 CAMERA_PORTS: dict[str, str] = {key: f"{camera}_rgb" for camera, key in CAMERA_FILE_KEYS.items()}
@@ -83,10 +82,7 @@ def expected_scene(options: dict[str, Any], demo: StateDemo) -> str:
     randomize = SceneRandomization(**(options.get("randomize") or {}))
     if not randomize.active:
         return scenario_json(base)
-    task = str(demo.attrs["task"])
-    scene = randomize_scene(base, list(load_task_file().blocks), task, load_task(task).instructions, randomize,
-                            int(demo.attrs["seed"]))
-    return scenario_json(scene.scenario)
+    return scenario_json(random_scene(str(demo.attrs["task"]), int(demo.attrs["seed"]), base, randomize).scenario)
 
 
 class _SceneRenderer:

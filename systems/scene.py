@@ -317,13 +317,19 @@ def main_job_instance(instruction: str, seed: int, time_limit: float | None = No
     return sample_instance(spec, seed, roles=roles, choices=choices, instruction=instruction), matched
 
 
+def random_scene(task: str, seed: int, base: Scenario, options: SceneRandomization) -> RandomScene:
+    """Episode ``seed``'s randomised draw for ``task`` from ``base``: what collection builds and
+    ``sdp-drake render`` checks a state file's scene against."""
+    return randomize_scene(base, list(load_task_file().blocks), task, load_task(task).instructions, options, seed)
+
+
 def randomized_instance(task: str, seed: int, base: Scenario, options: SceneRandomization,
                         block_region: list[float] | None = None) -> tuple[RandomScene, TaskInstance]:
     """Episode ``seed``'s randomised scene drawn from ``base`` under ``options`` (collection's
     ``randomize``), and its task instance there: the colours drawn named, the phrasings drawn
     from, the distractors placed."""
     spec = load_task(task)
-    scene = randomize_scene(base, list(load_task_file().blocks), task, spec.instructions, options, seed)
+    scene = random_scene(task, seed, base, options)
     instance = sample_instance(spec, seed, block_region=block_region, colour_words=scene.colour_words,
                                templates=scene.templates)
     if scene.distractors:
