@@ -39,13 +39,11 @@ def check_workers(workers: int, ray_address: str | None = None) -> None:
         raise ValueError(RAY_MISSING)
 
 
-def add_ray_argument(p: argparse.ArgumentParser) -> None:
+def add_ray_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """``--ray [ADDRESS]``, shared by ``collect`` and ``eval``."""
     p.add_argument("--ray", nargs="?", const=LOCAL, default=None, metavar="ADDRESS",
-                   help="run the episodes as Ray tasks on --workers long-lived worker processes (each reuses its "
-                        "diagrams): alone, on a fresh local Ray instance; with ADDRESS (auto, HOST:6379, "
-                        "ray://HOST:10001) on that running cluster, whose nodes need sdp-drake installed; same "
-                        "results as without it (needs pip install 'sdp-drake[ray]')")
+                   help="episodes on --workers Ray actors: a local instance, or a cluster's ADDRESS (auto, "
+                        "HOST:6379, ray://HOST:10001); same results (docs/evaluation.md#on-a-cluster-ray)")
 
 
 def _import_ray() -> Any:

@@ -72,7 +72,8 @@ def _run_recipe(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file; a recipe collects into a folder")
     fn = _episode_function(args)
-    recipe = load_recipe(args.recipe, known_tasks=task_names() if fn is None else None)  # a custom function owns its tasks
+    # a custom episode function owns its task names
+    recipe = load_recipe(args.recipe, known_tasks=task_names() if fn is None else None)
     images = args.images == "rgb"
     if args.status:
         print(format_status(recipe, args.out, recipe_status(recipe, args.out, images)))
@@ -115,44 +116,36 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("collect",
+    p = subparsers.add_parser("collect", usage="sdp-drake collect (--recipe YAML | --task T --episodes N) --out PATH "
+                                               "[options]",
                               description="Collect expert demonstrations into a LIBERO-layout HDF5 file: a data "
-                                          "recipe into a folder, or one job given by its flags.")
+                                          "recipe into a folder, or one job (a recipe entry's fields, "
+                                          "docs/data.md) given by its flags.")
     what = p.add_argument_group("what to collect")
-    what.add_argument("--recipe", type=Path, default=None, metavar="YAML",
-                      help="a data recipe (configs/data/NAME.yaml) into the folder --out, skipping files already "
-                           "collected; it sets every job option itself")
-    what.add_argument("--status", action="store_true", help="with --recipe: which of its files are done, going "
-                      "on or to do; collects nothing")
-    what.add_argument("--out", type=Path, required=True, help="output FILE.hdf5 (must not exist); with --recipe a folder")
-    what.add_argument("--images", choices=("rgb", "none"), default="rgb",
-                      help="rgb: both cameras' frames; none: a state file (`sdp-drake render` makes the frames)")
-    job = p.add_argument_group("one job (the fields of a recipe entry; docs/data.md)")
-    job.add_argument("--task", default=None, help="task name (`sdp-drake tasks`)")
-    job.add_argument("--episodes", type=int, default=None, help="attempts; failures are dropped")
-    job.add_argument("--seed", type=int, default=0, help="run seed; episode seeds derive from it (default 0)")
-    job.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the packaged scene)")
-    job.add_argument("--action-noise", type=float, default=0.0, metavar="M",
-                     help="random walk of this std on the executed free-space chunks; labels stay on the plan")
-    job.add_argument("--grasp-offset", type=float, default=0.0, metavar="M",
-                     help="descents, grasps and releases executed up to this far off the plan (off-centre grasps)")
-    job.add_argument("--max-seconds", type=float, default=None, metavar="S",
-                     help="record only each episode's first S seconds (a start scene), or S from --from-skill")
-    job.add_argument("--from-skill", default=None, metavar="SKILL",
-                     help="with --max-seconds: record from the moment the expert starts SKILL (mid-task scenes)")
+    what.add_argument("--recipe", type=Path, default=None, metavar="YAML", help="a data recipe, configs/data/NAME.yaml")
+    what.add_argument("--status", action="store_true", help="with --recipe: which files are done; collects nothing")
+    what.add_argument("--out", type=Path, required=True, metavar="PATH", help="FILE.hdf5, or a folder for --recipe")
+    what.add_argument("--images", choices=("rgb", "none"), default="rgb", help="none: a state file, no rendering")
+    job = p.add_argument_group("one job")
+    job.add_argument("--task", default=None, metavar="T", help="task name (`sdp-drake tasks`)")
+    job.add_argument("--episodes", type=int, default=None, metavar="N", help="attempts; failures are dropped")
+    job.add_argument("--seed", type=int, default=0, metavar="S", help="run seed (default 0)")
+    job.add_argument("--scenario", type=Path, default=None, metavar="YAML", help="scenario (default: the packaged one)")
+    job.add_argument("--action-noise", type=float, default=0.0, metavar="M", help="noise on executed free-space moves")
+    job.add_argument("--grasp-offset", type=float, default=0.0, metavar="M", help="grasps executed off the plan")
+    job.add_argument("--max-seconds", type=float, default=None, metavar="S", help="record only S seconds")
+    job.add_argument("--from-skill", default=None, metavar="SKILL", help="... from the expert's start of SKILL")
     job.add_argument("--skill-onset", type=int, default=1, metavar="N", help="the N-th start of --from-skill")
-    job.add_argument("--excursions", type=int, default=0, metavar="N",
-                     help="N single skills per episode executed from states along the plan and undone")
-    job.add_argument("--after-tasks", type=int, default=0, metavar="N",
-                     help="start where N chained tasks left the scene (a chainable task, no other option)")
+    job.add_argument("--excursions", type=int, default=0, metavar="N", help="single skills per episode, undone")
+    job.add_argument("--after-tasks", type=int, default=0, metavar="N", help="start after N chained tasks")
     job.add_argument("--block-region", type=float, nargs=4, default=None, metavar=("X0", "X1", "Y0", "Y1"),
-                     help="draw the blocks from this region (m, world) instead of the task file's")
+                     help="blocks drawn here (m, world)")
     run = p.add_argument_group("how to run it")
-    run.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    run.add_argument("--workers", type=int, default=1, metavar="N", help="parallel worker processes (default 1)")
     add_ray_argument(run)
     add_renderer_argument(run)
-    run.add_argument("--meshcat-html", type=Path, default=None, help="a Meshcat recording of the first episode")
+    run.add_argument("--meshcat-html", type=Path, default=None, metavar="FILE", help="record the first episode")
     run.add_argument("--run-episode", default=None, metavar="MODULE:FUNCTION",
-                     help=f"episode function (task, seed, **options) -> Episode | None (default {DEFAULT_RUN_EPISODE})")
+                     help=f"episode function (default {DEFAULT_RUN_EPISODE})")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run)

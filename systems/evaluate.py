@@ -50,11 +50,11 @@ from sdp_drake.errors import CliError
 from sdp_drake.job_journal import FOLDER as JOURNAL_FOLDER, JobJournal
 from sdp_drake.parallel import add_ray_argument, check_workers, run_unordered
 from sdp_drake.policy.checkpoint import read_metadata
-from sdp_drake.policy.diffusion import check_sigma_range
 from sdp_drake.provenance import project_relative, provenance
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.chains import chain_seed, chain_summary, run_chain, sample_chain
+from sdp_drake.systems.eval_job import EvalJob
 from sdp_drake.systems.policy_loop import EXPERT, PolicySpec, closed_loop, episode_instance, expert_labels
 from sdp_drake.systems.policy_system import resolve_policy
 from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer
@@ -178,115 +178,34 @@ def _check_checkpoint(checkpoint: str) -> str:
     return str(path.resolve())
 
 
-def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int, seeds: Sequence[int],
-             out: str | Path, *,
-             workers: int = 1, generalization: str = "none", scenario: str | Path | None = None, chains: int = 0,
-             chain_tasks: Sequence[str] = CHAIN_TASKS, time_limit: float | None = None, timeline: bool = False,
-             video: str | None = None, html: bool = False, artifact_episodes: int = 1,
-             skill_analysis: bool = False, force_skill_at: float | None = None, threads: int = 1,
-             execute_steps: int | None = None, denoise_steps: int | None = None,
-             sigma_range: tuple[float, float] | None = None, progress: bool = True,
-             policy: str | None = None, steer: int = 0, steer_episodes: int = 1,
-             skill_plan: str | None = None, ray_address: str | None = None, resume: bool = False) -> dict:
-    """Evaluate ``checkpoint`` (a policy file or ``"expert"``), or instead ``policy``, a callable
-    ``obs -> chunk`` named ``MODULE:FUNCTION`` or ``FILE.py:FUNCTION`` (docs/gym.md); write
-    ``out/results.json`` and ``out/results.md`` (and artefacts under ``out/episodes/``); return
-    the results dict.
+def evaluate(job: EvalJob, out: str | Path, *, workers: int = 1, progress: bool = True,
+             ray_address: str | None = None, resume: bool = False) -> dict:
+    """Run ``job`` (:class:`~sdp_drake.systems.eval_job.EvalJob`); write ``out/results.json`` and
+    ``out/results.md`` (and artefacts under ``out/episodes/``); return the results dict.
 
-    ``video`` is a container suffix (``"mp4"`` or ``"avi"``) or None. Artefacts are made for the
-    first ``artifact_episodes`` episodes of each task at the first seed. ``execute_steps`` n
-    executes the first n actions of every chunk before the policy predicts again;
-    ``denoise_steps`` samples each chunk in that many diffusion steps and ``sigma_range``
-    ((sigma_min, sigma_max)) over that noise range (None: the checkpoint's). ``steer`` K > 0
-    forces every skill at K moments of each of the first ``steer_episodes`` episodes of each
-    task and seed and scores the motion (:mod:`.steer`); ``skill_plan`` (``"skill:seconds,
-    ..."``) runs every episode as that plan instead of the router's choices. ``ray_address``
-    (``"local"``, ``"auto"``, ``"HOST:6379"``, ``"ray://HOST:10001"``) runs the jobs on ``workers``
-    Ray actors instead of a local pool (:func:`sdp_drake.parallel.run_unordered`): the same results.
-    Each finished job is kept in ``out/.jobs/`` until the results are written; ``resume`` goes on
-    with an evaluation into ``out`` that was interrupted, running only the jobs it had not
-    finished (the same options and weights are required), to the same results.
+    ``ray_address`` (``"local"``, ``"auto"``, ``"HOST:6379"``, ``"ray://HOST:10001"``) runs the jobs
+    on ``workers`` Ray actors instead of a local pool (:func:`sdp_drake.parallel.run_unordered`):
+    the same results. Each finished job is kept in ``out/.jobs/`` until the results are written;
+    ``resume`` goes on with an evaluation into ``out`` that was interrupted, running only the jobs
+    it had not finished (the same options and weights are required), to the same results.
     """
-
     out = Path(out)
     if resume and (out / "results.json").exists():
         raise FileExistsError(f"{out} holds a finished evaluation (results.json); there is nothing to resume")
     if not (resume and (out / JOURNAL_FOLDER).exists()):
         _check_out(out)
-    if episodes < 0 or (episodes == 0 and not chains) or chains < 0 or workers < 1 or not seeds:
-        raise ValueError(f"need episodes >= 1 (or chains >= 1), workers >= 1 and at least one seed; got "
-                         f"episodes={episodes}, chains={chains}, workers={workers}, seeds={list(seeds)}")
+    if workers < 1:
+        raise ValueError(f"need workers >= 1, got {workers}")
     check_workers(workers, ray_address)
-    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must be distinct and non-negative, got {list(seeds)}")
-    if generalization not in GENERALIZATIONS:
-        raise KeyError(f"unknown generalization {generalization!r}; choose one of {', '.join(GENERALIZATIONS)}")
-    if scenario is not None and generalization != "none":
-        raise ValueError("give either --scenario or --generalization, not both")
-    if denoise_steps is not None and denoise_steps < 1:
-        raise ValueError(f"denoise_steps must be >= 1, got {denoise_steps}")
-    if sigma_range is not None:
-
-        check_sigma_range(*sigma_range)
-        sigma_range = (float(sigma_range[0]), float(sigma_range[1]))
-    if video not in (None, "mp4", "avi"):
-        raise ValueError(f"video format must be mp4 or avi, got {video!r}")
-    task_list = resolve_tasks(tasks) if episodes else []
-    allowed = resolve_tasks(chain_tasks) if chains else []
-    bad = [t for t in allowed if t not in CHAIN_TASKS]
-    if bad:
-        raise ValueError(f"tasks {bad} cannot be chained; chainable: {', '.join(CHAIN_TASKS)}")
-    if chains:
-        sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
-    if (checkpoint is None) == (policy is None):
-        raise ValueError("give a checkpoint or a policy (MODULE:FUNCTION), one of them")
-    if policy is not None:
-
-        resolve_policy(policy)  # a bad reference fails here, in one line
-    ckpt = policy if policy is not None else _check_checkpoint(str(checkpoint))
-    scen = str(Path(scenario).resolve()) if scenario is not None else GENERALIZATIONS[generalization]
-    scenario_run = run_scenario(scen, execute_steps)  # an out-of-range execute_steps fails here
-    forcing = [flag for flag, on in (("--force-skill-at", force_skill_at is not None), ("--steer", steer),
-                                     ("--skill-plan", skill_plan is not None)) if on]
-    if forcing and (ckpt == EXPERT or policy is not None):
-        raise ValueError(f"{forcing[0]} needs a learned policy checkpoint (the expert and callables ignore "
-                         "skill_override)")
-    if steer < 0 or steer_episodes < 1:
-        raise ValueError(f"steer must be >= 0 and steer_episodes >= 1, got {steer} and {steer_episodes}")
-    if skill_plan is not None:
-
-        parse_plan(skill_plan)  # a bad plan fails here, in one line
-    spec = PolicySpec(ckpt, scen, time_limit, threads, execute_steps, denoise_steps, sigma_range, policy,
-                      HELD_OUT_PHRASINGS.get(generalization), skill_plan)
-
+    task_list = resolve_tasks(job.tasks) if job.episodes else []
+    allowed = _chain_tasks(job) if job.chains else []
+    spec = policy_spec(job)
+    scenario_run = run_scenario(spec.scenario, job.execute_steps)  # an out-of-range execute_steps fails here
     out.mkdir(parents=True, exist_ok=True)
-    art_dir = out / "episodes"
-    jobs: list[tuple] = []
-    for task in task_list:
-        for seed in seeds:
-            for i in range(episodes):
-                kw: dict[str, Any] = {"want_gt": skill_analysis}
-                if seed == seeds[0] and i < artifact_episodes and (timeline or video or html):
-                    art_dir.mkdir(exist_ok=True)
-                    stem = str(art_dir / f"{task}_s{seed}_e{i}")
-                    kw.update(timeline=f"{stem}_timeline.png" if timeline else None,
-                              video=f"{stem}.{video}" if video else None, html=f"{stem}.html" if html else None)
-                jobs.append((len(jobs), "episode", (spec, task, seed, i), kw))
-    for seed in seeds:
-        for i in range(chains):
-            jobs.append((len(jobs), "chain", (spec, seed, i, tuple(allowed)), {}))
-    if force_skill_at is not None:
-        for task in task_list:
-            jobs.append((len(jobs), "forced", (spec, task, seeds[0], float(force_skill_at)), {}))
-    if steer:
-        for task in task_list:
-            for seed in seeds:
-                for i in range(min(steer_episodes, max(episodes, 1))):
-                    jobs.append((len(jobs), "steer", (spec, task, seed, i, steer), {}))
-
-    prov = provenance(ckpt)  # sha256 and step of the weights, command, versions
+    jobs = _job_list(job, spec, task_list, allowed, out / "episodes")
+    prov = provenance(spec.checkpoint)  # sha256 and step of the weights, command, versions
     # the job list names every option that decides a result; the hash, the weights
-    journal = JobJournal(out, repr((jobs, prov["checkpoint_sha256"] or ckpt)))
+    journal = JobJournal(out, repr((jobs, prov["checkpoint_sha256"] or spec.checkpoint)))
     finished = journal.open()
     start = time.perf_counter()
     done = [(i, rec, None) for i, rec in finished.items()]
@@ -296,26 +215,85 @@ def evaluate(checkpoint: str | Path | None, tasks: Sequence[str], episodes: int,
     if errors and len(errors) == len(jobs):
         raise RuntimeError(f"all {len(jobs)} jobs raised; the first:\n{errors[0][1]}")
     records = {i: rec for i, rec, _ in done if rec is not None}
-    results = _summarise(jobs, records, errors, task_list, list(seeds), episodes, chains, skill_analysis)
-    results["config"] = {
-        "checkpoint": project_relative(ckpt), "policy": EXPERT if ckpt == EXPERT else "callable" if policy else _variant(ckpt),
-        "tasks": task_list,
-        "episodes": episodes, "seeds": list(seeds), "workers": workers, "generalization": generalization,
-        "scenario": project_relative(scen), "time_limit": time_limit, "chains": chains, "chain_tasks": allowed,
-        "force_skill_at": force_skill_at, "steer": steer, "steer_episodes": steer_episodes if steer else None,
-        "skill_plan": skill_plan, "phrasings": project_relative(spec.phrasings), "execute_steps": executed_steps(scenario_run),
-        "denoise_steps": denoise_steps, "sigma_range": None if sigma_range is None else list(sigma_range),
-    }
+    results = _summarise(jobs, records, errors, task_list, list(job.seeds), job.episodes, job.chains,
+                         job.skill_analysis)
+    results["config"] = _config_record(job, spec, task_list, allowed, workers, executed_steps(scenario_run))
     results["timing"] = {"wall_s": round(wall, 2), "jobs": len(jobs), "errors": len(errors),
                          "resumed_jobs": len(finished)}  # wall_s: this run's, without theirs
     results["provenance"] = prov
     if "steer" in results:
-
         plot_steer_matrix([b for e in results["steer"]["episodes"] for b in e["branches"]], str(out / "steer.png"))
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     (out / "results.md").write_text(results_markdown(results))
     journal.remove()
     return results
+
+
+def _chain_tasks(job: EvalJob) -> list[str]:
+    """The job's chain tasks, resolved; ValueError for one that cannot be chained."""
+    allowed = resolve_tasks(job.chain_tasks)
+    bad = [t for t in allowed if t not in CHAIN_TASKS]
+    if bad:
+        raise ValueError(f"tasks {bad} cannot be chained; chainable: {', '.join(CHAIN_TASKS)}")
+    sample_chain(np.random.default_rng(0), ["a", "b", "c", "d"], allowed)  # raises if they cannot chain
+    return allowed
+
+
+def policy_spec(job: EvalJob) -> PolicySpec:
+    """What every worker builds for ``job``: the checkpoint resolved (or the callable imported) and
+    the scene's scenario file; one line for a missing or bad one."""
+    if job.policy is not None:
+        resolve_policy(job.policy)  # a bad reference fails here, in one line
+    ckpt = job.policy if job.policy is not None else _check_checkpoint(str(job.checkpoint))
+    scen = str(Path(job.scenario).resolve()) if job.scenario is not None else GENERALIZATIONS[job.generalization]
+    return PolicySpec(ckpt, scen, job.time_limit, job.threads, job.execute_steps, job.denoise_steps, job.sigma_range,
+                      job.policy, HELD_OUT_PHRASINGS.get(job.generalization), job.skill_plan)
+
+
+def _job_list(job: EvalJob, spec: PolicySpec, task_list: list[str], allowed: list[str], art_dir: Path) -> list[tuple]:
+    """Every job the pool runs, numbered: episodes (with their artefact paths), chains, forced
+    skills and steering forks."""
+    jobs: list[tuple] = []
+    first = job.seeds[0]
+    for task in task_list:
+        for seed in job.seeds:
+            for i in range(job.episodes):
+                kw: dict[str, Any] = {"want_gt": job.skill_analysis}
+                if seed == first and i < job.artifact_episodes and (job.timeline or job.video or job.html):
+                    art_dir.mkdir(exist_ok=True)
+                    stem = str(art_dir / f"{task}_s{seed}_e{i}")
+                    kw.update(timeline=f"{stem}_timeline.png" if job.timeline else None,
+                              video=f"{stem}.{job.video}" if job.video else None,
+                              html=f"{stem}.html" if job.html else None)
+                jobs.append((len(jobs), "episode", (spec, task, seed, i), kw))
+    for seed in job.seeds:
+        for i in range(job.chains):
+            jobs.append((len(jobs), "chain", (spec, seed, i, tuple(allowed)), {}))
+    if job.force_skill_at is not None:
+        for task in task_list:
+            jobs.append((len(jobs), "forced", (spec, task, first, float(job.force_skill_at)), {}))
+    if job.steer:
+        for task in task_list:
+            for seed in job.seeds:
+                for i in range(min(job.steer_episodes, max(job.episodes, 1))):
+                    jobs.append((len(jobs), "steer", (spec, task, seed, i, job.steer), {}))
+    return jobs
+
+
+def _config_record(job: EvalJob, spec: PolicySpec, task_list: list[str], allowed: list[str], workers: int,
+                   execute_steps: int) -> dict[str, Any]:
+    """The ``config`` entry of results.json: what was evaluated, on what, how."""
+    ckpt = spec.checkpoint
+    return {
+        "checkpoint": project_relative(ckpt),
+        "policy": EXPERT if ckpt == EXPERT else "callable" if job.policy else _variant(ckpt), "tasks": task_list,
+        "episodes": job.episodes, "seeds": list(job.seeds), "workers": workers, "generalization": job.generalization,
+        "scenario": project_relative(spec.scenario), "time_limit": job.time_limit, "chains": job.chains,
+        "chain_tasks": allowed, "force_skill_at": job.force_skill_at, "steer": job.steer,
+        "steer_episodes": job.steer_episodes if job.steer else None, "skill_plan": job.skill_plan,
+        "phrasings": project_relative(spec.phrasings), "execute_steps": execute_steps,
+        "denoise_steps": job.denoise_steps, "sigma_range": None if job.sigma_range is None else list(job.sigma_range),
+    }
 
 
 def _variant(path: str) -> str:
@@ -456,24 +434,13 @@ def results_markdown(res: dict) -> str:
 
 def _run_cli(args: argparse.Namespace) -> int:
     apply_renderer(args)
-
-    if not args.tasks and not args.chains:
+    if args.job is None and not args.tasks and not args.chains:
         raise CliError("give --tasks (and --episodes), --chains, or both")
     if args.tasks and args.episodes is None:
         raise CliError("--tasks needs --episodes")
-    if args.time_limit is not None and args.time_limit <= 0:
-        raise CliError(f"--time-limit must be > 0, got {args.time_limit}")
     try:
-        res = evaluate(args.checkpoint, args.tasks or [], args.episodes or 0, args.seeds, args.out,
-                       workers=args.workers, generalization=args.generalization, scenario=args.scenario,
-                       chains=args.chains, chain_tasks=args.chain_tasks or CHAIN_TASKS, time_limit=args.time_limit,
-                       timeline=args.timeline, video=args.video, html=args.html,
-                       artifact_episodes=args.artifact_episodes, skill_analysis=args.skill_analysis,
-                       force_skill_at=args.force_skill_at, threads=args.threads, execute_steps=args.execute_steps,
-                       denoise_steps=args.denoise_steps, sigma_range=args.sigma_range,
-                       progress=not args.no_progress, policy=args.policy, steer=args.steer,
-                       steer_episodes=args.steer_episodes, skill_plan=args.skill_plan, ray_address=args.ray,
-                       resume=args.resume)
+        evaluate(EvalJob.from_args(args), args.out, workers=args.workers, progress=not args.no_progress,
+                 ray_address=args.ray, resume=args.resume)
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     print((Path(args.out) / "results.md").read_text())
@@ -482,54 +449,45 @@ def _run_cli(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "eval",
+        "eval", usage="sdp-drake eval (--checkpoint C | --policy F | --job YAML) [--tasks T ... --episodes N] "
+                      "--out DIR [options]",
         description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
-                    "mean ± std over seeds, as results.json and results.md in --out.")
-    which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--checkpoint", help="policy .safetensors file or shipped name (sdp_default, sdp_scratch, "
-                       "lcdp_scratch, dp_default), or 'expert'")
-    which.add_argument("--policy", metavar="MODULE:FUNCTION",
-                       help="a Python callable obs -> chunk (or FILE.py:FUNCTION), scored on the same protocol "
-                            "(docs/gym.md)")
-    p.add_argument("--tasks", nargs="+", default=None, help="task names, 'all' or 'long_horizon'")
-    p.add_argument("--episodes", type=int, default=None, help="episodes per task and seed")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default 0)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
-    add_ray_argument(p)
-    p.add_argument("--out", type=Path, required=True, help="output directory (must not exist or be empty)")
-    p.add_argument("--resume", action="store_true",
-                   help="go on with an interrupted evaluation into --out: keep the jobs it finished, run the "
-                        "others (the same command and weights; without one to go on with, start afresh)")
-    p.add_argument("--chains", type=int, default=0, help="chains of 5 instructions per seed (CALVIN-style)")
-    p.add_argument("--chain-tasks", nargs="+", default=None,
-                   help=f"tasks chains draw from (default: {' '.join(CHAIN_TASKS)})")
-    p.add_argument("--generalization", choices=list(GENERALIZATIONS), default="none",
-                   help="none, unseen (purple block as the task's block), unseen_shape (an orange cylinder, "
-                        "named so), distractors, camera (the static "
-                        "camera moved 4 cm and turned 5 degrees) or phrasing (held-out instruction wordings)")
-    p.add_argument("--scenario", type=Path, default=None, help="a scenario YAML instead of --generalization")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds per episode/subtask (default: the task's)")
-    p.add_argument("--timeline", action="store_true", help="skill timeline PNG per artefact episode")
-    p.add_argument("--video", choices=["mp4", "avi"], default=None, help="camera video per artefact episode")
-    p.add_argument("--html", action="store_true", help="Meshcat recording (HTML) per artefact episode")
-    p.add_argument("--artifact-episodes", type=int, default=1,
-                   help="artefacts for the first N episodes of each task at the first seed (default 1)")
-    p.add_argument("--skill-analysis", action="store_true",
-                   help="agreement and NMI of the router's skills with the expert's (runs the expert per episode)")
-    p.add_argument("--force-skill-at", type=float, default=None, metavar="T",
-                   help="force each skill at time T (s) in episode 0 of each task and measure the motion")
-    p.add_argument("--steer", type=int, default=0, metavar="K",
-                   help="force every skill at K moments of the first --steer-episodes episodes of each task and "
-                        "seed, and score whether the arm does that skill (docs/skills.md)")
-    p.add_argument("--steer-episodes", type=int, default=1, metavar="N", help="episodes per task and seed --steer "
-                   "forks (default 1)")
-    p.add_argument("--skill-plan", default=None, metavar="PLAN",
-                   help="run every episode as this plan, 'skill:seconds, ...', forced through skill_override")
-    p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
-    p.add_argument("--execute-steps", type=int, default=None, metavar="N",
-                   help="execute the first N actions of each chunk, then predict again (default: all)")
-    add_sampler_arguments(p)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-    add_renderer_argument(p)
+                    "mean ± std over seeds, as results.json and results.md in --out. The options are the fields "
+                    "of an EvalJob (systems/eval_job.py); --job FILE reads them from YAML instead.")
+    what = p.add_argument_group("what to evaluate, on which episodes")
+    what.add_argument("--job", type=Path, default=None, metavar="YAML", help="an evaluation job file (no other "
+                      "job option)")
+    which = what.add_mutually_exclusive_group()
+    which.add_argument("--checkpoint", metavar="C", help="a .safetensors file, a shipped name, or 'expert'")
+    which.add_argument("--policy", metavar="MODULE:FUNCTION", help="a callable obs -> chunk (docs/gym.md)")
+    what.add_argument("--tasks", nargs="+", default=None, metavar="T", help="task names, 'all' or 'long_horizon'")
+    what.add_argument("--episodes", type=int, default=None, metavar="N", help="episodes per task and seed")
+    what.add_argument("--seeds", type=int, nargs="+", default=[0], metavar="S", help="evaluation seeds (default 0)")
+    what.add_argument("--chains", type=int, default=0, metavar="N", help="chains of 5 instructions per seed")
+    what.add_argument("--chain-tasks", nargs="+", default=None, metavar="T", help="tasks chains draw from (default: all chainable)")
+    what.add_argument("--generalization", choices=list(GENERALIZATIONS), default="none", metavar="G",
+                      help=f"a scene variant: {', '.join(GENERALIZATIONS)}")
+    what.add_argument("--scenario", type=Path, default=None, metavar="YAML", help="a scenario YAML instead")
+    what.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds per episode (default: the task's)")
+    policy = p.add_argument_group("the policy's sampler and skills")
+    policy.add_argument("--execute-steps", type=int, default=None, metavar="N", help="actions run per chunk")
+    add_sampler_arguments(policy)
+    policy.add_argument("--threads", type=int, default=1, metavar="N", help="torch threads per worker (default 1)")
+    policy.add_argument("--skill-analysis", action="store_true", help="router skills against the expert's")
+    policy.add_argument("--force-skill-at", type=float, default=None, metavar="T", help="force each skill at T s")
+    policy.add_argument("--steer", type=int, default=0, metavar="K", help="fork every skill at K moments (docs/skills.md)")
+    policy.add_argument("--steer-episodes", type=int, default=1, metavar="N", help="episodes --steer forks")
+    policy.add_argument("--skill-plan", default=None, metavar="PLAN", help="'skill:seconds, ...' instead of the router")
+    art = p.add_argument_group("artefacts of the first episodes")
+    art.add_argument("--timeline", action="store_true", help="a skill timeline PNG")
+    art.add_argument("--video", choices=["mp4", "avi"], default=None, help="a camera video")
+    art.add_argument("--html", action="store_true", help="a Meshcat recording")
+    art.add_argument("--artifact-episodes", type=int, default=1, metavar="N", help="per task, at the first seed")
+    run = p.add_argument_group("how to run it")
+    run.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory (must not exist or be empty)")
+    run.add_argument("--resume", action="store_true", help="go on with an interrupted evaluation into --out")
+    run.add_argument("--workers", type=int, default=1, metavar="N", help="parallel worker processes (default 1)")
+    add_ray_argument(run)
+    add_renderer_argument(run)
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_cli)

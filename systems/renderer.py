@@ -70,10 +70,9 @@ def ensure_display() -> None:
     os.environ["DISPLAY"] = f":{number}"
 
 
-def add_renderer_argument(parser: argparse.ArgumentParser) -> None:
+def add_renderer_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     parser.add_argument("--renderer", choices=RENDERERS, default=None,
-                        help=f"camera render engine: vtk (default) or gl (OpenGL under Xvfb, faster; "
-                             f"frames differ by ~1/255 at outlines); also ${ENV}")
+                        help=f"camera engine: vtk (default) or gl (faster, under Xvfb); also ${ENV}")
 
 
 def apply_renderer(args: argparse.Namespace) -> None:

@@ -124,10 +124,9 @@ def sdp_policy_factory(checkpoint: str | Path | SdpModel, seed: int = 0, threads
     return factory
 
 
-def add_sampler_arguments(p: argparse.ArgumentParser) -> None:
+def add_sampler_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """--denoise-steps and --sigma-range, the diffusion sampler's settings (eval and sim)."""
     p.add_argument("--denoise-steps", type=int, default=None, metavar="N",
-                   help="diffusion sampling steps per chunk (default: the checkpoint's, N_d = 4)")
+                   help="sampling steps per chunk (default: the checkpoint's)")
     p.add_argument("--sigma-range", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
-                   help="the sampler's noise levels, log-spaced from MAX down to MIN (default: the "
-                        "checkpoint's: 0.05 2.5, or 0.001 80 for checkpoints trained before that default)")
+                   help="the sampler's noise levels (default: the checkpoint's)")

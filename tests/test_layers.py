@@ -33,7 +33,8 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("scenes and episodes", ["systems.scene", "systems.policy_loop"]),
     ("episode kinds", ["systems.chains", "systems.steer", "systems.skill_plan", "systems.expert_episode"]),
     ("commands", [
-        "systems.collect", "systems.recipe_run", "systems.collect_cli", "systems.render", "systems.evaluate",
+        "systems.collect", "systems.recipe_run", "systems.collect_cli", "systems.render", "systems.eval_job",
+        "systems.evaluate",
         "systems.sim_cli", "systems.tasks_cli", "systems.diagnose", "systems.skill_report", "gym.env", "gym.policies",
         "lerobot_export", "policy.train", "policy.plot_log"]),
     ("the command line", ["cli"]),

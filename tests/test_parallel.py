@@ -22,6 +22,7 @@ REPO = TESTS.parent
 sys.path.insert(0, str(TESTS / "systems"))  # test_collect's helpers, imported, not copied
 from test_collect import expected, fake_episode, file_arrays  # noqa: E402
 
+from sdp_drake.systems.eval_job import EvalJob
 from sdp_drake.data_recipe import CollectJob
 from sdp_drake import cli  # noqa: E402
 from sdp_drake.demos import read_episode  # noqa: E402
@@ -102,8 +103,8 @@ def test_evaluate_through_ray_gives_the_pools_episodes(ray_local: Any, tmp_path:
         return raw[ray_address]
 
     monkeypatch.setattr(ev, "_run_jobs", spy)
-    res = {address: ev.evaluate("expert", ["pick_block", "push_block"], 2, [0], tmp_path / str(address), workers=2,
-                                time_limit=2.0, progress=False, ray_address=address)
+    job = EvalJob("expert", tasks=["pick_block", "push_block"], episodes=2, seeds=[0], time_limit=2.0)
+    res = {address: ev.evaluate(job, tmp_path / str(address), workers=2, progress=False, ray_address=address)
            for address in (None, "local")}
     keys = ("task", "seed", "index", "instance_seed", "instruction", "success", "duration_s", "ticks", "skills")
     episodes = {address: [(i, err, {k: rec[k] for k in keys}) for i, rec, err in done]

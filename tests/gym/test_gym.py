@@ -12,6 +12,7 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
+from sdp_drake.systems.eval_job import EvalJob
 from sdp_drake.cli import main
 from sdp_drake.gym import ENV_ID, CheckpointPolicy, ExpertPolicy  # (registers the environment)
 from sdp_drake.models import MODELS_DIR
@@ -77,7 +78,7 @@ def test_check_env_and_render():
 
 def test_expert_through_the_env_scores_as_eval(tmp_path, small_scenario):
     seeds = [0, 1]
-    res = ev.evaluate("expert", ["push_block"], 1, seeds, tmp_path / "eval", progress=False)
+    res = ev.evaluate(EvalJob("expert", tasks=["push_block"], episodes=1, seeds=seeds), tmp_path / "eval", progress=False)
     by_seed = {e["seed"]: e for e in res["tasks"]["push_block"]["episodes"]}
     env = gymnasium.make(ENV_ID, task="push_block", scenario=small_scenario)
     expert = ExpertPolicy(env)
@@ -187,9 +188,9 @@ def test_bad_input_is_one_line(small_scenario, tmp_path, capsys):
             resolve_policy(reference)
     assert resolve_policy("numpy:zeros") is np.zeros
     with pytest.raises(ValueError, match="one of them"):
-        ev.evaluate(None, ["open_drawer"], 1, [0], tmp_path / "neither", progress=False)
+        EvalJob(None, tasks=["open_drawer"], episodes=1, seeds=[0])
     with pytest.raises(ValueError, match="learned policy"):
-        ev.evaluate(None, ["open_drawer"], 1, [0], tmp_path / "forced", policy="numpy:zeros", force_skill_at=1.0)
+        EvalJob(None, tasks=["open_drawer"], episodes=1, seeds=[0], policy="numpy:zeros", force_skill_at=1.0)
     out = tmp_path / "eval"
     rc = main(["eval", "--policy", "no_such_module_x:f", "--tasks", "open_drawer", "--episodes", "1",
                "--out", str(out)])

@@ -5,10 +5,13 @@ import importlib.util
 import json
 import re
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
+from sdp_drake.systems.eval_job import EvalJob
 from sdp_drake.browser import meshcat_payload
 from sdp_drake.cli import main
 from sdp_drake.skills import NUM_SKILLS, SKILLS
@@ -108,8 +111,8 @@ def test_skill_analysis_of_constructed_labels(case, tmp_path, monkeypatch):
                 "wall_s": 0.0, "ticks": len(pred), "skills": pred, "gt_skills": gt, "artefacts": {}}
 
     monkeypatch.setattr(ev, "run_eval_episode", constructed)
-    sa = ev.evaluate("expert", ["pick_block"], 1, [0, 1], tmp_path, skill_analysis=True,
-                     progress=False)["tasks"]["pick_block"]["skill_analysis"]
+    job = EvalJob("expert", tasks=["pick_block"], episodes=1, seeds=[0, 1], skill_analysis=True)
+    sa = ev.evaluate(job, tmp_path, progress=False)["tasks"]["pick_block"]["skill_analysis"]
     assert sa["ticks"] == ticks and sa["agreement"] == pytest.approx(agreement)
     pred, gt = (np.concatenate([episodes[s][i] for s in (0, 1)]) for i in (0, 1))
     keep = (pred >= 0) & (gt >= 0)
@@ -125,7 +128,7 @@ def test_skill_analysis_of_constructed_labels(case, tmp_path, monkeypatch):
 
 
 def test_chain_mode_expert(tmp_path):
-    res = ev.evaluate("expert", [], 0, [0], tmp_path / "chains", chains=1, progress=False)
+    res = ev.evaluate(EvalJob("expert", tasks=[], episodes=0, seeds=[0], chains=1), tmp_path / "chains", progress=False)
     c = res["chains"]
     rates = [s["mean"] for s in c["in_a_row"]]
     assert len(rates) == 5 and all(a >= b for a, b in zip(rates, rates[1:]))
@@ -255,8 +258,9 @@ def test_expert_picks_the_unseen_object(generalization, block):
 
 
 def test_learned_policy_forced_skill_video_and_gt(tiny_checkpoint, tmp_path):
-    res = ev.evaluate(tiny_checkpoint, ["pick_block"], 1, [3], tmp_path / "tiny", time_limit=1.5,
-                      timeline=True, video="avi", skill_analysis=True, force_skill_at=0.5, progress=False)
+    job = EvalJob(tiny_checkpoint, tasks=["pick_block"], episodes=1, seeds=[3], time_limit=1.5, timeline=True,
+                  video="avi", skill_analysis=True, force_skill_at=0.5)
+    res = ev.evaluate(job, tmp_path / "tiny", progress=False)
     assert res["config"]["policy"] == "sdp" and not res["errors"]
     assert res["config"]["execute_steps"] == 10  # the default scenario executes whole chunks
     assert res["config"]["denoise_steps"] is None  # the checkpoint's own
@@ -320,8 +324,8 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoint, tmp_path):
     from sdp_drake.systems.motion import Motion, steered
 
-    res = ev.evaluate(tiny_checkpoint, ["pick_block"], 1, [3], tmp_path / "steer", time_limit=3.0, steer=2,
-                      progress=False)
+    job = EvalJob(tiny_checkpoint, tasks=["pick_block"], episodes=1, seeds=[3], time_limit=3.0, steer=2)
+    res = ev.evaluate(job, tmp_path / "steer", progress=False)
     (episode,) = res["steer"]["episodes"]
     assert len(episode["times"]) == 2 and all(0 < t <= episode["free_duration_s"] - 1.0 + 1e-9 for t in episode["times"])
     branches = episode["branches"]
@@ -383,21 +387,21 @@ def test_an_interrupted_evaluation_resumes_to_the_same_results(tmp_path, monkeyp
                 raise KeyboardInterrupt
             yield result
 
-    args = ("expert", ["pick_block"], 2, [4, 5])
-    kw = {"time_limit": 1.0, "progress": False}
-    whole = ev.evaluate(*args, tmp_path / "whole", **kw)
+    job = EvalJob("expert", tasks=["pick_block"], episodes=2, seeds=[4, 5], time_limit=1.0)
+    kw = {"progress": False}
+    whole = ev.evaluate(job, tmp_path / "whole", **kw)
     out = tmp_path / "cut"
     monkeypatch.setattr(ev, "run_unordered", dying)
     with pytest.raises(KeyboardInterrupt):
-        ev.evaluate(*args, out, **kw)
+        ev.evaluate(job, out, **kw)
     assert len(list((out / ".jobs").glob("job_*.pkl"))) == 2 and not (out / "results.json").exists()
     monkeypatch.setattr(ev, "run_unordered", counting)
     with pytest.raises(FileExistsError, match="--resume"):
-        ev.evaluate(*args, out, **kw)
+        ev.evaluate(job, out, **kw)
     with pytest.raises(ValueError, match="other options"):
-        ev.evaluate(*args, out, time_limit=2.0, progress=False, resume=True)
+        ev.evaluate(replace(job, time_limit=2.0), out, progress=False, resume=True)
     assert ran == []
-    resumed = ev.evaluate(*args, out, **kw, resume=True)
+    resumed = ev.evaluate(job, out, **kw, resume=True)
     assert len(ran) == 2 and resumed["timing"]["resumed_jobs"] == 2
     assert not (out / ".jobs").exists()
     def outcomes(res):  # all but each episode's wall time
@@ -406,4 +410,4 @@ def test_an_interrupted_evaluation_resumes_to_the_same_results(tmp_path, monkeyp
 
     assert outcomes(resumed) == outcomes(whole)
     with pytest.raises(FileExistsError, match="nothing to resume"):
-        ev.evaluate(*args, out, **kw, resume=True)
+        ev.evaluate(job, out, **kw, resume=True)
