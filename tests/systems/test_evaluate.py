@@ -411,3 +411,25 @@ def test_an_interrupted_evaluation_resumes_to_the_same_results(tmp_path, monkeyp
     assert outcomes(resumed) == outcomes(whole)
     with pytest.raises(FileExistsError, match="nothing to resume"):
         ev.evaluate(job, out, **kw, resume=True)
+
+
+def test_a_job_file_makes_the_job_its_flags_make(tmp_path, capsys):
+    from sdp_drake.cli import build_parser
+
+    def job_of(argv: list[str]) -> EvalJob:
+        argv = ["eval", *argv, "--out", str(tmp_path / "o")]
+        return EvalJob.from_args(build_parser(argv).parse_args(argv))
+
+    flags = job_of(["--checkpoint", "expert", "--tasks", "pick_block", "--episodes", "2", "--seeds", "3", "4",
+                    "--time-limit", "5"])
+    path = tmp_path / "job.yaml"
+    path.write_text("checkpoint: expert\ntasks: [pick_block]\nepisodes: 2\nseeds: [3, 4]\ntime_limit: 5\n")
+    assert EvalJob.from_file(path) == flags == job_of(["--job", str(path)])
+    assert flags != job_of(["--checkpoint", "expert", "--tasks", "pick_block", "--episodes", "2", "--seeds", "3"])
+    with pytest.raises(ValueError, match="drop --episodes"):
+        job_of(["--job", str(path), "--episodes", "3"])
+    path.write_text("checkpoint: expert\ntasks: [pick_block]\nepisodez: 2\n")
+    assert main(["eval", "--job", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "did you mean 'episodes'" in err, err
+    assert not (tmp_path / "o").exists()
