@@ -21,6 +21,7 @@ _LOOP = None
 
 def _attempt(job: tuple[str, int, int]) -> tuple[str, int, bool, float, list[tuple[str, bool]]]:
     global _LOOP
+    from sdp_drake.systems.expert import ExpertOptions
     from sdp_drake.systems.rollout import build_closed_loop, run_episode
     from sdp_drake.systems.scenario import load_scenario, scenario_with
     from sdp_drake.systems.tasks import load_task, sample_instance
@@ -30,7 +31,8 @@ def _attempt(job: tuple[str, int, int]) -> tuple[str, int, bool, float, list[tup
     from sdp_drake.systems.excursions import excursion_motions
 
     task, seed, excursions = job
-    result = run_episode(_LOOP, sample_instance(load_task(task), seed), record=excursions > 0, excursions=excursions)
+    result = run_episode(_LOOP, sample_instance(load_task(task), seed), record=excursions > 0,
+                         expert=ExpertOptions(excursions=excursions))
     motions = [(m["skill"], m["steered"]) for m in excursion_motions(result)] if excursions else []
     return task, seed, result.success, result.duration, motions
 

@@ -311,6 +311,25 @@ def plan_chunk_trajectory(
         bad = sorted({int(i) for i in np.argwhere(~np.isfinite(actions))[:, 0]})
         return failure(PlanStatus.INVALID_CHUNK, f"{name} invalid: non-finite values (NaN/inf) in targets {bad}")
 
+    waypoints, unreachable = _ik_waypoints(kinematics, limits, actions, q_start, name)
+    if unreachable is not None:
+        return failure(PlanStatus.UNREACHABLE, unreachable, waypoints)
+    try:
+        trajectory, fallback = _timed_path(waypoints, q_start, v_start, at_rest, limits, dt, gridpoints_per_segment,
+                                           name)
+    except Exception as error:  # toppra/scipy raise on degenerate paths: report, never crash
+        return failure(PlanStatus.TOPPRA_FAILED, f"{name}: toppra failed: {error!r}", waypoints)
+    if trajectory is None:
+        return failure(PlanStatus.TOPPRA_FAILED, f"{name}: toppra returned no trajectory", waypoints)
+    if at_rest and min_duration is not None and trajectory.duration < min_duration:
+        trajectory = _lasting(trajectory, min_duration, dt)
+    return ChunkPlan(trajectory, PlanStatus.OK, "", waypoints, fallback)
+
+
+def _ik_waypoints(kinematics: ArmKinematics, limits: PathLimits, actions: np.ndarray, q_start: np.ndarray,
+                  name: str) -> tuple[np.ndarray, str | None]:
+    """Path-space waypoints of the chunk's targets, each IK seeded by the one before; on an
+    unreachable target, those before it and the message."""
     waypoints = np.empty((len(actions), PATH_DOF))
     seed = q_start[:6]
     for i, action in enumerate(actions):
@@ -321,16 +340,18 @@ def plan_chunk_trajectory(
         # accuracy requirement is 5 mm and 2 degrees), so accept it.
         if not result.success and (result.position_error > IK_ACCEPT_POSITION
                                    or result.rotation_error > IK_ACCEPT_ROTATION):
-            return failure(
-                PlanStatus.UNREACHABLE,
-                f"target {i} of {name} unreachable: position error {result.position_error:.3g} m, "
-                f"rotation error {result.rotation_error:.3g} rad",
-                waypoints[:i],
-            )
+            return waypoints[:i], (f"target {i} of {name} unreachable: position error {result.position_error:.3g} m, "
+                                   f"rotation error {result.rotation_error:.3g} rad")
         waypoints[i, :6] = result.q
         waypoints[i, 6] = np.clip(opening, limits.lower[6], limits.upper[6])
         seed = result.q
+    return waypoints, None
 
+
+def _timed_path(waypoints: np.ndarray, q_start: np.ndarray, v_start: np.ndarray, at_rest: bool, limits: PathLimits,
+                dt: float, gridpoints_per_segment: int, name: str) -> tuple[SampledTrajectory | None, bool]:
+    """The toppra-timed path from ``q_start`` through ``waypoints``, and whether it had to brake
+    to rest first (toppra could not honour the moving start)."""
     # toppra raises on repeated path positions: keep only waypoints that move.
     scale = 1.0 / limits.velocity
     path_array = _drop_duplicates(q_start, waypoints, scale)
@@ -340,41 +361,32 @@ def plan_chunk_trajectory(
             return SampledTrajectory.hold(start)
         return _toppra_segment(points, np.zeros(PATH_DOF), limits, dt, gridpoints_per_segment)
 
-    try:
-        fallback = False
-        if at_rest:
-            trajectory = rest_to_rest(q_start, path_array)
-        else:
-            trajectory = None
-            if len(path_array) > 1:
-                try:
-                    trajectory = _toppra_segment(path_array, v_start, limits, dt, gridpoints_per_segment)
-                except Exception as error:  # e.g. a degenerate spline: the fallback below copes
-                    logger.info("%s: toppra with a moving start raised %r", name, error)
-            if trajectory is None:
-                # toppra cannot honour the moving start (or there is nowhere to go): brake to rest
-                # along the current velocity, then go rest-to-rest through the targets. Position
-                # and velocity stay continuous and within limits.
-                fallback = True
-                brake = stop_trajectory(q_start, v_start, limits, dt)
-                q_stop = brake.q[-1]
-                targets = path_array[1:] if len(path_array) > 1 else path_array[:1]
-                rest = _drop_duplicates(q_stop, targets, scale)
-                tail = rest_to_rest(q_stop, rest)
-                trajectory = None if tail is None else brake.then(tail)
-    except Exception as error:  # toppra/scipy raise on degenerate paths: report, never crash
-        return failure(PlanStatus.TOPPRA_FAILED, f"{name}: toppra failed: {error!r}", waypoints)
-    if trajectory is None:
-        return failure(PlanStatus.TOPPRA_FAILED, f"{name}: toppra returned no trajectory", waypoints)
+    if at_rest:
+        return rest_to_rest(q_start, path_array), False
+    if len(path_array) > 1:
+        try:
+            trajectory = _toppra_segment(path_array, v_start, limits, dt, gridpoints_per_segment)
+            if trajectory is not None:
+                return trajectory, False
+        except Exception as error:  # e.g. a degenerate spline: the fallback below copes
+            logger.info("%s: toppra with a moving start raised %r", name, error)
+    # toppra cannot honour the moving start (or there is nowhere to go): brake to rest along the
+    # current velocity, then go rest-to-rest through the targets. Position and velocity stay
+    # continuous and within limits.
+    brake = stop_trajectory(q_start, v_start, limits, dt)
+    q_stop = brake.q[-1]
+    targets = path_array[1:] if len(path_array) > 1 else path_array[:1]
+    tail = rest_to_rest(q_stop, _drop_duplicates(q_stop, targets, scale))
+    return (None if tail is None else brake.then(tail)), True
 
-    if at_rest and min_duration is not None and trajectory.duration < min_duration:
-        if trajectory.duration > 0:
-            trajectory = _slow_down(trajectory, min_duration, dt)
-        else:
-            ts = _sample_times(min_duration, dt)
-            q = np.repeat(trajectory.q[:1], len(ts), axis=0)
-            trajectory = SampledTrajectory(ts, q, np.zeros_like(q), np.zeros_like(q))
-    return ChunkPlan(trajectory, PlanStatus.OK, "", waypoints, fallback)
+
+def _lasting(trajectory: SampledTrajectory, duration: float, dt: float) -> SampledTrajectory:
+    """``trajectory`` slowed down uniformly to last ``duration`` s (held still if it does not move)."""
+    if trajectory.duration > 0:
+        return _slow_down(trajectory, duration, dt)
+    ts = _sample_times(duration, dt)
+    q = np.repeat(trajectory.q[:1], len(ts), axis=0)
+    return SampledTrajectory(ts, q, np.zeros_like(q), np.zeros_like(q))
 
 
 def _warn(message: str) -> None:

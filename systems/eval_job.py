@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, fields
 from pathlib import Path
+
 from sdp_drake.chain_tasks import CHAIN_TASKS
 from sdp_drake.policy.diffusion import check_sigma_range
 from sdp_drake.systems.policy_loop import EXPERT

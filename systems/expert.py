@@ -10,6 +10,7 @@ next ``k`` waypoints of that stream, so the expert's chunks look exactly like a 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -41,6 +42,24 @@ GRASP_SKILLS = frozenset({"open the gripper", "move down", "close the gripper"})
 
 
 
+@dataclass(frozen=True)
+class ExpertOptions:
+    """How the expert's executed chunks leave its plan, seeded by the instance; the recorded
+    actions stay on the plan. ValueError, naming the field, for a value out of range."""
+
+    action_noise: float = 0.0  # m per horizontal axis: a random walk on free-space chunks (DART-style)
+    grasp_offset: float = 0.0  # m: the largest horizontal offset of a descent, grasp and release (GRASP_SKILLS)
+    excursions: int = 0        # single skills inserted into the plan, each from where the arm is, then undone
+
+    def __post_init__(self) -> None:
+        check_count("excursions", self.excursions)
+        for name in ("action_noise", "grasp_offset"):
+            value = getattr(self, name)
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+            object.__setattr__(self, name, float(value))
+
+
 class ScriptedExpert(ChunkedPolicySystem):
     """The expert as a policy-shaped LeafSystem (ports: :mod:`sdp_drake.systems.policy_system`),
     plus the privileged ``plant_state`` input. Set the episode with :meth:`set_task`."""
@@ -70,24 +89,13 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._offset = np.zeros(3)
         self._holding = False   # the last chunk held a grasp offset
 
-    def set_task(self, instance: TaskInstance, action_noise: float = 0.0, grasp_offset: float = 0.0,
-                 excursions: int = 0) -> None:
-        """The episode to solve; ``action_noise`` (m, per horizontal axis) and ``grasp_offset``
-        (m, the largest horizontal offset of a descent, see :data:`GRASP_SKILLS`) perturb the
-        chunks sent to the controller (seeded by the instance), never the recorded actions.
-        ``excursions``: that many single skills inserted into the plan, each executed from where
-        the arm is and undone (:mod:`sdp_drake.systems.excursions`); their ticks are
-        :attr:`excursion_ticks`."""
-        check_count("excursions", excursions)
+    def set_task(self, instance: TaskInstance, options: ExpertOptions = ExpertOptions()) -> None:
+        """The episode to solve, and how its executed chunks leave the plan (:class:`ExpertOptions`)."""
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
-        for name, value in (("action_noise", action_noise), ("grasp_offset", grasp_offset)):
-            if not (value >= 0.0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         self._instance = instance
-        self.action_noise = float(action_noise)
-        self.grasp_offset = float(grasp_offset)
-        self.excursions = excursions
+        self.action_noise, self.grasp_offset, self.excursions = (options.action_noise, options.grasp_offset,
+                                                                 options.excursions)
 
     def on_initialize(self, context: Context) -> None:
         if self._instance is None:

@@ -14,6 +14,7 @@ from sdp_drake.data_recipe import CollectJob, SceneRandomization
 from sdp_drake.demos import Episode
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.systems.chains import run_after_chain
+from sdp_drake.systems.expert import ExpertOptions
 from sdp_drake.systems.rollout import ClosedLoop, EpisodeResult, build_closed_loop, episode_from_result, run_episode
 from sdp_drake.systems.scenario import Scenario, load_scenario, scenario_fingerprint, scenario_json, scenario_with
 from sdp_drake.systems.scene import randomized_instance
@@ -120,17 +121,17 @@ def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str 
                     job: CollectJob) -> EpisodeResult | None:
     """The expert's rollout of ``instance`` as :func:`run_expert_episode` records it under ``job``'s
     options, or None when it is not kept; ``finished`` set on the result."""
-    noise = {"action_noise": job.action_noise, "grasp_offset": job.grasp_offset, "excursions": job.excursions}
+    expert = ExpertOptions(job.action_noise, job.grasp_offset, job.excursions)
     if job.from_skill is not None:
         rows = max(1, round(job.max_seconds / loop.station.scenario.policy_period))
         result = run_episode(loop, instance, meshcat_html=meshcat_html, stop_on_success=False,
-                             from_skill=(SKILL_INDEX[job.from_skill], job.skill_onset), max_rows=rows, **noise)
+                             from_skill=(SKILL_INDEX[job.from_skill], job.skill_onset), max_rows=rows, expert=expert)
         kept = len(result.rows) == rows and not loop.policy.failed
         result.finished = False
         return result if kept else None
     cut_short = job.max_seconds is not None
     result = run_episode(loop, instance, meshcat_html=meshcat_html, time_limit=job.max_seconds,
-                         stop_on_success=not cut_short, **noise)
+                         stop_on_success=not cut_short, expert=expert)
     if cut_short:
         result.finished = False
         return None if loop.policy.failed else result

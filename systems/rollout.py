@@ -19,7 +19,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from sdp_drake.demos import Episode
 from sdp_drake.skills import NUM_SKILLS
-from sdp_drake.systems.expert import ScriptedExpert
+from sdp_drake.systems.expert import ExpertOptions, ScriptedExpert
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.scenario import Scenario, executed_steps, load_scenario
 from sdp_drake.systems.station import POLICY_OFFSET, Station, build_station, rgb_pixels
@@ -207,8 +207,7 @@ class EpisodeResult:
 def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True,
                 time_limit: float | None = None, meshcat_html: str | Path | None = None,
                 stop_on_success: bool = True, override: tuple[float, int] | list[tuple[float, int]] | None = None,
-                action_noise: float = 0.0, grasp_offset: float = 0.0, excursions: int = 0,
-                from_skill: tuple[int, int] | None = None, max_rows: int | None = None) -> EpisodeResult:
+                expert: ExpertOptions | None = None, from_skill: tuple[int, int] | None = None, max_rows: int | None = None) -> EpisodeResult:
     """Reset the world to ``instance``, run until success (held for :data:`SETTLE_TIME`) or
     the time limit, and return what happened.
 
@@ -216,8 +215,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     ``skill_override`` input from time ``t`` on: the next chunk the policy computes after ``t``
     is conditioned on it (a learned policy with a router; the expert ignores it). A list of
     such pairs, in time order, is a schedule (a skill plan); skill -1 hands back to the router.
-    ``action_noise`` and ``grasp_offset`` (m) perturb the expert's executed chunks, and
-    ``excursions`` inserts single skills into its plan (:meth:`ScriptedExpert.set_task`).
+    ``expert`` perturbs the scripted expert's executed chunks or inserts skill excursions into
+    its plan (:class:`~sdp_drake.systems.expert.ExpertOptions`).
     ``from_skill`` is passed to :meth:`StepRecorder.reset`; the rollout then stops once
     ``max_rows`` ticks are recorded, and ``init_state`` is the state of the first one."""
     station, sim = loop.station, loop.simulator
@@ -227,8 +226,8 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     set_initial_state(station.plant, plant_context, instance, np.asarray(station.scenario.home_q))
     if isinstance(loop.policy, ScriptedExpert):
-        loop.policy.set_task(instance, action_noise, grasp_offset, excursions)
-    elif action_noise or grasp_offset or excursions:
+        loop.policy.set_task(instance, expert or ExpertOptions())
+    elif expert not in (None, ExpertOptions()):
         raise ValueError("action_noise, grasp_offset and excursions apply to the scripted expert only")
     loop.instruction.text = instance.instruction
     loop.recorder.reset(record, from_skill, frames=loop.record_frames)

@@ -182,6 +182,36 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     """Build the station diagram for ``scenario``; add Meshcat visualisation when given, its
     camera set to :data:`MESHCAT_CAMERA`."""
     builder = DiagramBuilder()
+    plant, scene_graph, arm, objects = _add_world(builder, scenario)
+    controller = _add_controller(builder, plant, arm, scenario)
+    _add_state_outputs(builder, plant, arm)
+    frame_holds: dict[str, FrameHold] = {}
+    if scenario.render_cameras:
+        scene_graph.AddRenderer(RENDERER, make_render_engine(_lights(scenario)))  # this process's kind
+        for cam in scenario.cameras:
+            for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
+                if isinstance(port, FrameHold):
+                    frame_holds[name], port = port, port.get_output_port()
+                builder.ExportOutput(port, name)
+
+    visualizer = None
+    if meshcat is not None:
+        meshcat.SetCameraPose(*(np.array(p, float) for p in MESHCAT_CAMERA))
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
+    diagram = builder.Build()
+    diagram.set_name("station")
+    station = Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
+    for hold in frame_holds.values():
+        hold.station_ref = weakref.ref(station)  # renders its held ticks in the station's second context
+    return station
+
+
+
+
+def _add_world(builder: DiagramBuilder, scenario: Scenario) -> tuple[MultibodyPlant, SceneGraph, ArmModel,
+                                                                      dict[str, ModelInstanceIndex]]:
+    """The plant and scene graph of ``scenario``: the arm, the table and the objects, finalised."""
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=scenario.time_step,
@@ -210,7 +240,12 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
             plant.SetDefaultFloatingBaseBodyPose(base, obj.pose.transform())
     # Bodies joined by a joint (the drawer and its cabinet) do not collide: Finalize filters them.
     plant.Finalize()
+    return plant, scene_graph, arm, objects
 
+
+def _add_controller(builder: DiagramBuilder, plant: MultibodyPlant, arm: ArmModel,
+                    scenario: Scenario) -> TrajectoryController:
+    """The trajectory controller between the action-chunk inputs and the arm's desired state."""
     controller = builder.AddNamedSystem(
         "controller",
         TrajectoryController(
@@ -231,6 +266,13 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportInput(controller.GetInputPort("chunk_id"), "chunk_id")
     builder.ExportOutput(controller.GetOutputPort("status"), "controller_status")
 
+    return controller
+
+
+def _add_state_outputs(builder: DiagramBuilder, plant: MultibodyPlant, arm: ArmModel) -> None:
+    """The exported outputs a policy and the recorder read: arm state, proprioception, gripper,
+    the TCP pose, the plant's state and body poses."""
+    state_port = plant.get_state_output_port(arm.instance)
     # Proprioception: [6 arm joints, left finger, right finger] out of the instance state.
     q_idx, v_idx = instance_state_indices(plant, arm.instance, arm.joint_names)
     nq = plant.num_positions(arm.instance)
@@ -257,26 +299,6 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
 
-    frame_holds: dict[str, FrameHold] = {}
-    if scenario.render_cameras:
-        scene_graph.AddRenderer(RENDERER, make_render_engine(_lights(scenario)))  # this process's kind
-        for cam in scenario.cameras:
-            for name, port in _add_camera(builder, plant, scene_graph, arm, cam, scenario.policy_period).items():
-                if isinstance(port, FrameHold):
-                    frame_holds[name], port = port, port.get_output_port()
-                builder.ExportOutput(port, name)
-
-    visualizer = None
-    if meshcat is not None:
-        meshcat.SetCameraPose(*(np.array(p, float) for p in MESHCAT_CAMERA))
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 30))
-    diagram = builder.Build()
-    diagram.set_name("station")
-    station = Station(diagram, plant, scene_graph, arm, scenario, objects, controller, visualizer, meshcat, frame_holds)
-    for hold in frame_holds.values():
-        hold.station_ref = weakref.ref(station)  # renders its held ticks in the station's second context
-    return station
 
 
 def execute_chunk(station: Station, simulator: Simulator, chunk: np.ndarray, chunk_id: float,

@@ -7,6 +7,7 @@ import pytest
 from sdp_drake.data_recipe import CollectJob
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.excursions import INVERSE, allowed_skills, excursion, excursion_starts, with_excursions
+from sdp_drake.systems.expert import ExpertOptions
 from sdp_drake.systems.expert_plans import Segment, gripper
 
 NO_GRIPPER = [s for s in SKILLS if s not in ("open the gripper", "close the gripper")]
@@ -94,7 +95,7 @@ def test_expert_excursions_execute_their_skills_and_still_solve_the_task() -> No
     loop = closed_loop(PolicySpec("expert"), expert=True, cameras=False)
     motions = []
     for task, seed in (("pick_block", 0), ("push_block", 0)):
-        result = run_episode(loop, sample_instance(load_task(task), seed), excursions=3)
+        result = run_episode(loop, sample_instance(load_task(task), seed), expert=ExpertOptions(excursions=3))
         assert result.success, f"{task} seed {seed} with excursions"
         motions += excursion_motions(result)
     # 3 excursions and their ways back per episode; the motion of the chunk that starts each one

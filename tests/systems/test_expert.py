@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sdp_drake.skills import SKILLS
+from sdp_drake.systems.expert import ExpertOptions
 from sdp_drake.systems.expert_plans import PLANS, plan_skills
 from sdp_drake.systems.rollout import build_closed_loop, run_episode
 from sdp_drake.systems.scenario import load_scenario, scenario_with
@@ -114,7 +115,7 @@ def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
     one, while its TCP lags them by more than the controller's tracking alone explains."""
     inst = sample_instance(load_task("pick_block"), seed=5)
     clean = run_episode(loop, inst, time_limit=3.0)
-    noisy = run_episode(loop, inst, time_limit=3.0, action_noise=0.025)
+    noisy = run_episode(loop, inst, time_limit=3.0, expert=ExpertOptions(action_noise=0.025))
     a_clean, a_noisy = clean.series("action"), noisy.series("action")
     assert a_clean.shape == a_noisy.shape
     np.testing.assert_allclose(a_noisy, a_clean, atol=1e-9)
@@ -122,10 +123,10 @@ def test_action_noise_moves_the_arm_off_the_recorded_plan(loop):
     assert g_noisy.max() > g_clean.max() + 0.01, (g_noisy.max(), g_clean.max())
     # bounded: the offset is clipped at 2.5 sigma (62 mm), plus the tracking lag
     assert g_noisy.max() < 2.5 * 0.025 + g_clean.max() + 0.01
-    again = run_episode(loop, inst, time_limit=3.0, action_noise=0.025)  # seeded by the instance
+    again = run_episode(loop, inst, time_limit=3.0, expert=ExpertOptions(action_noise=0.025))  # seeded by the instance
     np.testing.assert_allclose(_tcp_gaps(loop, again.rows), g_noisy, atol=1e-6)
     with pytest.raises(ValueError, match="action_noise"):
-        run_episode(loop, inst, time_limit=0.5, action_noise=-1.0)
+        run_episode(loop, inst, time_limit=0.5, expert=ExpertOptions(action_noise=-1.0))
 
 
 def test_grasp_offset_grasps_off_the_plan_and_keeps_its_labels(loop):
@@ -135,7 +136,7 @@ def test_grasp_offset_grasps_off_the_plan_and_keeps_its_labels(loop):
     radius = 0.012
     inst = sample_instance(load_task("pick_block"), seed=0)
     clean = run_episode(loop, inst)
-    shifted = run_episode(loop, inst, grasp_offset=radius)
+    shifted = run_episode(loop, inst, expert=ExpertOptions(grasp_offset=radius))
     assert clean.success and shifted.success
     close = SKILLS.index("close the gripper")
     grasp = [i for i, r in enumerate(shifted.rows) if int(r["skill"][0]) == close]
@@ -151,7 +152,7 @@ def test_grasp_offset_grasps_off_the_plan_and_keeps_its_labels(loop):
     # one offset for the whole grasp (this seed draws 11 mm), never more than the radius
     assert 0.005 < off.min() and off.max() < radius + 0.002 and np.ptp(off) < 0.002, off
     with pytest.raises(ValueError, match="grasp_offset"):
-        run_episode(loop, inst, time_limit=0.5, grasp_offset=-1.0)
+        run_episode(loop, inst, time_limit=0.5, expert=ExpertOptions(grasp_offset=-1.0))
 
 
 def test_executing_half_of_each_chunk_replans_twice_as_often(loop):
