@@ -77,7 +77,6 @@ def run_eval_episode(spec: PolicySpec, task: str, seed: int, index: int, *, want
     instance = episode_instance(loop, task, seed, index, spec.phrasings)
     start = time.perf_counter()
     if spec.skill_plan is not None:
-
         result = run_skill_plan(loop, instance, parse_plan(spec.skill_plan), meshcat_html=html)
     else:
         result = run_episode(loop, instance, time_limit=spec.time_limit, meshcat_html=html)
@@ -113,7 +112,6 @@ def _job(job: tuple) -> tuple[int, dict | None, str | None]:
 
     index, kind, args, kwargs = job
     try:
-
         fn = {"episode": run_eval_episode, "chain": _chain_job, "forced": run_forced_job, "steer": run_steer_job}[kind]
         return index, fn(*args, **kwargs), None
     except Exception:
@@ -363,7 +361,6 @@ def _summarise(jobs, records, errors, task_list, seeds, episodes, chains, skill_
         res["forced_skill"] = forced
     steered_eps = [records[j[0]] for j in jobs if j[1] == "steer" and j[0] in records]
     if steered_eps:
-
         res["steer"] = {**steer_summary(steered_eps), "episodes": steered_eps}
     return res
 
@@ -423,7 +420,6 @@ def results_markdown(res: dict) -> str:
         lines += [markdown_table(["Forced", "Reported", "dx (cm)", "dy (cm)", "dz (cm)", "Rotation (deg)",
                                   "Gripper (mm)"], rows)]
     if "steer" in res:
-
         lines += steer_markdown(res["steer"])
     if res.get("errors"):
         lines += [f"{len(res['errors'])} job(s) raised (counted as failures); see results.json.", ""]

@@ -265,7 +265,6 @@ def frames_file(state_file: Path, frames_dir: Path = FRAMES_DIR) -> Path:
     try:
         return frames_dir / path.relative_to(Path.cwd().resolve())
     except ValueError:
-
         return frames_dir / "elsewhere" / f"{hashlib.sha256(str(path).encode()).hexdigest()[:12]}_{path.name}"
 
 
@@ -303,7 +302,6 @@ def _render_cached(job: tuple[str, str, str], workers: int, progress: bool) -> R
     if tmp.exists():
         tmp.unlink()
     if Path(str(tmp) + ".parts").exists():
-
         shutil.rmtree(Path(str(tmp) + ".parts"))
     summary = render_file(source, tmp, workers, progress)
     with h5py.File(tmp, "r+") as f:

@@ -51,7 +51,6 @@ def _run(args: argparse.Namespace) -> int:
     if args.denoise_steps is not None and args.denoise_steps < 1:
         raise CliError(f"--denoise-steps must be >= 1, got {args.denoise_steps}")
     if args.sigma_range is not None:
-
         check_sigma_range(*args.sigma_range)
 
     task = instruction_task(args.instruction)
@@ -62,7 +61,6 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f"the scripted expert only follows the tasks' instructions (see `sdp-drake tasks`), "
                        f"not {args.instruction!r}")
     if matched is None:
-
         nearest = ("" if closest is None else f"; the closest task, {closest.spec.name}, is at similarity "
                    f"{closest.similarity:.2f} < {MEANING_THRESHOLD}")
         print(f"note: {args.instruction!r} lies outside the trained instructions (see `sdp-drake tasks`){nearest}; "

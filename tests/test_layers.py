@@ -164,3 +164,32 @@ def test_the_checks_see_an_upward_import(tmp_path: Path) -> None:
     assert [(t, inner) for t, _, inner in found] == [("systems.evaluate", False), ("cli", True)]
     layer = layer_of()
     assert layer["systems.evaluate"] > layer["systems.rollout"] and layer["cli"] == len(LAYERS) - 1
+
+
+def large_functions(source: str) -> list[str]:
+    """``name: N lines, M parameters`` of each function of ``source`` over 80 lines or 10
+    parameters (self and cls not counted)."""
+    large = []
+    for f in ast.walk(ast.parse(source)):
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            params = [*f.args.posonlyargs, *f.args.args, *f.args.kwonlyargs]
+            count = len(params) - (params[:1] != [] and params[0].arg in ("self", "cls"))
+            lines = f.end_lineno - f.lineno + 1
+            if lines > 80 or count > 10:
+                large.append(f"{f.name}: {lines} lines, {count} parameters")
+    return large
+
+
+def test_functions_stay_small() -> None:
+    found = [f"{path.relative_to(REPO)}: {line}" for path in module_files().values()
+             for line in large_functions(path.read_text())]
+    assert found == []
+
+
+def test_the_size_check_counts_lines_and_parameters() -> None:
+    body = "".join(f"    x{i} = {i}\n" for i in range(79))
+    assert large_functions(f"def f():\n{body}") == []  # 80 lines
+    assert large_functions(f"def f():\n{body}    x = 0\n") == ["f: 81 lines, 0 parameters"]
+    ten = ", ".join(f"a{i}" for i in range(10))
+    assert large_functions(f"class C:\n    def m(self, {ten}):\n        pass\n") == []
+    assert large_functions(f"def g({ten}, *, b=1):\n    pass\n") == ["g: 2 lines, 11 parameters"]
