@@ -42,8 +42,7 @@ def check_workers(workers: int, ray_address: str | None = None) -> None:
 def add_ray_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """``--ray [ADDRESS]``, shared by ``collect`` and ``eval``."""
     p.add_argument("--ray", nargs="?", const=LOCAL, default=None, metavar="ADDRESS",
-                   help="episodes on --workers Ray actors: a local instance, or a cluster's ADDRESS (auto, "
-                        "HOST:6379, ray://HOST:10001); same results (docs/evaluation.md#on-a-cluster-ray)")
+                   help="episodes on Ray actors: local, or a cluster's ADDRESS (docs/evaluation.md)")
 
 
 def _import_ray() -> Any:

@@ -447,9 +447,8 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "eval", usage="sdp-drake eval (--checkpoint C | --policy F | --job YAML) [--tasks T ... --episodes N] "
                       "--out DIR [options]",
-        description="Evaluate a policy checkpoint (or the scripted expert) in closed loop: success rate per task, "
-                    "mean ± std over seeds, as results.json and results.md in --out. The options are the fields "
-                    "of an EvalJob (systems/eval_job.py); --job FILE reads them from YAML instead.")
+        description="Evaluate a policy (or the expert) in closed loop into --out; the options are an EvalJob's "
+                    "fields (systems/eval_job.py).")
     what = p.add_argument_group("what to evaluate, on which episodes")
     what.add_argument("--job", type=Path, default=None, metavar="YAML", help="an evaluation job file (no other "
                       "job option)")

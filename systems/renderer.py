@@ -72,7 +72,7 @@ def ensure_display() -> None:
 
 def add_renderer_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     parser.add_argument("--renderer", choices=RENDERERS, default=None,
-                        help=f"camera engine: vtk (default) or gl (faster, under Xvfb); also ${ENV}")
+                        help=f"vtk (default) or gl (faster, Xvfb); also ${ENV}")
 
 
 def apply_renderer(args: argparse.Namespace) -> None:
