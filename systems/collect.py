@@ -190,7 +190,8 @@ def collect_demos(job: CollectJob, out: str | Path, *, workers: int = 1, run_epi
         tally = _write_attempts(writer, jobs, job, first, mark, workers, ray_address, progress)
     summary = CollectSummary(job.task, out, job.seed, workers, wall_time_s=time.perf_counter() - start, **tally)
     if summary.errors == summary.attempts:
-        raise RuntimeError(f"all {summary.attempts} attempts raised; the first:\n{summary.first_error}")
+        out.unlink()  # an empty file would read as a finished collection: a recipe run would skip it
+        raise RuntimeError(f"all {summary.attempts} attempts raised, nothing written; the first:\n{summary.first_error}")
     return summary
 
 

@@ -165,9 +165,12 @@ def test_failures_are_dropped_and_counted(tmp_path: Path) -> None:
         assert read_episode(out, i)["seed"] == ep.seed
 
 
-def test_every_attempt_raising_is_an_error(tmp_path: Path) -> None:
+def test_every_attempt_raising_is_an_error_and_leaves_no_file(tmp_path: Path) -> None:
+    out = tmp_path / "d.hdf5"
     with pytest.raises(RuntimeError, match="FloatingPointError"):
-        collect_demos(CollectJob("", "fake", 3), tmp_path / "d.hdf5", run_episode=functools.partial(fake_episode, raise_rate=1.0), progress=False)
+        collect_demos(CollectJob("", "fake", 3), out, run_episode=functools.partial(fake_episode, raise_rate=1.0),
+                      progress=False)
+    assert not out.exists() and not parts_dir(out).exists()  # a recipe run collects it again
 
 
 def test_meshcat_html_goes_to_the_first_episode_only(tmp_path: Path) -> None:
