@@ -70,8 +70,8 @@ class EvalJob:
             raise ValueError("give a checkpoint or a policy (MODULE:FUNCTION), one of them")
         forcing = [flag for flag, on in (("--force-skill-at", self.force_skill_at is not None), ("--steer", self.steer),
                                          ("--skill-plan", self.skill_plan is not None)) if on]
-        if forcing and (self.checkpoint == EXPERT or self.policy is not None):
-            raise ValueError(f"{forcing[0]} needs a learned policy checkpoint (the expert and callables ignore "
+        if forcing and self.checkpoint == EXPERT:
+            raise ValueError(f"{forcing[0]} needs a learned policy checkpoint or a callable (the expert ignores "
                              "skill_override)")
         if self.steer < 0 or self.steer_episodes < 1:
             raise ValueError(f"steer must be >= 0 and steer_episodes >= 1, got {self.steer} and {self.steer_episodes}")

@@ -177,7 +177,9 @@ class CallablePolicy(ChunkedPolicySystem):
     """Any Python callable ``fn(observation) -> chunk`` as a policy-shaped system, called once
     per chunk, so that a policy trained elsewhere runs (and is evaluated) in the station.
 
-    The observation is :meth:`observation`'s dict, the gym environment's observation too. When
+    The observation is :meth:`observation`'s dict, the gym environment's observation too, and
+    beside it ``skill_override``: the skill forced through that input (its index, -1: none), which
+    a scripted policy may follow (``eval --steer`` forks such a policy as it forks a router). When
     ``fn`` has a ``reset(seed)`` method, it is called before each rollout with the seed of
     :meth:`reseed` (evaluation passes each episode's, as :class:`SdpPolicy` reseeds its sampler).
     It reports no skill (-1)."""
@@ -203,7 +205,8 @@ class CallablePolicy(ChunkedPolicySystem):
             reset(self.seed)
 
     def compute_chunk(self, context: Context):
-        chunk = as_chunk(self.fn(self.observation(context)), self.chunk_size)
+        observation = {**self.observation(context), "skill_override": self.read_skill_override(context)}
+        chunk = as_chunk(self.fn(observation), self.chunk_size)
         return chunk, np.full(self.chunk_size, -1.0), np.zeros(NUM_SKILLS)
 
 

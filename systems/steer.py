@@ -18,6 +18,7 @@ from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.stats import rate_with_interval
 from sdp_drake.systems.motion import SKILL_DEFINITIONS, Motion, executed_motion, steerability, steered
 from sdp_drake.systems.policy_loop import closed_loop, episode_instance
+from sdp_drake.systems.policy_system import CallablePolicy
 from sdp_drake.systems.rollout import run_episode
 from sdp_drake.systems.scene import episode_seed, make_instance, scene_of
 from sdp_drake.systems.sdp_policy import SdpPolicy
@@ -68,8 +69,10 @@ def steer_experiment(loop, instance, times: Sequence[float], skills: Sequence[in
 
 
 def check_forceable(loop) -> None:
-    """ValueError unless the loop's policy has a router whose skill can be forced."""
-
+    """ValueError unless the loop's policy follows a forced skill: a learned policy with a router,
+    or a callable (its observation carries ``skill_override``)."""
+    if isinstance(loop.policy, CallablePolicy):
+        return
     if not isinstance(loop.policy, SdpPolicy):
         raise ValueError("forced skills need a learned policy (the scripted expert ignores skill_override)")
     if loop.policy.model.router is None:

@@ -173,8 +173,9 @@ class StationEnv(gym.Env):
     # -- internals ------------------------------------------------------------------------
     def _hand_out(self, obs: dict[str, Any]) -> np.ndarray:
         """The closed loop's policy function: keep the observation for ``step``'s caller and
-        emit a placeholder, which ``step`` replaces before the controller reads it."""
-        self._request = obs
+        emit a placeholder, which ``step`` replaces before the controller reads it. The env's
+        observation is the space's keys (a callable in evaluation also gets ``skill_override``)."""
+        self._request = {k: obs[k] for k in self.observation_space.spaces}
         return np.zeros((self.chunk_size, ACTION_DIM))
 
     def _take_request(self) -> dict[str, Any]:

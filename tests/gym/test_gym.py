@@ -189,8 +189,9 @@ def test_bad_input_is_one_line(small_scenario, tmp_path, capsys):
     assert resolve_policy("numpy:zeros") is np.zeros
     with pytest.raises(ValueError, match="one of them"):
         EvalJob(None, tasks=["open_drawer"], episodes=1, seeds=[0])
-    with pytest.raises(ValueError, match="learned policy"):
-        EvalJob(None, tasks=["open_drawer"], episodes=1, seeds=[0], policy="numpy:zeros", force_skill_at=1.0)
+    with pytest.raises(ValueError, match="learned policy"):  # a callable is given skill_override; the expert is not
+        EvalJob("expert", tasks=["open_drawer"], episodes=1, seeds=[0], force_skill_at=1.0)
+    assert EvalJob(None, tasks=["open_drawer"], episodes=1, seeds=[0], policy="numpy:zeros", force_skill_at=1.0).policy
     out = tmp_path / "eval"
     rc = main(["eval", "--policy", "no_such_module_x:f", "--tasks", "open_drawer", "--episodes", "1",
                "--out", str(out)])

@@ -53,3 +53,34 @@ def test_the_policy_executes_the_plan_chunk_by_chunk() -> None:
         from sdp_drake.systems.rollout import build_closed_loop
 
         run_skill_plan(build_closed_loop(), instance, plan)
+
+
+def _plan_motions(policy_name: str, plan: list[PlanStep]) -> list[bool]:
+    """Per step of ``plan`` run by a scripted policy of skill_motions.py: whether the arm's
+    executed motion over the step (the station's ee_pose and gripper) is that step's skill."""
+    from sdp_drake.systems.motion import Motion, executed_motion, steered
+    from sdp_drake.systems.policy_system import callable_policy_factory, resolve_policy
+    from sdp_drake.systems.rollout import build_closed_loop
+    from sdp_drake.systems.scene import episode_seed, make_instance, scene_of
+    from sdp_drake.systems.tasks import load_task
+
+    fn = resolve_policy(f"{Path(__file__).with_name('skill_motions.py')}:{policy_name}")
+    loop = build_closed_loop(policy_factory=callable_policy_factory(fn))
+    instance = make_instance(load_task("pick_block"), episode_seed(100, 0), scene_of(loop.station.scenario))
+    rows = run_skill_plan(loop, instance, plan).rows
+    verdicts, start = [], 0
+    for step in plan:
+        end = min(start + int(10 * step.seconds), len(rows) - 1)
+        a, b = rows[start], rows[end]
+        motion = executed_motion(a["ee_pose"], a["gripper_state"][0], b["ee_pose"], b["gripper_state"][0])
+        verdicts.append(steered(step.skill, Motion.from_record(motion)))
+        start = end
+    return verdicts
+
+
+def test_a_plan_moves_the_arm_as_its_skills() -> None:
+    """Known answers: a policy that does the forced skill executes each step as that skill; one
+    that always moves up executes only the plan's "move up" as its skill."""
+    plan = parse_plan("move up:1, translate:1, yaw:1, move down:1, close the gripper:1")
+    assert _plan_motions("follows_the_forced_skill", plan) == [True] * 5
+    assert _plan_motions("always_moves_up", plan) == [True, False, False, False, False]

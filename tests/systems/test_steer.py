@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from sdp_drake.skills import SKILLS
+from sdp_drake.systems.eval_job import EvalJob
+from sdp_drake.systems.evaluate import evaluate
 from sdp_drake.systems.motion import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
 
 STILL_OPEN = dict(opening_before=0.03, opening_after=0.03)
@@ -91,3 +94,26 @@ def test_fork_moments_differ_between_tasks_that_share_an_instance_seed() -> None
     assert moments("pick_block") == moments("pick_block")  # seeded: reruns fork at the same moments
     assert moments("pick_block") != moments("open_drawer")
     assert all(0.1 <= t <= 9.0 for t in moments("open_drawer"))  # a chunk before the end
+
+
+def _steer_scripted(tmp_path, name: str) -> dict:
+    """``eval --steer 2`` over one pick_block episode of a scripted policy of skill_motions.py."""
+    policy = f"{Path(__file__).with_name('skill_motions.py')}:{name}"
+    job = EvalJob(policy=policy, tasks=("pick_block",), episodes=1, seeds=(0,), time_limit=2.5, steer=2)
+    return evaluate(job, tmp_path / name, progress=False)["steer"]
+
+
+def test_steering_verdicts_of_a_policy_that_does_each_forced_skill(tmp_path) -> None:
+    """Known answer: a policy whose chunk is the forced skill's motion steers in every branch."""
+    steer = _steer_scripted(tmp_path, "follows_the_forced_skill")
+    assert {s: (r["steered"], r["branches"]) for s, r in steer["per_skill"].items()} == {s: (2, 2) for s in SKILLS}
+    assert steer["overall"]["rate"] == 1.0
+
+
+def test_steering_verdicts_of_a_policy_that_always_moves_up(tmp_path) -> None:
+    """Known answer: moving up is "move up", and, the gripper staying open (0.08 m from home),
+    "open the gripper"; it is no other skill. 4 of 16 branches."""
+    steer = _steer_scripted(tmp_path, "always_moves_up")
+    steered = {s: r["steered"] for s, r in steer["per_skill"].items()}
+    assert steered == {s: 2 if s in ("move up", "open the gripper") else 0 for s in SKILLS}
+    assert (steer["overall"]["steered"], steer["overall"]["branches"]) == (4, 16)
