@@ -21,6 +21,11 @@ from sdp_drake.systems.steer import check_forceable
 
 # A plan written by hand for pick_block, in the order the scripted expert executes it.
 PICK_BLOCK_PLAN = "translate:2, yaw:1, open the gripper:1, move down:2, close the gripper:1, move up:2"
+# block_in_drawer as the expert executes it on seeds 100 (episodes 0-2), each step rounded up to
+# whole chunks: open the drawer by its handle, then pick the block and put it in.
+BLOCK_IN_DRAWER_PLAN = ("translate:2, open the gripper:1, move down:2, close the gripper:1, translate:1, "
+                        "open the gripper:1, move up:2, translate:3, yaw:1, open the gripper:1, move down:2, "
+                        "close the gripper:2, move up:2, translate:3, move down:3, open the gripper:1")
 
 
 @dataclass(frozen=True)
