@@ -25,3 +25,4 @@ policy:
     aug_shift: 0            # no random image shift: it hid where the block is
     aug_proprio: 0.05       # noise on proprioception against the copycat shortcut
     start_weight: 3         # an episode's first chunk drawn 3 times as often
+    val_fraction: 0.02      # whole episodes held out: val_loss says where more steps stop paying
