@@ -44,7 +44,7 @@ ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 CAMERAS: tuple[str, ...] = ("static", "wrist")  # the station's two cameras, in the model's token order
 TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
-CONFIG_VERSION = 2  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
+CONFIG_VERSION = 3  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -139,12 +139,14 @@ class DataConfig:
     aug_proprio: float = 0.0  # std of Gaussian noise on the normalised proprioception, 0 disables
     start_weight: float = 1.0  # sampling weight of an episode's first chunk_size ticks; 1: uniform
     val_fraction: float = 0.0  # whole episodes held out; their EMA loss is logged as val_loss; 0: off
+    train_fraction: float = 1.0  # a seeded share of the other episodes trained on (the data sized down); 1: all
 
     def __post_init__(self) -> None:
         _require(self.normalization in ("minmax", "meanstd"), f"unknown normalization {self.normalization!r}")
         _require(self.aug_proprio >= 0, f"aug_proprio must be >= 0, got {self.aug_proprio}")
         _require(self.start_weight > 0, f"start_weight must be > 0, got {self.start_weight}")
         _require(0.0 <= self.val_fraction < 1.0, f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        _require(0.0 < self.train_fraction <= 1.0, f"train_fraction must be in (0, 1], got {self.train_fraction}")
 
 
 @dataclass(frozen=True)
@@ -369,7 +371,13 @@ def _v1_to_v2(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-_MIGRATIONS = (_v1_to_v2,)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
+def _v2_to_v3(d: dict[str, Any]) -> dict[str, Any]:
+    """Version 2 to 3: ``train_fraction`` is new in the data section; 1.0 (every episode) is what
+    version 2 trained on."""
+    return {**d, "config_version": 3, "data": {**d.get("data", {}), "train_fraction": 1.0}}
+
+
+_MIGRATIONS = (_v1_to_v2, _v2_to_v3)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
 
 
 # ---------------------------------------------------------------------- presets

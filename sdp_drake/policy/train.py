@@ -159,6 +159,17 @@ def held_out_episodes(n: int, fraction: float, seed: int) -> list[int]:
     return sorted(order[:count].tolist())
 
 
+def trained_episodes(n: int, held: list[int], fraction: float, seed: int) -> list[int]:
+    """The indices (sorted) of the episodes a run trains on: of the ``n`` less the ``held`` ones,
+    all, or round(fraction * their number) (at least 1) drawn by a generator of ``seed``. The
+    held-out split is drawn first, so runs of one seed at any fraction validate on the same episodes."""
+    rest = [i for i in range(n) if i not in set(held)]
+    if fraction >= 1.0:
+        return rest
+    order = torch.randperm(len(rest), generator=_step_generator(seed, -1, 2))  # drawn before training
+    return sorted(rest[i] for i in order[: max(1, round(fraction * len(rest)))].tolist())
+
+
 def validation_batch(dataset: DemoDataset, cfg: PolicyConfig,
                      seed: int) -> tuple[dict[str, Any], torch.Tensor, torch.Tensor]:
     """The fixed batch the held-out loss is measured on: up to ``cfg.optim.batch_size`` of ``dataset``'s
@@ -427,7 +438,8 @@ def build_run(plan: Plan, out: Path) -> Run:
 
     episodes = load_episodes(plan.data, cfg, image_cache=plan.job.config.image_cache)
     held = held_out_episodes(len(episodes), cfg.data.val_fraction, seed)
-    dataset = DemoDataset([e for i, e in enumerate(episodes) if i not in held], cfg, plan.normalizers)
+    kept = trained_episodes(len(episodes), held, cfg.data.train_fraction, seed)
+    dataset = DemoDataset([episodes[i] for i in kept], cfg, plan.normalizers)
     model = initial_model(cfg, dataset.proprio_dim, seed, dataset.normalizers).to(device)
     run = Run(plan, out, model, make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup),
               dataset, {"config": cfg.to_dict(), "data": [str(p) for p in plan.data], "world_size": world,
@@ -443,6 +455,9 @@ def build_run(plan: Plan, out: Path) -> Run:
         _load_state(run, device)
     if held:
         run.log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.data.val_fraction}
+    if cfg.data.train_fraction < 1.0:
+        run.log["train_fraction"] = {"fraction": cfg.data.train_fraction, "episodes": len(kept),
+                                     "of": len(episodes) - len(held)}
     run.weights = dataset.start_weights(cfg.data.start_weight) if cfg.data.start_weight != 1.0 else None
     return run
 

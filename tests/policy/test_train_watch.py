@@ -19,7 +19,7 @@ from sdp_drake.cli import main
 from sdp_drake.policy.checkpoint import load_policy, read_metadata
 from sdp_drake.policy.config import PolicyConfig, make_config
 from sdp_drake.policy.data import DemoDataset, load_episodes
-from sdp_drake.policy.train import Ema, held_out_episodes, validation_batch
+from sdp_drake.policy.train import Ema, held_out_episodes, trained_episodes, validation_batch
 from sdp_drake.skills import SKILLS
 
 TINY = ["preset=tiny", "--no-progress", "policy.optim.batch_size=4"]
@@ -159,6 +159,27 @@ def test_held_out_split_is_seeded_and_off_by_default() -> None:
         held_out_episodes(1, 0.5, 0)
     with pytest.raises(ValueError, match="val_fraction"):
         make_config("tiny", val_fraction=1.0)
+
+
+def test_a_sized_down_run_trains_on_a_seeded_share_of_the_episodes_it_does_not_hold_out() -> None:
+    held = held_out_episodes(40, 0.1, seed=3)
+    everything = trained_episodes(40, held, 1.0, seed=3)
+    half, quarter = (trained_episodes(40, held, f, seed=3) for f in (0.5, 0.25))
+    assert everything == [i for i in range(40) if i not in held] and len(everything) == 36
+    assert len(half) == 18 and len(quarter) == 9 and not set(half) & set(held)
+    assert set(quarter) <= set(half)  # one permutation's prefixes: the quarter is inside the half
+    assert half == trained_episodes(40, held, 0.5, seed=3) and half != trained_episodes(40, held, 0.5, seed=4)
+    assert trained_episodes(3, [], 0.01, 0).__len__() == 1  # never an empty data set
+    with pytest.raises(ValueError, match="train_fraction"):
+        make_config("tiny", train_fraction=0.0)
+
+
+def test_a_half_run_logs_the_episodes_it_kept(tmp_path: Path) -> None:
+    files = [str(f) for f in _episode_files(tmp_path, 4)]
+    out = tmp_path / "half"
+    assert main(["train", "--data", *files, "--out", str(out), *TINY, "steps=1", "policy.data.train_fraction=0.5"]) == 0
+    log = json.loads((out / "log.json").read_text())
+    assert log["train_fraction"] == {"fraction": 0.5, "episodes": 2, "of": 4}
 
 
 def _scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
