@@ -4,16 +4,16 @@ description: >-
   wording), the skill excursions of configs/data/excursions.yaml (every skill from states
   all along the tasks) and the chained starts of configs/data/chains.yaml (tasks begun where
   other tasks left the scene). The policy fields below depart from the preset for reasons given in
-  docs/decisions.md. Not yet trained and evaluated: the shipped sdp_default is a chain's, and
-  sdp_scratch this config's on configs/data/sdp.yaml alone (configs/train/sdp_scratch.yaml).
+  docs/decisions.md. Its one run solves 63 of the protocol's 189 episodes, none long-horizon
+  (docs/results.md#the-recipes-one-run); the shipped sdp_default is a chain's.
 data:
   recipe: [configs/data/sdp.yaml, configs/data/random.yaml, configs/data/excursions.yaml, configs/data/chains.yaml]
   aux_blocks: true          # regress every block's (x, y) from the image tokens
   instructed_target: true   # and the named blocks', whose prediction conditions the denoiser
 variant: sdp
 preset: default
-steps: 12000                # ~0.9 passes over the ~440,000 ticks; ~3 h 15 min at the 33 samples/s
-                            # measured on this 2-core machine (results/evidence/training-speed), within 4 h
+steps: 12000                # ~0.9 passes over the ~440,000 ticks: 49 min at the 125 samples/s of its run,
+                            # 3 h 15 min at results/evidence/training-speed's 33; its last 3,000 did not pay
 seed: 14
 threads: 2
 fp16_export: true

@@ -367,9 +367,11 @@ def _check_record(job: TrainJob, out: Path, resume: bool) -> bool:
     if resume or (record.is_file() and not saved):
         if not record.is_file():
             raise CliError(f"--resume: {out} holds no {RUN_CONFIG_FILE} (not a run of a training config)")
-        stored = yaml.safe_load(record.read_text()).get("resolved", {})
-        if stored != job.raw:
-            key = _first_difference(stored, job.raw)
+        # a config's description is prose about the run, not part of it: editing it keeps the run
+        stored, given = ({k: v for k, v in d.items() if k != "description"}
+                         for d in (yaml.safe_load(record.read_text()).get("resolved", {}), job.raw))
+        if stored != given:
+            key = _first_difference(stored, given)
             what = "a resumed run keeps its config" if resume else "it holds the start of another run"
             raise CliError(f"{'--resume: ' if resume else ''}{key} differs from the run's config in {record}: {what}")
     elif record.exists() or saved:

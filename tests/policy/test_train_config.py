@@ -117,6 +117,10 @@ def test_resume_continues_and_refuses_a_changed_config(demo_file: Path, tmp_path
     assert _train(config, out, "steps=2") == 2
     assert "already holds a training run" in capsys.readouterr().err
     assert _train(config, out, "steps=2", "--resume") == 0
+    config.write_text("description: the same run, described\n" + config.read_text())
+    assert _train(config, out, "steps=2", "--resume") == 0  # prose is not part of the run
+    config.write_text(config.read_text().replace("seed: 2", "seed: 5"))
+    assert _train(config, out, "steps=2", "--resume") == 2
 
 
 def test_a_run_stopped_before_its_first_checkpoint_starts_again(demo_file: Path, tmp_path: Path, capsys) -> None:
