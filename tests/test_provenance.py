@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -69,3 +70,12 @@ def test_project_relative_names_no_absolute_path_below_the_project(tmp_path, mon
     assert project_relative(tmp_path / "models" / "x.yaml") == "models/x.yaml"
     assert project_relative("runs/a/policy.safetensors") == "runs/a/policy.safetensors"
     assert project_relative("/elsewhere/x") == "/elsewhere/x" and project_relative(None) is None
+
+
+def test_no_committed_result_names_an_absolute_path() -> None:
+    # a results file read on another machine must not point into this one's folders
+    results = Path(__file__).resolve().parents[1] / "results"
+    absolute = re.compile(r'"(/[A-Za-z][^"]*)"')
+    found = [(str(f.relative_to(results)), m.group(1)) for f in sorted(results.rglob("*.json"))
+             for m in absolute.finditer(f.read_text())]
+    assert not found, found[:5]
