@@ -163,7 +163,8 @@ def trained_episodes(n: int, held: list[int], fraction: float, seed: int) -> lis
     """The indices (sorted) of the episodes a run trains on: of the ``n`` less the ``held`` ones,
     all, or round(fraction * their number) (at least 1) drawn by a generator of ``seed``. The
     held-out split is drawn first, so runs of one seed at any fraction validate on the same episodes."""
-    rest = [i for i in range(n) if i not in set(held)]
+    excluded = set(held)
+    rest = [i for i in range(n) if i not in excluded]
     if fraction >= 1.0:
         return rest
     order = torch.randperm(len(rest), generator=_step_generator(seed, -1, 2))  # drawn before training

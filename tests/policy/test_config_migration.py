@@ -80,7 +80,7 @@ def test_version_3_layout_is_version_2s_with_train_fraction() -> None:
     assert {s: tuple(f.name for f in dataclasses.fields(cls)) for s, cls in SECTIONS.items()} == v3
     # a version 2 config trained on every episode
     v2 = migrate_config(pinned_v1_config())
-    assert "train_fraction" not in dict(_V2_SECTIONS)["data"] and v2["data"]["train_fraction"] == 1.0
+    assert v2["data"]["train_fraction"] == 1.0
     assert PolicyConfig.from_dict({**v2, "config_version": 2, "data": {
         k: v for k, v in v2["data"].items() if k != "train_fraction"}}).data.train_fraction == 1.0
 

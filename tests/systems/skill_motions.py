@@ -7,7 +7,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sdp_drake.actions import pose_to_action
-from sdp_drake.skills import SKILL_INDEX
+from sdp_drake.skills import SKILL_INDEX, SKILLS
 from sdp_drake.systems.kinematics import ArmKinematics
 from sdp_drake.systems.scenario import load_scenario
 
@@ -16,11 +16,9 @@ RISE, SHIFT, YAW_DEG, TILT_DEG = 0.03, 0.04, 30.0, 20.0  # each well past the ve
 
 def skill_target(skill: int, p: np.ndarray, R: np.ndarray, opening: float) -> tuple[np.ndarray, np.ndarray, float]:
     """The pose and opening one chunk of ``skill`` (an index; -1: none, hold still) ends at."""
-    name = {i: s for s, i in SKILL_INDEX.items()}.get(skill)
-    turn = {"yaw": Rotation.from_euler("z", YAW_DEG, degrees=True).as_matrix(),
-            "rotate": Rotation.from_euler("z", YAW_DEG, degrees=True).as_matrix()}
-    if name in turn:
-        return p, turn[name] @ R, opening
+    name = SKILLS[skill] if skill >= 0 else None
+    if name in ("yaw", "rotate"):  # about the world's vertical
+        return p, Rotation.from_euler("z", YAW_DEG, degrees=True).as_matrix() @ R, opening
     if name == "roll":  # about the tool's x axis: the approach axis (the third column) tilts
         return p, R @ Rotation.from_euler("x", TILT_DEG, degrees=True).as_matrix(), opening
     step = {"move up": [0, 0, RISE], "move down": [0, 0, -RISE], "translate": [SHIFT, 0, 0]}.get(name, [0, 0, 0])
