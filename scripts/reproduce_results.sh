@@ -22,6 +22,7 @@ EPISODES=${EPISODES:-7}  # per task and seed
 OUT=${OUT:-results/current}  # OUT/NAME/protocol for configs/train/NAME.yaml, the suite's scenes beside it
 EVAL_ARGS=${EVAL_ARGS:-}  # more sdp-drake eval options, e.g. --skill-analysis (the router against the expert)
 SUITE=${SUITE:-1}  # 1: scripts/evaluate_suite.sh for the first config, before the next is trained
+COMPARISON=${COMPARISON:-$OUT/comparison.md}  # the paired table of every config, against the first
 
 recipes=$(python - $CONFIGS <<'EOF'
 import sys
@@ -50,4 +51,4 @@ done
 named=$(mktemp -d)
 trap 'rm -rf "$named"' EXIT
 for name in "${cols[@]}"; do ln -s "$(cd "$OUT/$name/protocol" && pwd)" "$named/$name"; done
-sdp-drake compare "${cols[@]/#/$named/}" --out "$OUT/comparison.md"
+sdp-drake compare "${cols[@]/#/$named/}" --out "$COMPARISON"

@@ -258,6 +258,16 @@ def test_ablation_rows_differ_from_their_base_only_in_what_they_name() -> None:
         assert flat["steps"] == flat_base["steps"] and flat["data.recipe"] == flat_base["data.recipe"]  # one budget
 
 
+@pytest.mark.parametrize("row", ["dp", "lcdp", "sdp"])
+def test_the_baseline_rows_are_the_recipe_runs(row: str) -> None:
+    """The ablation table's dp, lcdp and sdp rows reuse the runs of configs/train/ROW.yaml."""
+    _, recipe = load_train_config(REPO / "configs" / "train" / f"{row}.yaml")
+    _, ablation = load_train_config(ABLATION / f"{row}.yaml")
+    recipe, ablation = _flat(recipe), _flat(ablation)
+    recipe.pop("description"), ablation.pop("description")
+    assert ablation == recipe
+
+
 @pytest.mark.parametrize("row", sorted(ROWS))
 def test_every_ablation_row_trains(row: str, demo_file: Path, tmp_path: Path) -> None:
     _with_blocks(demo_file)
