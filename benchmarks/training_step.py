@@ -14,7 +14,8 @@ candidate's files), with the config's model and threads:
 - ``samples_per_s`` per setting, timed in interleaved rounds so that a change in the machine's
   load falls on every setting: ``eager`` (what ``sdp-drake train`` does), ``channels_last``
   (the image encoder's weights in NHWC, oneDNN's preferred layout, in which the frames already
-  arrive) and, with
+  arrive), ``bf16`` (the forward pass under ``torch.autocast`` in bfloat16, as
+  ``policy.optim.autocast: bf16`` trains) and, with
   ``--compile``, ``compile`` (``torch.compile`` of the vision-language model and the DiT, the
   parts that see only tensors; the compile is the first step, reported apart as ``compile_s``).
 
@@ -68,9 +69,13 @@ def _setup(config: str, data: list[str]):
 def _trainer(cfg, dataset, setting: str):
     """A fresh model, optimiser and EMA, and a function running training step ``i`` on them as
     ``sdp-drake train`` does (:func:`sdp_drake.policy.train.train_step`)."""
+    import dataclasses
+
     import torch
 
     from sdp_drake.policy.train import Ema, initial_model, make_optimizer, train_step
+
+    cfg = dataclasses.replace(cfg, optim=dataclasses.replace(cfg.optim, autocast="bf16" if setting == "bf16" else "none"))
 
     model = initial_model(cfg, dataset.proprio_dim, 0, dataset.normalizers)
     opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup)
@@ -129,7 +134,7 @@ def main() -> None:
         raise SystemExit(f"no data file {missing[0]}: collect it first (sdp-drake collect --recipe configs/data/sdp.yaml --out data/sdp)")
 
     cfg, dataset = _setup(args.config, args.data)
-    settings = ["eager", "channels_last"] + (["compile"] if args.compile else [])
+    settings = ["eager", "channels_last", "bf16"] + (["compile"] if args.compile else [])
     steps = {s: _trainer(cfg, dataset, s) for s in settings}
     result: dict = {"config": args.config, "data": args.data, "batch": cfg.optim.batch_size,
                     "threads": __import__("torch").get_num_threads()}

@@ -71,7 +71,7 @@ def test_training_step_on_a_tiny_config(tmp_path):
     config.write_text(f"data: {{files: [{data[0]}]}}\npreset: tiny\nsteps: 2\npolicy: {{optim: {{batch_size: 4}}}}\n")
     result = _last_json(_run("training_step.py", "--config", str(config), "--data", *data, "--steps", "1",
                              "--rounds", "1", "--ddp-steps", "2"))
-    assert result["batch"] == 4 and set(result["samples_per_s"]) == {"eager", "channels_last"}
+    assert result["batch"] == 4 and set(result["samples_per_s"]) == {"eager", "channels_last", "bf16"}
     assert abs(sum(result["shares"].values()) - 1.0) < 0.01
     assert result["shares"]["conv"] > 0 and result["shares"]["matmul"] > 0  # the image encoder, the transformers
     assert result["ddp"]["one_process"] > 0 and result["ddp"]["ddp_2x1_thread"] > 0

@@ -41,10 +41,11 @@ from .diffusion import check_sigma_range
 VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
 ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
+AUTOCASTS: tuple[str, ...] = ("none", "bf16")  # OptimConfig.autocast
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 CAMERAS: tuple[str, ...] = ("static", "wrist")  # the station's two cameras, in the model's token order
 TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
-CONFIG_VERSION = 3  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
+CONFIG_VERSION = 4  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -171,12 +172,16 @@ class OptimConfig:
     skill_label_weight: float = 0.05  # cross-entropy of the router against the expert's skill ids; 0: the paper's
     router_balance_weight: float = 0.01  # Switch Transformer's load balancing of the router; 0 disables
     aux_weight: float = 1.0  # weight of the auxiliary heads' regression losses
+    # "bf16": the forward pass under torch.autocast in bfloat16 (matrix products and convolutions
+    # 2-3.6x faster on CPUs with AVX512-BF16, docs/decisions.md); "none": float32 throughout
+    autocast: str = "none"
 
     def __post_init__(self) -> None:
         _require(self.orth_form in ORTH_FORMS, f"orth_form must be one of {ORTH_FORMS}, not {self.orth_form!r}")
         _require(self.lr_schedule in ("cosine", "constant"),
                  f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         _require(self.aux_weight >= 0, f"aux_weight must be >= 0, got {self.aux_weight}")
+        _require(self.autocast in AUTOCASTS, f"autocast must be one of {AUTOCASTS}, not {self.autocast!r}")
 
 
 @dataclass(frozen=True)
@@ -377,7 +382,13 @@ def _v2_to_v3(d: dict[str, Any]) -> dict[str, Any]:
     return {**d, "config_version": 3, "data": {**d.get("data", {}), "train_fraction": 1.0}}
 
 
-_MIGRATIONS = (_v1_to_v2, _v2_to_v3)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
+def _v3_to_v4(d: dict[str, Any]) -> dict[str, Any]:
+    """Version 3 to 4: ``autocast`` is new in the optim section; "none" (float32) is what
+    version 3 trained in."""
+    return {**d, "config_version": 4, "optim": {**d.get("optim", {}), "autocast": "none"}}
+
+
+_MIGRATIONS = (_v1_to_v2, _v2_to_v3, _v3_to_v4)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
 
 
 # ---------------------------------------------------------------------- presets

@@ -247,7 +247,8 @@ def train_step(net: nn.Module, model: SdpModel, opt: torch.optim.Optimizer, ema:
     for key in ("proprio", "actions", "skills", "forced_skill", "aux", "target", "target_mask"):
         if key in batch:
             batch[key] = batch[key].to(device)
-    losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.optim.autocast == "bf16"):
+        losses = net(batch, sigma[sl].to(device), noise[sl].to(device))
     opt.zero_grad(set_to_none=True)
     losses["loss"].backward()
     for group in opt.param_groups:

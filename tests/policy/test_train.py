@@ -307,3 +307,26 @@ def test_learning_rate_schedule_closed_form() -> None:
     assert learning_rate(flat, 100) == 2e-3
     with pytest.raises(ValueError, match="lr_schedule"):
         make_config("tiny", "sdp", lr_schedule="linear")
+
+
+def test_bf16_autocast_runs_the_products_in_bfloat16_and_keeps_the_loss(demo_file: Path) -> None:
+    from sdp_drake.policy.data import DemoDataset, load_episodes
+    from sdp_drake.policy.train import Ema, initial_model, make_optimizer, train_step
+
+    losses, dtypes = {}, {}
+    for autocast in ("none", "bf16"):
+        cfg = make_config("tiny", "sdp", batch_size=4, autocast=autocast)
+        dataset = DemoDataset(load_episodes([demo_file], cfg), cfg)
+        model = initial_model(cfg, dataset.proprio_dim, 0, dataset.normalizers)
+        seen: set[torch.dtype] = set()
+        hooks = [m.register_forward_hook(lambda _m, _i, out, seen=seen: seen.add(out.dtype))
+                 for m in model.modules() if isinstance(m, torch.nn.Linear)]
+        opt, ema = make_optimizer(model, cfg), Ema(model, cfg.optim.ema_decay, cfg.optim.ema_warmup)
+        losses[autocast] = float(train_step(model, model, opt, ema, dataset, 0)["loss"])
+        dtypes[autocast] = seen
+        for hook in hooks:
+            hook.remove()
+        assert all(p.dtype == torch.float32 for p in model.parameters())  # autocast leaves the weights float32
+    assert dtypes == {"none": {torch.float32}, "bf16": {torch.bfloat16}}
+    # the same model, batch and noise: bfloat16's 8-bit mantissa moves the loss by well under 5%
+    assert losses["bf16"] == pytest.approx(losses["none"], rel=0.05)

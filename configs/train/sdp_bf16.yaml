@@ -1,0 +1,9 @@
+description: >-
+  Training in bfloat16: configs/train/sdp.yaml with the forward pass under torch.autocast in
+  bfloat16, the same data, held-out episodes, steps, batch and seed. Its step ran 1.32x as fast
+  as float32's on this CPU (results/evidence/training-speed/levers_bf16.json); this run says
+  whether the protocol pays for it, paired against the sdp run.
+base: sdp.yaml
+policy:
+  optim:
+    autocast: bf16
