@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 TOKEN = re.compile(r"results/[\w.\-/{},*<>+]*")
 LINK = re.compile(r"\]\(([^)\s]+)\)")
-WRITES = re.compile(r"(?:--out[\s=]|OUT=|\bout=[\"']|> |compare_as )$")
+WRITES = re.compile(r"(?:--out[\s=]|OUT=|COMPARISON=|\bout=[\"']|> |compare_as )$")
 REVISION = re.compile(r"[0-9a-f]{7,40}:$")
 
 
