@@ -13,7 +13,7 @@ the lazy frames with, bit for bit.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -65,6 +65,12 @@ class FrameHold(LeafSystem):
 def render_state(station: Station, sensor: RgbdSensor, plant_state: np.ndarray) -> ImageRgba8U:
     """``sensor``'s colour image of the plant in ``plant_state`` (positions, or positions and
     velocities), rendered in the station's second context."""
+    return render_images(station, (sensor,), plant_state)[0]
+
+
+def render_images(station: Station, sensors: Sequence[RgbdSensor], plant_state: np.ndarray) -> list[ImageRgba8U]:
+    """Each of ``sensors``' colour images of ``plant_state``, as :func:`render_state` renders it.
+    The state is set once: the cameras then share one update of the geometry's poses."""
     if station.render_context is None:  # its own copy of the render engine and the plant state
         station.render_context = station.diagram.CreateDefaultContext()
     scratch = station.render_context
@@ -73,7 +79,8 @@ def render_state(station: Station, sensor: RgbdSensor, plant_state: np.ndarray) 
         station.plant.SetPositions(plant_context, plant_state)
     else:
         station.plant.SetPositionsAndVelocities(plant_context, plant_state)
-    return sensor.color_image_output_port().Eval(station.diagram.GetSubsystemContext(sensor, scratch))
+    return [sensor.color_image_output_port().Eval(station.diagram.GetSubsystemContext(sensor, scratch))
+            for sensor in sensors]
 
 
 def set_eager(station: Station, eager: bool) -> None:

@@ -35,7 +35,7 @@ from sdp_drake.errors import CliError
 from sdp_drake.parallel import check_workers
 from sdp_drake.state_files import StateDemo, StateFileError, is_state_file, read_state_demos, state_file_attrs
 from sdp_drake.systems.arm import instance_state_indices
-from sdp_drake.systems.frame_hold import render_state
+from sdp_drake.systems.frame_hold import render_images
 from sdp_drake.systems.renderer import add_renderer_argument, apply_renderer, current_renderer
 from sdp_drake.systems.rollout import build_closed_loop
 from sdp_drake.systems.scenario import load_scenario, scenario_from_json, scenario_json
@@ -110,9 +110,10 @@ class _SceneRenderer:
         frames = {key: np.empty((len(render_q), *self._shape(port), 3), np.uint8) for key, port in CAMERA_PORTS.items()}
         ee = np.empty((len(render_q), 6))
         ee_port = st.diagram.GetOutputPort("ee_pose")
+        sensors = [st.frame_holds[port].sensor for port in CAMERA_PORTS.values()]
         for t, q in enumerate(render_q):
-            for key, port in CAMERA_PORTS.items():  # as the camera's hold renders a tick it held
-                frames[key][t] = rgb_pixels(render_state(st, st.frame_holds[port].sensor, q))
+            for key, image in zip(CAMERA_PORTS, render_images(st, sensors, q)):  # as the holds render a tick
+                frames[key][t] = rgb_pixels(image)
             st.plant.SetPositions(pc, q)
             arm_q = st.plant.GetPositions(pc, st.arm.instance)
             arm_q[self.q_index] = joints[t]  # the recorded tick's joints, not the render's
@@ -125,9 +126,10 @@ class _SceneRenderer:
         return cam.height, cam.width
 
 
-# Episodes a rendering worker renders before it is replaced: building a station leaks about 6 MB
-# (a reference cycle through pybind11 that Python's collector cannot see), and a randomised file
-# builds one an episode (docs/decisions.md#demonstrations-are-kept-as-states).
+# Episodes a rendering worker renders before it is replaced, in a file whose scenes vary: building
+# a station leaks about 6 MB (a reference cycle through pybind11 that Python's collector cannot
+# see), and such a file builds one an episode (docs/decisions.md#demonstrations-are-kept-as-states).
+# A file of one scene builds one a worker, so its workers are kept: a new one costs 2 s of imports.
 EPISODES_PER_WORKER = 20
 _WORKER_RENDERER: dict[str, _SceneRenderer] = {}
 
@@ -166,7 +168,9 @@ def render_file(source: str | os.PathLike[str], out: str | os.PathLike[str], wor
     env_args.setdefault("collection", {}).update(images="rendered", renderer=current_renderer())
     out.parent.mkdir(parents=True, exist_ok=True)
     ctx = multiprocessing.get_context("spawn")  # Drake is not fork-safe
-    with ctx.Pool(max(1, min(workers, len(demos))), maxtasksperchild=EPISODES_PER_WORKER) as pool, \
+    one_scene = len({demo.attrs["scene"] for demo in demos}) == 1
+    replace_after = None if one_scene else EPISODES_PER_WORKER
+    with ctx.Pool(max(1, min(workers, len(demos))), maxtasksperchild=replace_after) as pool, \
             DemoWriter(out, str(attrs.get("env_name", "sdp_drake")), attrs.get("problem_info", {}), env_args,
                        attrs.get("block_columns")) as writer:
         rendered = pool.imap(_render_episode, demos)  # in order
