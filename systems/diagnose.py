@@ -20,7 +20,13 @@ policy already sees (:mod:`sdp_drake.policy.skill_probe`)::
     sdp-drake diagnose skill-probe --checkpoint models/checkpoints/sdp_default.safetensors \\
         models/checkpoints/lcdp_scratch.safetensors --data data/*.hdf5
 
-The last line of either is one JSON object.
+``diagnose skill-gain`` writes a checkpoint whose skill FFN acts ``--gain`` times as strongly
+(:mod:`sdp_drake.policy.skill_gain`), for ``sdp-drake eval --steer`` to measure::
+
+    sdp-drake diagnose skill-gain --checkpoint runs/sdp/policy.safetensors --gain 3 \\
+        --out runs/sdp_gain3.safetensors
+
+The last line of trace and skill-probe is one JSON object.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import numpy as np
 import torch
 from pydrake.math import RollPitchYaw
 
+from sdp_drake.policy.skill_gain import write_scaled_checkpoint
 from sdp_drake.policy.skill_probe import probe_checkpoints
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
@@ -98,8 +105,8 @@ def trace(checkpoint: str, task: str | None, seed: int, index: int = 0, threads:
 
 def trace_lines(found: dict[str, Any], every: int) -> list[str]:
     """The human-readable trace: a header, then one line per ``every`` ticks."""
-    lines = [f"{found['task']} seed {found['seed']} episode {found['index']}: {found['instruction']!r} "
-             f"{found['roles']}: {'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s"]
+    lines = [(f"{found['task']} seed {found['seed']} episode {found['index']}: {found['instruction']!r} "
+              f"{found['roles']}: {'success' if found['success'] else 'failure'} after {found['duration_s']:.1f} s")]
     for tick in found["ticks"][::every]:
         where = " ".join(f"{role}={np.array(p)} {tick['block_yaws'][role]:+.0f}deg" for role, p in tick["blocks"].items())
         lines.append(f"{tick['t']:5.1f}  {tick['skill']:17s} tcp={np.array(tick['tcp'])} {tick['tcp_yaw']:+.0f}deg "
@@ -124,6 +131,11 @@ def _run_skill_probe(args: argparse.Namespace) -> int:
     results = probe_checkpoints(args.checkpoint, data, args.stride, args.holdout,
                                 report=lambda checkpoint, entry: print(checkpoint, entry, flush=True))
     print(json.dumps(results))
+    return 0
+
+
+def _run_skill_gain(args: argparse.Namespace) -> int:
+    print(write_scaled_checkpoint(args.checkpoint, args.gain, args.out))
     return 0
 
 
@@ -156,3 +168,10 @@ def register(subparsers: Any) -> None:
     s.add_argument("--holdout", type=float, default=1 / 3, help="fraction of each file's demos held out")
     s.add_argument("--threads", type=int, default=2)
     s.set_defaults(run=_run_skill_probe)
+
+    g = probes.add_parser("skill-gain", help="a checkpoint whose skill FFN acts --gain times as strongly",
+                          description="Write a checkpoint whose skill FFN output is scaled by --gain.")
+    g.add_argument("--checkpoint", required=True, help="an sdp checkpoint (skill conditioning ffn)")
+    g.add_argument("--gain", type=float, required=True, help="the factor (1: the checkpoint itself, 0: no skill FFN)")
+    g.add_argument("--out", required=True, help="the checkpoint to write (must not exist)")
+    g.set_defaults(run=_run_skill_gain)

@@ -1,6 +1,7 @@
 """Each ablation row's skill conditioning reaches the model: with the same observation and the
 same sampler noise, forcing another skill changes the chunk in every row with skills, and the
-rows without a router have no skill to force; the load-balancing weight adds its term to the loss.
+rows without a router have no skill to force; the load-balancing weight adds its term to the loss;
+the skill gain scales W2_z exactly, and at 0 no forced skill reaches the chunk.
 (tests/policy/test_train_config.py only checks that every row trains a step.)"""
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import torch
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import Normalizer
 from sdp_drake.policy.model import SdpModel
+from sdp_drake.policy.skill_gain import scale_skill_ffn
 from sdp_drake.policy.train_config import load_train_config
 
 ABLATION = Path(__file__).resolve().parents[2] / "configs" / "train" / "ablation"
@@ -93,3 +95,28 @@ def test_the_balance_weight_adds_its_term_to_the_loss() -> None:
     weight = row_model("sdp_paper_balance").cfg.optim.router_balance_weight
     assert weight == 0.01
     torch.testing.assert_close(balanced["loss"] - plain["loss"], weight * balanced["balance"])
+
+
+def test_the_skill_gain_scales_the_skill_ffn_and_zero_switches_it_off() -> None:
+    model = row_model("sdp")
+    z = torch.randn(2, model.dit.hyper.width, generator=torch.Generator().manual_seed(4))
+    with torch.no_grad():
+        before = model.dit.hyper(z)
+        scale_skill_ffn(model, 2.5)
+        after = model.dit.hyper(z)
+    for (w1, w2), (v1, v2) in zip(before, after):
+        torch.testing.assert_close(v1, w1)  # W1_z as it was
+        torch.testing.assert_close(v2, 2.5 * w2)  # W2_z, and so the skill FFN's output, 2.5 times
+    scale_skill_ffn(model, 0.0)
+    # with the skill FFN off, a forced skill no longer reaches the chunk: every skill gives one output
+    outputs = [denoised(model, s) for s in range(8)]
+    for out in outputs[1:]:
+        np.testing.assert_array_equal(out, outputs[0])
+
+
+@pytest.mark.parametrize("row", ("sdp_add", "dp"))
+def test_rows_without_a_skill_ffn_have_no_gain_to_set(row: str) -> None:
+    with pytest.raises(ValueError, match="no skill FFN"):
+        scale_skill_ffn(row_model(row), 2.0)
+    with pytest.raises(ValueError, match=">= 0"):
+        scale_skill_ffn(row_model("sdp"), -1.0)
