@@ -6,12 +6,18 @@ JSON object as its last line: per engine the wall seconds and ticks a second, th
 (gl / vtk ticks a second), and the mean absolute difference of their first static frames (0-255).
 
     python benchmarks/render_speed.py data/chains/after1/open_drawer.hdf5 [--workers 2]
+
+``--against DIR`` also renders the file on VTK with the checkout at DIR (a git worktree of an
+earlier commit, with ``sdp_drake/systems`` and ``sdp_drake/models`` linked to its ``systems`` and
+``models`` as the editable install maps them), and ``--rounds`` repeats every render in turn;
+``ratio_vs_against`` is this checkout's VTK ticks a second over DIR's, from the best round each.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -23,7 +29,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("state_file", type=Path)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--against", type=Path, default=None, help="another checkout to render with (VTK)")
+    parser.add_argument("--rounds", type=int, default=1)
     args = parser.parse_args()
+    runs = {"vtk": ("vtk", None), "gl": ("gl", None)}
+    if args.against is not None:
+        missing = [p for p in ("systems", "models") if not (args.against / "sdp_drake" / p).exists()]
+        if missing:
+            sys.exit(f"{args.against} has no sdp_drake/{missing[0]}: link it, e.g. "
+                     f"ln -s ../{missing[0]} {args.against}/sdp_drake/{missing[0]}")
+        runs["vtk_against"] = ("vtk", args.against.resolve())
 
     import numpy as np
 
@@ -31,21 +46,32 @@ def main() -> None:
     from sdp_drake.state_files import state_file_lengths
 
     ticks = sum(state_file_lengths(args.state_file))
-    result: dict = {"state_file": args.state_file.as_posix(), "ticks": ticks, "workers": args.workers}
+    result: dict = {"state_file": args.state_file.as_posix(), "ticks": ticks, "workers": args.workers,
+                    "rounds": args.rounds}
+    walls: dict[str, list[float]] = {name: [] for name in runs}
     frames = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for engine in ("vtk", "gl"):
-            out = Path(tmp) / f"{engine}.hdf5"
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "sdp_drake.cli", "render", str(args.state_file), "--out", str(out),
-                            "--workers", str(args.workers), "--renderer", engine, "--no-progress"], check=True,
-                           capture_output=True)
-            wall = time.perf_counter() - start
-            result[engine] = {"wall_s": round(wall, 1), "ticks_per_s": round(ticks / wall, 1)}
-            frames[engine] = next(read_demos(out, ("agentview_rgb",))).obs["agentview_rgb"][0].astype(int)
-            print(engine, result[engine], flush=True)
+        for r in range(args.rounds):
+            for name, (engine, tree) in runs.items():
+                out = Path(tmp) / f"{name}_{r}.hdf5"
+                env = dict(os.environ, PYTHONPATH=str(tree)) if tree else None
+                start = time.perf_counter()
+                subprocess.run([sys.executable, *(["-P"] if tree else []), "-m", "sdp_drake.cli", "render",
+                                str(args.state_file.resolve()), "--out", str(out), "--workers", str(args.workers),
+                                "--renderer", engine, "--no-progress"], check=True, capture_output=True, env=env,
+                               cwd=tree)
+                walls[name].append(time.perf_counter() - start)
+                first = next(read_demos(out, ("agentview_rgb", "eye_in_hand_rgb"))).obs  # the first episode
+                frames[name] = np.stack([first["agentview_rgb"], first["eye_in_hand_rgb"]]).astype(int)
+                out.unlink()
+                print(name, r, round(walls[name][-1], 1), flush=True)
+    for name, w in walls.items():
+        result[name] = {"wall_s": [round(x, 1) for x in w], "ticks_per_s": round(ticks / min(w), 1)}
     result["ratio"] = round(result["gl"]["ticks_per_s"] / result["vtk"]["ticks_per_s"], 2)
-    result["first_frame_mean_abs_difference"] = round(float(np.abs(frames["gl"] - frames["vtk"]).mean()), 3)
+    result["first_frame_mean_abs_difference"] = round(float(np.abs(frames["gl"][0, 0] - frames["vtk"][0, 0]).mean()), 3)
+    if "vtk_against" in runs:
+        result["ratio_vs_against"] = round(result["vtk"]["ticks_per_s"] / result["vtk_against"]["ticks_per_s"], 2)
+        result["same_first_episode_as_against"] = bool(np.array_equal(frames["vtk"], frames["vtk_against"]))
     print(json.dumps(result))
 
 

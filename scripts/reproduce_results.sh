@@ -11,9 +11,9 @@
 # training resumes from its last checkpoint, evaluations whose results.json exists are kept and
 # interrupted ones go on with the episodes they finished (sdp-drake eval --resume).
 # Each config is trained and then evaluated before the next starts; the first also on every
-# scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 3 h 15 min of training
-# per config at 33 samples/s (results/evidence/training-speed; 1 h 20 min at the 80 some machines give)
-# and 25 min of evaluation per config; the collection times are in docs/data.md.
+# scene of scripts/evaluate_suite.sh (SUITE=0: not). On 2 cores: about 50 min of training per
+# config at 125 samples/s (results/current/sdp/protocol/train_log.json; the same machine kind has
+# run it 4x slower) and 8 min of evaluation per config; docs/results.md "What an experiment costs".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CONFIGS=${CONFIGS:-"sdp lcdp dp"}
