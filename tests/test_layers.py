@@ -22,7 +22,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("policy: torch, no Drake", [
         "policy", "policy.config", "policy.text", "policy.vlm", "policy.router", "policy.dit", "policy.diffusion",
         "policy.image_cache", "policy.data", "policy.prompts", "policy.model", "policy.checkpoint",
-        "policy.train_config", "policy.skill_probe", "provenance"]),
+        "policy.train_config", "policy.skill_probe", "policy.skill_gain", "provenance"]),
     ("world: the station in Drake", [
         "systems", "systems.arm", "systems.kinematics", "systems.controller", "systems.scenario", "systems.renderer",
         "systems.tasks", "systems.frame_hold", "systems.station"]),
