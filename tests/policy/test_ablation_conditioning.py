@@ -118,5 +118,8 @@ def test_the_skill_gain_scales_the_skill_ffn_and_zero_switches_it_off() -> None:
 def test_rows_without_a_skill_ffn_have_no_gain_to_set(row: str) -> None:
     with pytest.raises(ValueError, match="no skill FFN"):
         scale_skill_ffn(row_model(row), 2.0)
+
+
+def test_a_negative_gain_is_refused() -> None:
     with pytest.raises(ValueError, match=">= 0"):
         scale_skill_ffn(row_model("sdp"), -1.0)
