@@ -132,6 +132,20 @@ def test_render_refuses_what_it_cannot_render_as_recorded(collected: Path, tmp_p
     assert done.returncode == 2 and "not a state file" in done.stderr
 
 
+def test_render_speed_times_a_folder_and_a_file_as_one_render(collected: Path) -> None:
+    """benchmarks/render_speed.py over the recipes' folders: the ticks it times are the frames a
+    camera-on collection of the same jobs wrote."""
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "render_speed.py"
+    done = subprocess.run([sys.executable, str(script), str(collected / "states"), str(collected / "states" / FILES[0]),
+                           "--engines", "vtk", "--workers", "1"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    frames = {name: sum(len(d.obs["agentview_rgb"]) for d in read_demos(collected / "rgb" / name, ("agentview_rgb",)))
+              for name in FILES}
+    assert result["files"] == 3 and result["ticks"] == sum(frames.values()) + frames[FILES[0]]
+    assert set(result) >= {"vtk"} and "gl" not in result and result["vtk"]["ticks_per_s"] > 0
+
+
 def test_training_renders_state_files_once_and_again_when_they_change(collected: Path, tmp_path: Path,
                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
