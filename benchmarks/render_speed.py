@@ -65,10 +65,12 @@ def main() -> None:
                 outs = [Path(tmp) / f"{name}_{r}_{i}{'.hdf5' if p.is_file() else ''}" for i, p in enumerate(args.paths)]
                 start = time.perf_counter()
                 for path, out in zip(args.paths, outs):
+                    path_start = time.perf_counter()
                     subprocess.run([sys.executable, *(["-P"] if tree else []), "-m", "sdp_drake.cli", "render",
                                     str(path.resolve()), "--out", str(out), "--workers", str(args.workers),
                                     "--renderer", engine, "--no-progress"], check=True, capture_output=True, env=env,
                                    cwd=tree)
+                    print(name, r, path.as_posix(), round(time.perf_counter() - path_start, 1), flush=True)
                 walls[name].append(time.perf_counter() - start)
                 first_file = outs[0] if outs[0].is_file() else min(outs[0].rglob("*.hdf5"))
                 first = next(read_demos(first_file, ("agentview_rgb", "eye_in_hand_rgb"))).obs  # its first episode
