@@ -26,6 +26,12 @@ policy already sees (:mod:`sdp_drake.policy.skill_probe`)::
     sdp-drake diagnose skill-gain --checkpoint runs/sdp/policy.safetensors --gain 3 \\
         --out runs/sdp_gain3.safetensors
 
+``diagnose skill-guidance`` writes one whose forced skills are guided with ``--weight`` w: where a
+skill is forced, each denoising step is D_router + w (D_forced - D_router); other chunks unchanged::
+
+    sdp-drake diagnose skill-guidance --checkpoint runs/sdp/policy.safetensors --weight 3 \\
+        --out runs/sdp_guided3.safetensors
+
 The last line of trace and skill-probe is one JSON object.
 """
 
@@ -40,7 +46,7 @@ import numpy as np
 import torch
 from pydrake.math import RollPitchYaw
 
-from sdp_drake.policy.skill_gain import write_scaled_checkpoint
+from sdp_drake.policy.skill_gain import write_guided_checkpoint, write_scaled_checkpoint
 from sdp_drake.policy.skill_probe import probe_checkpoints
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
@@ -139,6 +145,11 @@ def _run_skill_gain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_skill_guidance(args: argparse.Namespace) -> int:
+    print(write_guided_checkpoint(args.checkpoint, args.weight, args.out))
+    return 0
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("diagnose",
                               description=__doc__.splitlines()[0])
@@ -175,3 +186,12 @@ def register(subparsers: Any) -> None:
     g.add_argument("--gain", type=float, required=True, help="the factor (1: the checkpoint itself, 0: no skill FFN)")
     g.add_argument("--out", required=True, help="the checkpoint to write (must not exist)")
     g.set_defaults(run=_run_skill_gain)
+
+    w = probes.add_parser("skill-guidance", help="a checkpoint whose forced skills are guided with --weight",
+                          description="Write a checkpoint whose forced skills are guided: D_router + w (D_forced - "
+                                      "D_router) at each denoising step where a skill is forced.")
+    w.add_argument("--checkpoint", required=True, help="a checkpoint with a router (skill, sdp)")
+    w.add_argument("--weight", type=float, required=True,
+                   help="w (1: the forced skill alone, as without guidance; 0: the router's skill)")
+    w.add_argument("--out", required=True, help="the checkpoint to write (must not exist)")
+    w.set_defaults(run=_run_skill_guidance)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,7 +46,7 @@ AUTOCASTS: tuple[str, ...] = ("none", "bf16")  # OptimConfig.autocast
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 CAMERAS: tuple[str, ...] = ("static", "wrist")  # the station's two cameras, in the model's token order
 TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
-CONFIG_VERSION = 4  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
+CONFIG_VERSION = 5  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -95,6 +96,7 @@ class ModelConfig:
     num_denoise_steps: int = 4  # N_d, sampler steps per chunk
     sampling_sigma_min: float = 0.05  # the sampler's last noise level before 0
     sampling_sigma_max: float = 2.5  # the sampler's first noise level (5 sigma_data)
+    skill_guidance: float = 1.0  # a forced skill's chunk: D_router + w (D_forced - D_router); 1: D_forced alone
     aux_state_columns: tuple[int, ...] = ()  # columns of `states` a head regresses from the image tokens; (): no head
     aux_condition: bool = False  # the head's prediction also conditions the denoiser
     target_blocks: tuple[str, ...] = ()  # colours of the aux blocks, pair by pair: a head regresses the named ones
@@ -119,6 +121,8 @@ class ModelConfig:
         _require(len(set(self.target_blocks)) == len(self.target_blocks),
                  f"target_blocks has repeated colours: {self.target_blocks}")
         check_sigma_range(self.sampling_sigma_min, self.sampling_sigma_max)
+        _require(math.isfinite(self.skill_guidance) and self.skill_guidance >= 0,
+                 f"skill_guidance must be a finite number >= 0, got {self.skill_guidance}")
 
     @property
     def num_image_tokens(self) -> int:
@@ -388,7 +392,13 @@ def _v3_to_v4(d: dict[str, Any]) -> dict[str, Any]:
     return {**d, "config_version": 4, "optim": {**d.get("optim", {}), "autocast": "none"}}
 
 
-_MIGRATIONS = (_v1_to_v2, _v2_to_v3, _v3_to_v4)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
+def _v4_to_v5(d: dict[str, Any]) -> dict[str, Any]:
+    """Version 4 to 5: ``skill_guidance`` is new in the model section; 1.0 (a forced skill's chunk
+    sampled from the forced skill alone) is how version 4 sampled."""
+    return {**d, "config_version": 5, "model": {**d.get("model", {}), "skill_guidance": 1.0}}
+
+
+_MIGRATIONS = (_v1_to_v2, _v2_to_v3, _v3_to_v4, _v4_to_v5)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
 
 
 # ---------------------------------------------------------------------- presets

@@ -252,14 +252,28 @@ class SdpModel(nn.Module):
         sigma_range: tuple[float, float] | None = None,
     ) -> tuple[torch.Tensor, RouterOutput | None]:
         """Normalised action chunks (B, k, A) and the router's decision. ``sigma_range``
-        (sigma_min, sigma_max) replaces the config's sampling range (None: keep it)."""
+        (sigma_min, sigma_max) replaces the config's sampling range (None: keep it). Where a skill
+        is forced and ``cfg.model.skill_guidance`` w is not 1, each denoising step is
+        D_router + w (D_forced - D_router): the forced skill's difference from the router's choice,
+        scaled w times (classifier-free guidance, with the router's skill in place of no condition)."""
         steps = self.cfg.model.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
         lo, hi = sigma_range or (self.cfg.model.sampling_sigma_min, self.cfg.model.sampling_sigma_max)
         sigmas = exponential_sigmas(steps, lo, hi)
         cond = self.encode(static, wrist, proprio, instructions, skill_override)
+        guidance = self.cfg.model.skill_guidance
+        free = None
+        if skill_override is not None and guidance != 1.0 and self.router is not None:
+            free = self.encode(static, wrist, proprio, instructions, None)  # the router's own skill (a second VLM pass)
+
+        def denoiser(x_: torch.Tensor, s_: torch.Tensor) -> torch.Tensor:
+            forced = self.denoise(x_, s_, cond)
+            if free is None:
+                return forced
+            routed = self.denoise(x_, s_, free)  # equal to forced wherever nothing is forced or the router agrees
+            return routed + guidance * (forced - routed)
+
         shape = (static.shape[0], self.chunk_size, self.action_dim)
-        x = sample_ddim(lambda x_, s_: self.denoise(x_, s_, cond), shape, sigmas, generator=generator,
-                        device=static.device)
+        x = sample_ddim(denoiser, shape, sigmas, generator=generator, device=static.device)
         return x, cond.router
 
     def _image_tensor(self, image: np.ndarray) -> torch.Tensor:

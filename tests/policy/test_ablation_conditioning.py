@@ -1,7 +1,8 @@
 """Each ablation row's skill conditioning reaches the model: with the same observation and the
 same sampler noise, forcing another skill changes the chunk in every row with skills, and the
 rows without a router have no skill to force; the load-balancing weight adds its term to the loss;
-the skill gain scales W2_z exactly, and at 0 no forced skill reaches the chunk.
+the skill gain scales W2_z exactly, and at 0 no forced skill reaches the chunk; skill guidance
+extrapolates from the router's chunk through the forced one, and leaves every other chunk as it was.
 (tests/policy/test_train_config.py only checks that every row trains a step.)"""
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import torch
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import Normalizer
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.skill_gain import scale_skill_ffn
+from sdp_drake.policy.checkpoint import load_policy
+from sdp_drake.policy.skill_gain import guide_forced_skills, scale_skill_ffn, write_guided_checkpoint
 from sdp_drake.policy.train_config import load_train_config
 
 ABLATION = Path(__file__).resolve().parents[2] / "configs" / "train" / "ablation"
@@ -123,3 +125,42 @@ def test_rows_without_a_skill_ffn_have_no_gain_to_set(row: str) -> None:
 def test_a_negative_gain_is_refused() -> None:
     with pytest.raises(ValueError, match=">= 0"):
         scale_skill_ffn(row_model("sdp"), -1.0)
+
+
+def sampled(model: SdpModel, forced: int | None, weight: float, steps: int = 1) -> tuple[np.ndarray, int]:
+    """One chunk sampled from a fixed observation and sampler noise, the skill guided by ``weight``,
+    and the skill it ran. At one step the sampler returns the denoiser's output D itself."""
+    guide_forced_skills(model, weight)
+    rng = np.random.default_rng(3)
+    image = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    s, w, p = model.observation_tensors(image, image, rng.normal(-0.1, 0.5, PROPRIO_DIM).astype(np.float32))
+    override = None if forced is None else torch.tensor([forced])
+    x, routed = model.sample(s, w, p, ["put the red block in the bin"], override, torch.Generator().manual_seed(9),
+                             steps)
+    return x.numpy(), int(routed.index)
+
+
+def test_skill_guidance_extrapolates_from_the_routers_chunk_through_the_forced_one() -> None:
+    model = row_model("sdp")
+    routed, chosen = sampled(model, None, 1.0)
+    other = (chosen + 1) % 8
+    at = {w: sampled(model, other, w)[0] for w in (0.0, 1.0, 3.0)}
+    np.testing.assert_array_equal(at[0.0], routed)  # w = 0: the router's chunk
+    assert np.abs(at[1.0] - routed).mean() > 1e-4  # w = 1: the forced skill's chunk, another one
+    # D_router + w (D_forced - D_router), the closed form at one sampler step
+    np.testing.assert_allclose(at[3.0], routed + 3.0 * (at[1.0] - routed), rtol=1e-5, atol=1e-5)
+    # forcing the router's own skill, or nothing, is the router's chunk at any weight, over every step
+    free = sampled(model, None, 1.0, steps=4)[0]
+    for forced in (chosen, None):
+        np.testing.assert_array_equal(sampled(model, forced, 3.0, steps=4)[0], free)
+
+
+def test_a_guided_checkpoint_keeps_its_weight_and_bad_weights_are_refused(tiny_checkpoint, tmp_path) -> None:
+    out = write_guided_checkpoint(tiny_checkpoint, 2.5, tmp_path / "guided.safetensors")
+    assert load_policy(out).cfg.model.skill_guidance == 2.5 and load_policy(tiny_checkpoint).cfg.model.skill_guidance == 1.0
+    with pytest.raises(FileExistsError):
+        write_guided_checkpoint(tiny_checkpoint, 2.0, out)
+    with pytest.raises(ValueError, match="skill_guidance must be a finite number >= 0"):
+        guide_forced_skills(row_model("sdp"), -1.0)
+    with pytest.raises(ValueError, match="no router"):
+        guide_forced_skills(row_model("lcdp"), 2.0)
