@@ -81,6 +81,14 @@ class ChunkedPolicySystem(LeafSystem):
     def on_initialize(self, context: Context) -> None:
         """Called before the first chunk of a rollout (subclasses reset episode memory)."""
 
+    def sampler_state(self) -> object:
+        """The random state, held outside the Drake context, that later chunks depend on (None:
+        none), so that a fork can hand it back to the rollout it leaves (``eval --steer``)."""
+        return None
+
+    def restore_sampler_state(self, state: object) -> None:
+        """Go on from a :meth:`sampler_state`."""
+
     def executed_chunk(self, chunk: np.ndarray, skills: np.ndarray) -> np.ndarray:
         """The chunk (k, 7) sent to the controller for the chunk :meth:`compute_chunk` returned;
         the same chunk unless a subclass perturbs it."""

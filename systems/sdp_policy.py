@@ -76,6 +76,12 @@ class SdpPolicy(ChunkedPolicySystem):
     def reseed(self, seed: int) -> None:
         self._seed = int(seed)
 
+    def sampler_state(self) -> torch.Tensor:
+        return self._generator.get_state()
+
+    def restore_sampler_state(self, state: object) -> None:
+        self._generator.set_state(state)
+
     def compute_chunk(self, context: Context):
         static = self.read_image(self.static_rgb_port, context)
         wrist = self.read_image(self.wrist_rgb_port, context)

@@ -60,9 +60,10 @@ def steer_experiment(loop, instance, times: Sequence[float], skills: Sequence[in
         if context.get_time() < t - 1e-9:
             sim.AdvanceTo(t)
         own = int(round(policy.GetOutputPort("skill").Eval(policy.GetMyContextFromRoot(context))[0]))
-        free = context.Clone()
+        free, sampler = context.Clone(), policy.sampler_state()  # each branch reseeds the sampler
         rows += [{**r, "t": round(t, 3), "router_skill": own} for r in _fork_skills(loop, skills)]
         context.SetTimeStateAndParametersFrom(free)  # the free rollout goes on, the router in charge
+        policy.restore_sampler_state(sampler)
         override.get_mutable_source_value(override.GetMyMutableContextFromRoot(context)).SetFromVector([-1.0])
         sim.Initialize(InitializeParams(suppress_initialization_events=True))
     return rows

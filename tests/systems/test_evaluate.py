@@ -340,6 +340,30 @@ def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoin
     assert "Steering" in (tmp_path / "steer" / "results.md").read_text() and (tmp_path / "steer" / "steer.png").is_file()
 
 
+def test_a_fork_leaves_the_free_rollout_as_it_would_have_gone(tiny_checkpoint):
+    """The free rollout that steer forks goes on after a fork as if nothing had been forked: at the
+    next moment its plant state and its sampler's state are the unforked rollout's (each branch
+    starts from the episode's sampler seed, so the branches must not hand theirs on)."""
+    from sdp_drake.systems.rollout import run_episode
+    from sdp_drake.systems.steer import steer_experiment
+
+    loop = policy_loop.closed_loop(policy_loop.PolicySpec(str(tiny_checkpoint)))
+    plant = loop.station.plant
+
+    def now() -> tuple[np.ndarray, torch.Tensor]:
+        return (plant.GetPositions(plant.GetMyContextFromRoot(loop.simulator.get_context())).copy(),
+                loop.policy.sampler_state().clone())
+
+    instance = policy_loop.episode_instance(loop, "pick_block", 3, 0)
+    steer_experiment(loop, instance, [3.0, 5.0], skills=[3], seed=instance.seed)
+    forked = now()  # steer_experiment leaves the free rollout at its last moment
+    instance = policy_loop.episode_instance(loop, "pick_block", 3, 0)
+    run_episode(loop, instance, record=False, time_limit=5.0, stop_on_success=False)
+    free = now()
+    np.testing.assert_array_equal(forked[0], free[0])
+    assert torch.equal(forked[1], free[1])
+
+
 def test_held_out_phrasings_keep_the_protocol_instances():
     """--generalization phrasing: the same roles and layout as the protocol's episode, the words
     from the held-out bank."""
