@@ -75,3 +75,26 @@ def test_trace_refuses_what_it_cannot_run_in_one_line(capsys, extra, message):
     assert main(["diagnose", "trace", "--checkpoint", "expert", "--seed", "0", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and err.startswith("sdp-drake diagnose: error:"), err
+
+
+def test_skill_gain_and_guidance_write_the_checkpoints_they_name(tiny_checkpoint, tmp_path, capsys):
+    """The two verbs write a checkpoint that differs from the input only where they say: the
+    skill FFN's output head scaled, or the guidance weight in the config."""
+    from sdp_drake.policy.checkpoint import load_policy
+
+    gained, guided = tmp_path / "gain.safetensors", tmp_path / "guided.safetensors"
+    assert main(["diagnose", "skill-gain", "--checkpoint", str(tiny_checkpoint), "--gain", "3",
+                 "--out", str(gained)]) == 0
+    assert main(["diagnose", "skill-guidance", "--checkpoint", str(tiny_checkpoint), "--weight", "2.5",
+                 "--out", str(guided)]) == 0
+    before, after_gain, after_guidance = (load_policy(p) for p in (tiny_checkpoint, gained, guided))
+    head = before.dit.hyper.head2.weight
+    assert np.allclose(after_gain.dit.hyper.head2.weight.detach(), 3 * head.detach())
+    assert after_guidance.cfg.model.skill_guidance == 2.5 and after_gain.cfg == before.cfg
+    assert all(np.array_equal(a.detach(), b.detach())
+               for a, b in zip(before.state_dict().values(), after_guidance.state_dict().values()))
+    capsys.readouterr()
+    assert main(["diagnose", "skill-guidance", "--checkpoint", str(tiny_checkpoint), "--weight", "2",
+                 "--out", str(guided)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "already exists" in err and len(err.splitlines()) == 1, err
