@@ -13,9 +13,9 @@ Gain 0 switches the skill FFN off: the skill then no longer reaches the chunk.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import torch

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import torch
 
+from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.config import make_config
 from sdp_drake.policy.data import Normalizer
 from sdp_drake.policy.model import SdpModel
-from sdp_drake.policy.checkpoint import load_policy
 from sdp_drake.policy.skill_gain import guide_forced_skills, scale_skill_ffn, write_guided_checkpoint
 from sdp_drake.policy.train_config import load_train_config
 
