@@ -32,7 +32,14 @@ skill is forced, each denoising step is D_router + w (D_forced - D_router); othe
     sdp-drake diagnose skill-guidance --checkpoint runs/sdp/policy.safetensors --weight 3 \\
         --out runs/sdp_guided3.safetensors
 
-The last line of trace and skill-probe is one JSON object.
+``diagnose chunk-skills`` asks what the training data teaches a skill to mean: of the chunks
+labelled with each skill (the expert's labels, and the excursions' forced skills apart), how many
+are that skill by its written definition (:func:`sdp_drake.skill_motion.chunks_are_skills`), the
+verdict ``eval --steer`` gives a forced chunk::
+
+    sdp-drake diagnose chunk-skills --data data/sdp data/random data/excursions data/chains
+
+The last line of trace, skill-probe and chunk-skills is one JSON object.
 """
 
 from __future__ import annotations
@@ -40,15 +47,19 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from pydrake.math import RollPitchYaw
 
+from sdp_drake.analysis import markdown_table
 from sdp_drake.policy.skill_gain import write_guided_checkpoint, write_scaled_checkpoint
 from sdp_drake.policy.skill_probe import probe_checkpoints
+from sdp_drake.skill_motion import chunks_are_skills, steerability
 from sdp_drake.skills import SKILLS
+from sdp_drake.state_files import read_state_demos
 from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
 from sdp_drake.systems.rollout import prepare_policy, run_episode
 from sdp_drake.systems.scene import GENERALIZATIONS, main_job_instance
@@ -140,6 +151,44 @@ def _run_skill_probe(args: argparse.Namespace) -> int:
     return 0
 
 
+def chunk_skills(paths: list[str], chunk_size: int) -> dict[str, Any]:
+    """Per kind of label, ``skills`` (the expert's, where no skill is forced, as the router is
+    taught) and ``forced_skills`` (the excursions'): :func:`steerability` of its labelled chunks."""
+    verdicts: dict[str, list[dict[str, Any]]] = {"skills": [], "forced_skills": []}
+    for path in paths:
+        for demo in read_state_demos(path):
+            actions, forced = demo.arrays["actions"], demo.arrays.get("forced_skills")
+            labels = {"skills": demo.arrays["skills"], "forced_skills": forced}
+            if forced is not None:
+                labels["skills"] = np.where(forced >= 0, -1, labels["skills"])
+            for kind, label in labels.items():
+                if label is None:
+                    continue
+                ok = chunks_are_skills(actions, label, chunk_size)
+                verdicts[kind] += [{"forced_name": SKILLS[int(label[t])], "steered": bool(ok[t])}
+                                   for t in np.flatnonzero(label >= 0)]
+    return {kind: steerability(rows) for kind, rows in verdicts.items()}
+
+
+def _run_chunk_skills(args: argparse.Namespace) -> int:
+    paths = sorted({f for d in args.data
+                    for f in ([d] if d.endswith(".hdf5") else glob.glob(f"{d}/**/*.hdf5", recursive=True))})
+    if not paths:
+        raise FileNotFoundError(f"no state files in {' '.join(args.data)}")
+    found = chunk_skills(paths, args.chunk)
+    def cell(r: dict[str, Any]) -> str:
+        return f"{r['steered']}/{r['branches']} = {100 * r['rate']:.0f}%" if r["branches"] else "-"
+    rows = [[s, *(cell(found[k]["per_skill"][s]) for k in found)] for s in SKILLS]
+    rows.append(["**all**", *(cell(found[k]["overall"]) for k in found)])
+    print(markdown_table(["labelled skill", "expert's labels: chunk is the skill", "excursions' forced skills"], rows))
+    out = {"files": paths, "chunk": args.chunk, **found}
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    print(json.dumps(out))
+    return 0
+
+
 def _run_skill_gain(args: argparse.Namespace) -> int:
     print(write_scaled_checkpoint(args.checkpoint, args.gain, args.out))
     return 0
@@ -186,6 +235,14 @@ def register(subparsers: Any) -> None:
     g.add_argument("--gain", type=float, required=True, help="the factor (1: the checkpoint itself, 0: no skill FFN)")
     g.add_argument("--out", required=True, help="the checkpoint to write (must not exist)")
     g.set_defaults(run=_run_skill_gain)
+
+    c = probes.add_parser("chunk-skills", help="of the data's chunks labelled with a skill, how many are that skill?",
+                          description="The written skill definitions applied to the training data's labelled "
+                                      "action chunks; the last line is one JSON object.")
+    c.add_argument("--data", nargs="+", required=True, help="state files, or folders of them (searched recursively)")
+    c.add_argument("--chunk", type=int, default=10, help="actions per chunk (the model's chunk_size)")
+    c.add_argument("--out", help="also write the JSON here")
+    c.set_defaults(run=_run_chunk_skills)
 
     w = probes.add_parser("skill-guidance", help="a checkpoint whose forced skills are guided with --weight",
                           description="Write a checkpoint whose forced skills are guided: D_router + w (D_forced - "

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.expert_plans import GRASP_OPENING, Segment, Waypoint
-from sdp_drake.systems.motion import Motion, executed_motion, steered
+from sdp_drake.skill_motion import Motion, executed_motion, steered
 
 # Magnitudes (drawn uniformly): one chunk lasts 1 s, the skills' nominal speeds are 0.08 m/s
 # vertically, 0.15 m/s sideways, 60 deg/s and 0.08 m/s for the gripper (systems/expert.py).

@@ -1,7 +1,7 @@
 """Forcing skills in closed loop: ``eval --steer K`` and ``--force-skill-at T``.
 
 A branch forces one skill through the policy's ``skill_override`` input for one chunk (1 s)
-from a moment of an episode, and records what the arm executed; :mod:`.motion` says whether that
+from a moment of an episode, and records what the arm executed; :mod:`sdp_drake.skill_motion` says whether that
 motion is the skill.
 """
 
@@ -16,7 +16,7 @@ from pydrake.systems.analysis import InitializeParams
 from sdp_drake.analysis import _finish, _pyplot, markdown_table
 from sdp_drake.skills import NUM_SKILLS, SKILLS
 from sdp_drake.stats import rate_with_interval
-from sdp_drake.systems.motion import SKILL_DEFINITIONS, Motion, executed_motion, steerability, steered
+from sdp_drake.skill_motion import SKILL_DEFINITIONS, Motion, executed_motion, steerability, steered
 from sdp_drake.systems.policy_loop import closed_loop, episode_instance
 from sdp_drake.systems.policy_system import CallablePolicy
 from sdp_drake.systems.rollout import run_episode

@@ -18,7 +18,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("base: no Drake, no torch", [
         "errors", "skills", "actions", "stats", "typed_config", "parallel", "job_journal", "models",
         "checkpoint_names", "chain_tasks", "demo_layout", "state_files", "demos", "data_recipe", "analysis",
-        "comparison", "targets", "browser", "diagrams", "gym"]),
+        "comparison", "targets", "browser", "diagrams", "gym", "skill_motion"]),
     ("policy: torch, no Drake", [
         "policy", "policy.config", "policy.text", "policy.vlm", "policy.router", "policy.dit", "policy.diffusion",
         "policy.image_cache", "policy.data", "policy.prompts", "policy.model", "policy.checkpoint",
@@ -27,7 +27,7 @@ LAYERS: list[tuple[str, list[str]]] = [
         "systems", "systems.arm", "systems.kinematics", "systems.controller", "systems.scenario", "systems.renderer",
         "systems.tasks", "systems.frame_hold", "systems.station"]),
     ("systems in the loop: policies and the expert", [
-        "systems.policy_system", "systems.sdp_policy", "systems.expert_plans", "systems.motion",
+        "systems.policy_system", "systems.sdp_policy", "systems.expert_plans",
         "systems.excursions", "systems.expert"]),
     ("the closed loop", ["systems.rollout"]),
     ("scenes and episodes", ["systems.scene", "systems.policy_loop"]),

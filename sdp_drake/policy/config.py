@@ -43,10 +43,11 @@ VARIANTS: tuple[str, ...] = ("dp", "lcdp", "prior", "skill", "sdp")
 SKILL_CONDITIONINGS: tuple[str, ...] = ("ffn", "add", "concat", "film")
 ORTH_FORMS: tuple[str, ...] = ("cos", "cos2")  # see prompts.orthogonality_loss
 AUTOCASTS: tuple[str, ...] = ("none", "bf16")  # OptimConfig.autocast
+FORCED_SKILL_CHUNKS: tuple[str, ...] = ("all", "verified")  # DataConfig.forced_skill_chunks
 PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 CAMERAS: tuple[str, ...] = ("static", "wrist")  # the station's two cameras, in the model's token order
 TARGET_SLOTS = 2  # blocks an instruction names, at most (stack_blocks, two_blocks_in_bin)
-CONFIG_VERSION = 5  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
+CONFIG_VERSION = 6  # of PolicyConfig.to_dict's layout; migrate_config upgrades older ones
 
 # The paper's template first; the others form the prompt ensemble (CLIP-style).
 PROMPT_TEMPLATES: tuple[str, ...] = (
@@ -145,6 +146,9 @@ class DataConfig:
     start_weight: float = 1.0  # sampling weight of an episode's first chunk_size ticks; 1: uniform
     val_fraction: float = 0.0  # whole episodes held out; their EMA loss is logged as val_loss; 0: off
     train_fraction: float = 1.0  # a seeded share of the other episodes trained on (the data sized down); 1: all
+    # the samples of a skill excursion (forced_skills) trained on: "all", or "verified": only those
+    # whose action chunk is the skill by its written definition (sdp_drake.skill_motion)
+    forced_skill_chunks: str = "all"
 
     def __post_init__(self) -> None:
         _require(self.normalization in ("minmax", "meanstd"), f"unknown normalization {self.normalization!r}")
@@ -152,6 +156,8 @@ class DataConfig:
         _require(self.start_weight > 0, f"start_weight must be > 0, got {self.start_weight}")
         _require(0.0 <= self.val_fraction < 1.0, f"val_fraction must be in [0, 1), got {self.val_fraction}")
         _require(0.0 < self.train_fraction <= 1.0, f"train_fraction must be in (0, 1], got {self.train_fraction}")
+        _require(self.forced_skill_chunks in FORCED_SKILL_CHUNKS, f"forced_skill_chunks must be one of "
+                 f"{', '.join(FORCED_SKILL_CHUNKS)}, got {self.forced_skill_chunks!r}")
 
 
 @dataclass(frozen=True)
@@ -398,7 +404,13 @@ def _v4_to_v5(d: dict[str, Any]) -> dict[str, Any]:
     return {**d, "config_version": 5, "model": {**d.get("model", {}), "skill_guidance": 1.0}}
 
 
-_MIGRATIONS = (_v1_to_v2, _v2_to_v3, _v3_to_v4, _v4_to_v5)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
+def _v5_to_v6(d: dict[str, Any]) -> dict[str, Any]:
+    """Version 5 to 6: ``forced_skill_chunks`` is new in the data section; "all" (every sample of
+    an excursion) is what version 5 trained on."""
+    return {**d, "config_version": 6, "data": {**d.get("data", {}), "forced_skill_chunks": "all"}}
+
+
+_MIGRATIONS = (_v1_to_v2, _v2_to_v3, _v3_to_v4, _v4_to_v5, _v5_to_v6)  # _MIGRATIONS[v - 1] upgrades version v to v + 1
 
 
 # ---------------------------------------------------------------------- presets

@@ -6,11 +6,13 @@ Reads, through ``sdp_drake.demos.read_demos`` (the one reader of demo files),
 instruction from ``data.attrs["problem_info"]["language_instruction"]`` (a per-demo attr
 ``language_instruction`` overrides it). A sample is the observation at step t, the action
 chunk a_t .. a_{t+k-1} (padded at the episode end by repeating the last action) and the
-instruction. Images are resized once and kept as uint8, memory-mapped from a cache beside the
-file (``FILE.hdf5.cache``, :mod:`.image_cache`), or held in memory (``image_cache=False``). An episode
-whose ``dones`` end in 0 was cut short (``sdp-drake collect --max-seconds``: a start scene), so
-nothing says the arm stops after its last action: only its steps with a whole chunk of
-recorded actions are samples, never padded ones.
+instruction. With ``data.forced_skill_chunks = "verified"`` a skill excursion's samples are only
+those whose chunk is the skill (``skill_motion.chunks_are_skills``). Images are resized once and
+kept as uint8, memory-mapped from a cache beside the file (``FILE.hdf5.cache``,
+:mod:`.image_cache`), or held in memory (``image_cache=False``). An episode whose ``dones`` end
+in 0 was cut short (``sdp-drake collect --max-seconds``: a start scene), so nothing says the arm
+stops after its last action: only its steps with a whole chunk of recorded actions are samples,
+never padded ones.
 
 Normalisation: ``minmax`` (default) maps each action / proprio dimension linearly from its
 [min, max] over the data to [-1, 1] (matching sigma_data = 0.5: a uniform on [-1, 1] has std
@@ -30,6 +32,7 @@ import numpy as np
 import torch
 
 from sdp_drake.demos import CAMERA_FILE_KEYS, demo_lengths, parts_dir, read_demos
+from sdp_drake.skill_motion import chunks_are_skills
 
 from .config import TARGET_SLOTS, PolicyConfig
 from .image_cache import cached_frames
@@ -257,8 +260,9 @@ class DemoDataset:
         if missing:  # e.g. a warm restart (--init) from a run without these targets (or without their yaw)
             fitted = fit_normalizers(episodes, cfg.data.normalization, slots)
             self.normalizers.update({k: fitted[k] for k in missing})
-        self.index = np.array([(e, t) for e, ep in enumerate(episodes) for t in range(self._sample_steps(ep))],
-                              dtype=np.int64).reshape(-1, 2)
+        ticks = [self._sample_ticks(ep) for ep in episodes]
+        self.left_out = sum(self._sample_steps(ep) - len(t) for ep, t in zip(episodes, ticks))  # excursion samples
+        self.index = np.array([(e, t) for e, ts in enumerate(ticks) for t in ts], dtype=np.int64).reshape(-1, 2)
         if not len(self.index):
             raise ValueError(f"no samples: every episode was cut short before one whole chunk of {cfg.model.chunk_size} actions")
         self._actions = [self.normalizers["actions"].normalize(e.actions) for e in episodes]
@@ -277,6 +281,16 @@ class DemoDataset:
         """How many of the episode's first steps are samples (all, unless it was cut short)."""
         steps = len(episode.actions)
         return steps if episode.finished else max(0, steps - self.cfg.model.chunk_size + 1)
+
+    def _sample_ticks(self, episode: TrainingEpisode) -> np.ndarray:
+        """The episode's sample ticks: its first _sample_steps, less the excursion samples whose
+        chunk is not their skill where data.forced_skill_chunks is "verified"."""
+        ticks = np.arange(self._sample_steps(episode))
+        if self.cfg.data.forced_skill_chunks == "all" or episode.forced is None:
+            return ticks
+        forced = episode.forced[ticks]
+        keep = (forced < 0) | chunks_are_skills(episode.actions, episode.forced, self.cfg.model.chunk_size)[ticks]
+        return ticks[keep]
 
     @classmethod
     def from_files(cls, paths: Sequence[str | Path], cfg: PolicyConfig, normalizers: dict[str, Normalizer] | None = None):

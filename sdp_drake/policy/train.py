@@ -459,6 +459,8 @@ def build_run(plan: Plan, out: Path) -> Run:
         _load_state(run, device)
     if held:
         run.log["validation"] = {"episodes": [episodes[i].source for i in held], "fraction": cfg.data.val_fraction}
+    if dataset.left_out:
+        run.log["forced_skill_chunks"] = {"left_out": dataset.left_out, "samples": len(dataset)}
     if cfg.data.train_fraction < 1.0:
         run.log["train_fraction"] = {"fraction": cfg.data.train_fraction, "episodes": len(kept),
                                      "of": len(episodes) - len(held)}

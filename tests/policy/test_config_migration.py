@@ -50,7 +50,7 @@ def test_the_pinned_v1_checkpoint_predicts_what_it_predicted_when_written() -> N
 def test_a_checkpoint_saved_now_stores_the_current_version_and_predicts_the_same(tmp_path: Path) -> None:
     path = save_policy(load_policy(PINNED_V1), tmp_path / "resaved.safetensors", step=3)
     stored = json.loads(read_metadata(path)["config"])
-    assert stored["config_version"] == CONFIG_VERSION == 5 and set(stored) == {"config_version", "variant", "preset",
+    assert stored["config_version"] == CONFIG_VERSION == 6 and set(stored) == {"config_version", "variant", "preset",
                                                                               *SECTIONS}
     assert stored["model"]["cameras"] == ["static", "wrist"]
     again = load_policy(path)
@@ -69,23 +69,26 @@ def test_the_flat_v1_config_migrates_to_the_split_one() -> None:
     assert PolicyConfig.from_dict(oldest) == make_config(
         "tiny", "sdp", orth_form="cos", keypoints=0, ema_warmup=False, sampling_sigma_min=0.001, sampling_sigma_max=80.0)
     v2 = migrate_config(pinned_v1_config())
-    assert v2["config_version"] == 5 and v2["model"]["cameras"] == ("static", "wrist")
+    assert v2["config_version"] == 6 and v2["model"]["cameras"] == ("static", "wrist")
     assert migrate_config(v2) == v2  # the current version passes through
 
 
-def test_version_5_layout_is_version_2s_with_train_fraction_autocast_and_skill_guidance() -> None:
-    # while CONFIG_VERSION is 5 the frozen version 2 layout plus the three fields added since are the dataclasses
-    assert CONFIG_VERSION == 5
+def test_version_6_layout_is_version_2s_with_the_four_fields_added_since() -> None:
+    # while CONFIG_VERSION is 6 the frozen version 2 layout plus the four fields added since are the dataclasses
+    assert CONFIG_VERSION == 6
     model = list(_V2_SECTIONS["model"])
     model.insert(model.index("sampling_sigma_max") + 1, "skill_guidance")
-    v5 = {**_V2_SECTIONS, "model": tuple(model), "data": (*_V2_SECTIONS["data"], "train_fraction"),
+    v6 = {**_V2_SECTIONS, "model": tuple(model),
+          "data": (*_V2_SECTIONS["data"], "train_fraction", "forced_skill_chunks"),
           "optim": (*_V2_SECTIONS["optim"], "autocast")}
-    assert {s: tuple(f.name for f in dataclasses.fields(cls)) for s, cls in SECTIONS.items()} == v5
-    # a version 2 config trained on every episode, versions 2 and 3 in float32, and up to 4 sampled forced
-    # skills unguided
+    assert {s: tuple(f.name for f in dataclasses.fields(cls)) for s, cls in SECTIONS.items()} == v6
+    # a version 2 config trained on every episode, versions 2 and 3 in float32, up to 4 sampled forced
+    # skills unguided, and up to 5 trained on every sample of an excursion
     v2 = migrate_config(pinned_v1_config())
     assert v2["data"]["train_fraction"] == 1.0 and v2["optim"]["autocast"] == "none"
-    assert v2["model"]["skill_guidance"] == 1.0
+    assert v2["model"]["skill_guidance"] == 1.0 and v2["data"]["forced_skill_chunks"] == "all"
+    assert PolicyConfig.from_dict({**v2, "config_version": 5, "data": {
+        k: v for k, v in v2["data"].items() if k != "forced_skill_chunks"}}).data.forced_skill_chunks == "all"
     assert PolicyConfig.from_dict({**v2, "config_version": 4, "model": {
         k: v for k, v in v2["model"].items() if k != "skill_guidance"}}).model.skill_guidance == 1.0
     assert PolicyConfig.from_dict({**v2, "config_version": 2, "data": {
@@ -102,7 +105,7 @@ def test_every_shipped_checkpoint_config_migrates(name: str) -> None:
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"config_version": 6}, "config_version 6; this code reads versions 1 to 5"),
+    ({"config_version": 7}, "config_version 7; this code reads versions 1 to 6"),
     ({"config_version": True}, "config_version True"),
     ({"lr_sched": "cosine"}, "(version 1): unknown fields ['lr_sched']"),
     ({"camera_keys": ["agentview_rgb", "frontview_rgb"]}, "are not the LIBERO cameras"),

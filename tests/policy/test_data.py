@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,8 @@ import torch
 from conftest import write_demo_file
 
 from sdp_drake.policy.config import make_config
+from sdp_drake.skill_motion import chunks_are_skills
+from sdp_drake.skills import SKILLS
 from sdp_drake.policy.data import (
     DemoDataset,
     Normalizer,
@@ -225,3 +228,41 @@ def test_target_yaw_is_the_named_blocks_yaw_modulo_90_degrees(tmp_path: Path) ->
     np.testing.assert_allclose(block_yaw_features(turned[:, 4:]), ds.episodes[0].yaw4[5:6], atol=1e-5)
     with pytest.raises(ValueError, match="4 quaternion columns"):
         make_config("tiny", "sdp", aux_state_columns=(0, 1, 2, 3), target_blocks=("red", "blue"), target_yaw_columns=(4, 5))
+
+
+def _excursion_actions(drift_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Still for 5 ticks, a 5 cm "move up" over 10 ticks (``drift_m`` sideways per tick), its
+    way back down over 10, still for 10: the shape of systems/excursions.py's excursions."""
+    up, down = SKILLS.index("move up"), SKILLS.index("move down")
+    z = np.r_[np.zeros(5), 0.005 * np.arange(1, 11), 0.05 - 0.005 * np.arange(1, 11), np.zeros(10)]
+    x = np.r_[np.zeros(5), drift_m * np.arange(1, 11), np.full(20, 10 * drift_m)]
+    actions = np.zeros((len(z), 7), np.float32)
+    actions[:, 0], actions[:, 1], actions[:, 2], actions[:, 6] = 0.4 + x, 0.1, 0.2 + z, 0.07
+    forced = np.r_[np.full(5, -1), np.full(10, up), np.full(10, down), np.full(10, -1)].astype(np.int64)
+    return actions, forced
+
+
+def test_an_excursion_chunk_is_its_skill_only_where_it_moves_as_the_skill() -> None:
+    actions, forced = _excursion_actions()
+    ok = chunks_are_skills(actions, forced, chunk_size=10)
+    # a chunk from k ticks into the rise ends k ticks into the way back: it rises 5 - k cm, and
+    # "move up" needs 2 cm (k <= 3); from k ticks into the descent it falls 5 - k/2 cm (k <= 6)
+    assert np.flatnonzero(ok).tolist() == [5, 6, 7, 8] + [15 + k for k in range(7)]
+    # 1.5 mm sideways per tick is 1.5 cm over a chunk: no rise is "move up" any more
+    drifting = chunks_are_skills(*_excursion_actions(drift_m=0.0015), chunk_size=10)
+    assert not drifting[5:15].any() and drifting[15:25].sum() == 7  # the descent has no drift
+
+
+@pytest.mark.parametrize("chunks, kept", [("all", 35), ("verified", 15 + 11)])
+def test_verified_forced_chunks_leave_out_the_excursion_samples_that_are_not_the_skill(
+        tmp_path: Path, chunks: str, kept: int) -> None:
+    actions, forced = _excursion_actions()
+    cfg = make_config("tiny", "sdp", chunk_size=10, forced_skill_chunks=chunks)
+    path = write_demo_file(tmp_path / "excursion.hdf5", n_demos=1, length=len(actions),
+                           action_fn=lambda i, n, rng: actions)
+    episode = dataclasses.replace(load_episodes([path], cfg)[0], forced=forced)
+    ds = DemoDataset([episode], cfg)
+    assert len(ds) == kept and ds.left_out == 35 - kept
+    assert set(ds.index[:, 1]) >= set(np.flatnonzero(forced < 0))  # every tick outside the excursion stays
+    with pytest.raises(ValueError, match="forced_skill_chunks"):
+        make_config("tiny", "sdp", forced_skill_chunks="some")

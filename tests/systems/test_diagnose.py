@@ -98,3 +98,29 @@ def test_skill_gain_and_guidance_write_the_checkpoints_they_name(tiny_checkpoint
                  "--out", str(guided)]) == 2
     err = capsys.readouterr().err.strip()
     assert "already exists" in err and len(err.splitlines()) == 1, err
+
+
+def test_chunk_skills_counts_the_labelled_chunks_that_move_as_their_skill(tmp_path, capsys):
+    """A 5 cm rise over 10 ticks labelled "move up", then 10 still ticks labelled "translate": a
+    chunk from k ticks into the rise ends at its top, rising 5 - k/2 cm (>= 2 cm: k <= 6)."""
+    import h5py
+
+    from sdp_drake.skills import SKILLS
+    from sdp_drake.state_files import PER_TICK, StateDemo, write_packed
+
+    n = 20
+    actions = np.zeros((n, 7))
+    actions[:, 0], actions[:, 2], actions[:, 6] = 0.4, 0.2 + 0.005 * np.minimum(np.arange(1, n + 1), 10), 0.07
+    arrays = {name: np.zeros((n, 2), np.float32) for name in PER_TICK if name.startswith("obs/")}
+    arrays |= {"actions": actions, "render_positions": np.zeros((n, 3)), "rewards": np.zeros(n),
+               "dones": np.zeros(n, np.uint8),
+               "skills": np.r_[np.full(10, SKILLS.index("move up")), np.full(10, SKILLS.index("translate"))]}
+    with h5py.File(tmp_path / "states.hdf5", "w") as f:
+        write_packed(f, {}, [StateDemo(0, arrays, np.zeros(6), {"task": "pick_block"})])
+    assert main(["diagnose", "chunk-skills", "--data", str(tmp_path), "--out", str(tmp_path / "c.json")]) == 0
+    found = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert found == json.loads((tmp_path / "c.json").read_text())
+    rows = found["skills"]["per_skill"]
+    assert (rows["move up"]["steered"], rows["move up"]["branches"]) == (7, 10)
+    assert (rows["translate"]["steered"], rows["translate"]["branches"]) == (0, 10)  # it stands still
+    assert found["forced_skills"]["overall"]["branches"] == 0  # no excursion in the file

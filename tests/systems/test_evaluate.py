@@ -322,7 +322,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_steer_scores_every_skill_at_moments_of_the_whole_episode(tiny_checkpoint, tmp_path):
-    from sdp_drake.systems.motion import Motion, steered
+    from sdp_drake.skill_motion import Motion, steered
 
     job = EvalJob(tiny_checkpoint, tasks=["pick_block"], episodes=1, seeds=[3], time_limit=3.0, steer=2)
     res = ev.evaluate(job, tmp_path / "steer", progress=False)

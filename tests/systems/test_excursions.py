@@ -52,7 +52,7 @@ def test_with_excursions_inserts_pairs_at_allowed_gaps_and_keeps_the_plan() -> N
 def test_a_descent_without_room_is_left_out_with_its_way_back() -> None:
     from sdp_drake.systems.excursions import DESCENT_M, MIN_CLEARANCE_M
     from sdp_drake.systems.expert_plans import Waypoint
-    from sdp_drake.systems.motion import MIN_MOVE
+    from sdp_drake.skill_motion import MIN_MOVE
 
     for z, room in ((MIN_CLEARANCE_M + 0.01, False), (MIN_CLEARANCE_M + DESCENT_M[1], True)):
         go, back = excursion("move down", np.random.default_rng(0))
@@ -70,7 +70,7 @@ def test_a_turn_keeps_the_approach_axis_even_when_the_fingers_lean() -> None:
 
     from sdp_drake.actions import R_DOWN
     from sdp_drake.systems.expert_plans import Waypoint
-    from sdp_drake.systems.motion import MAX_TURN_DRIFT, MIN_TURN, turn_angles
+    from sdp_drake.skill_motion import MAX_TURN_DRIFT, MIN_TURN, turn_angles
 
     for lean in (0.0, 20.0):  # pointing down; push_block's spatula roll
         R = Rotation.from_euler("x", lean, degrees=True).as_matrix() @ R_DOWN

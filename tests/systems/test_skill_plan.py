@@ -58,7 +58,7 @@ def test_the_policy_executes_the_plan_chunk_by_chunk() -> None:
 def _plan_motions(policy_name: str, plan: list[PlanStep]) -> list[bool]:
     """Per step of ``plan`` run by a scripted policy of skill_motions.py: whether the arm's
     executed motion over the step (the station's ee_pose and gripper) is that step's skill."""
-    from sdp_drake.systems.motion import Motion, executed_motion, steered
+    from sdp_drake.skill_motion import Motion, executed_motion, steered
     from sdp_drake.systems.policy_system import callable_policy_factory, resolve_policy
     from sdp_drake.systems.rollout import build_closed_loop
     from sdp_drake.systems.scene import episode_seed, make_instance, scene_of

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.eval_job import EvalJob
 from sdp_drake.systems.evaluate import evaluate
-from sdp_drake.systems.motion import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
+from sdp_drake.skill_motion import SKILL_DEFINITIONS, Motion, steerability, steered, turn_angles
 
 STILL_OPEN = dict(opening_before=0.03, opening_after=0.03)
 

@@ -1,10 +1,11 @@
 """Does a chunk's motion do a skill? Written definitions, one per skill.
 
-A forced skill's branch (:mod:`.steer`) records the executed motion over one chunk: the TCP's
-displacement, its turn about the world's vertical, its tilt (the turn of the approach axis), and
-the gripper opening before and after. :data:`SKILL_DEFINITIONS` says, per skill, which motions
-count as that skill; :func:`steerability` turns many branches into a rate per skill with a 95%
-Wilson interval.
+A forced skill's branch (:mod:`sdp_drake.systems.steer`) records the executed motion over one
+chunk: the TCP's displacement, its turn about the world's vertical, its tilt (the turn of the
+approach axis), and the gripper opening before and after; training checks an excursion's action
+chunks against the same definitions (:mod:`sdp_drake.policy.data`). :data:`SKILL_DEFINITIONS`
+says, per skill, which motions count as that skill; :func:`steerability` turns many branches
+into a rate per skill with a 95% Wilson interval.
 
 The thresholds are the issue's where it gives them (move up: the TCP rises at least 2 cm and
 moves less than 1 cm sideways; close: the opening shrinks by at least 1 cm or stops on an
@@ -129,6 +130,19 @@ def turn_angles(r_before: np.ndarray, r_after: np.ndarray) -> tuple[float, float
         return math.atan2(r[1, 0], r[0, 0])
     yaw = math.degrees((heading(r_after) - heading(r_before) + math.pi) % (2 * math.pi) - math.pi)
     return yaw, tilt
+
+
+def chunks_are_skills(actions: np.ndarray, labels: np.ndarray, chunk_size: int) -> np.ndarray:
+    """Per tick of an episode's actions (:mod:`sdp_drake.actions`): whether the chunk from it,
+    the target a_{t-1} it starts at to a_{t+k-1}, is the tick's labelled skill by its written
+    definition; False where the label is -1. An excursion's skill and its way back last about one
+    chunk each (:mod:`sdp_drake.systems.excursions`), so a chunk that starts inside one runs into
+    the other: a "move up" from mid-way rises and comes back down."""
+    out = np.zeros(len(actions), dtype=bool)
+    for t in np.flatnonzero(labels >= 0):
+        a0, a1 = actions[max(t - 1, 0)], actions[min(t + chunk_size - 1, len(actions) - 1)]
+        out[t] = steered(SKILLS[int(labels[t])], Motion.from_record(executed_motion(a0, a0[-1], a1, a1[-1])))
+    return out
 
 
 def executed_motion(ee0: np.ndarray, opening0: float, ee1: np.ndarray, opening1: float) -> dict[str, Any]:
