@@ -5,7 +5,7 @@ description: 'Episodes that start where a chain of tasks left the scene, as `sdp
   Whole successful expert episodes of each chainable task after one and after two
   chained tasks drawn from the episode''s seed (systems/chains.py). Without them the
   policy meets such a start only in evaluation: the shipped sdp_default solves 6 of
-  8 first subtasks and 1 of 6 later ones (results/chains_sdp_default).'
+  8 first subtasks and 1 of 6 later ones (results/current/sdp_default/chains).'
 jobs:
 - group: after1
   task: open_drawer
