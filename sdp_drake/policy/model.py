@@ -8,7 +8,7 @@ of the N_d denoising steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 import torch
@@ -35,6 +35,18 @@ class Condition:
     state: torch.Tensor | None  # (B, K): the state head's prediction (normalised), if it has one
     target: torch.Tensor | None = None  # (B, d TARGET_SLOTS): the instructed target head's (normalised; d = cfg.model.target_slot_dims)
     pooled: torch.Tensor | None = None  # (B, C): the mean VLM token, what the router reads
+
+
+class Observed(NamedTuple):
+    """What :meth:`SdpModel.observe` computes once per chunk, whatever skill is routed."""
+
+    cond: torch.Tensor  # (B, C): the AdaLN condition before the skill
+    z_vl: torch.Tensor  # (B, N, C): the VLM tokens
+    vl_mask: torch.Tensor  # (B, N)
+    pooled: torch.Tensor  # (B, C): the mean VLM token, what the router reads
+    image_tokens: torch.Tensor
+    state: torch.Tensor | None
+    target: torch.Tensor | None
 
 
 class StateHead(nn.Module):
@@ -157,6 +169,11 @@ class SdpModel(nn.Module):
 
         ``proprio`` is normalised; images are (B, 3, H, W) in [0, 255].
         """
+        return self.route(self.observe(static, wrist, proprio, instructions), skill_override)
+
+    def observe(self, static: torch.Tensor, wrist: torch.Tensor, proprio: torch.Tensor,
+                instructions: Sequence[str] | None) -> Observed:
+        """The part of :meth:`encode` that does not depend on the skill: the VLM and the heads."""
         b = static.shape[0]
         text = mask = None
         if self.cfg.uses_language:
@@ -184,18 +201,23 @@ class SdpModel(nn.Module):
             cond = cond + self.obs_cond(pooled)
         if self.proprio_cond is not None:
             cond = cond + self.proprio_cond(proprio)
+        return Observed(cond, z_vl, vl_mask, pooled, image_tokens, state, target)
+
+    def route(self, seen: Observed, skill_override: torch.Tensor | None = None) -> Condition:
+        """The part of :meth:`encode` that the skill changes: routing, z and the DiT's prepared condition."""
         routed = p = None
+        pooled = seen.pooled
         if self.router is not None:
             assert self.prompts is not None
             p = self.prompts()
             routed = self.router(pooled, p, skill_override)
         prepared = self.dit.prepare(
-            cond,
-            z_vl if self.cfg.uses_cross_attention else None,
-            vl_mask if self.cfg.uses_cross_attention else None,
+            seen.cond,
+            seen.z_vl if self.cfg.uses_cross_attention else None,
+            seen.vl_mask if self.cfg.uses_cross_attention else None,
             routed.z if routed is not None else None,
         )
-        return Condition(prepared, routed, p, image_tokens, state, target, pooled)
+        return Condition(prepared, routed, p, seen.image_tokens, seen.state, seen.target, pooled)
 
     def network(self, x_in: torch.Tensor, c_noise: torch.Tensor, cond: Condition) -> torch.Tensor:
         return self.dit(x_in, c_noise, cond.prepared)
@@ -259,11 +281,12 @@ class SdpModel(nn.Module):
         steps = self.cfg.model.num_denoise_steps if steps is None else steps  # not `or`: 0 must fail, not mean 4
         lo, hi = sigma_range or (self.cfg.model.sampling_sigma_min, self.cfg.model.sampling_sigma_max)
         sigmas = exponential_sigmas(steps, lo, hi)
-        cond = self.encode(static, wrist, proprio, instructions, skill_override)
+        seen = self.observe(static, wrist, proprio, instructions)
+        cond = self.route(seen, skill_override)
         guidance = self.cfg.model.skill_guidance
         free = None
         if skill_override is not None and guidance != 1.0 and self.router is not None:
-            free = self.encode(static, wrist, proprio, instructions, None)  # the router's own skill (a second VLM pass)
+            free = self.route(seen, None)  # the router's own skill, from the same VLM pass
 
         def denoiser(x_: torch.Tensor, s_: torch.Tensor) -> torch.Tensor:
             forced = self.denoise(x_, s_, cond)
