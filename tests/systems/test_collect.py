@@ -241,7 +241,7 @@ def test_sigkill_keeps_exactly_the_completed_episodes(tmp_path: Path, workers: i
     script.write_text(KILL_CHILD)
     proc = subprocess.Popen([sys.executable, str(script), str(out), str(workers)], cwd=REPO)
     try:
-        _wait_for(lambda: num_demos(out) == len(want), 30)
+        _wait_for(lambda: num_demos(out) == len(want), 120)  # spawned workers import Drake: slow on a loaded machine
         time.sleep(0.3)  # nothing more arrives while episode 5 hangs
     finally:
         proc.kill()
