@@ -77,7 +77,7 @@ def test_denoise_steps_sets_the_denoiser_calls_per_chunk(steps):
     """--denoise-steps N: each chunk's DDIM sampler evaluates the denoiser N times (None: the
     checkpoint's num_denoise_steps); the VLM still runs once per chunk."""
     model = tiny()
-    calls = {"denoise": 0, "encode": 0}
+    calls = {"denoise": 0, "observe": 0}  # observe: the VLM pass
     for name in calls:
         inner = getattr(model, name)
 
@@ -89,7 +89,7 @@ def test_denoise_steps_sets_the_denoiser_calls_per_chunk(steps):
     loop = build_closed_loop(policy_factory=sdp_policy_factory(model, seed=1, denoise_steps=steps))
     run_episode(loop, sample_instance(load_task("pick_block"), seed=0), time_limit=0.5)
     chunks = len(loop.policy.inference_times)
-    assert chunks >= 1 and calls["encode"] == chunks
+    assert chunks >= 1 and calls["observe"] == chunks
     assert calls["denoise"] == chunks * (steps or model.cfg.model.num_denoise_steps)
     with pytest.raises(ValueError, match="denoise_steps must be >= 1"):
         SdpPolicy(tiny(), 10, 0.1, denoise_steps=0)
