@@ -61,6 +61,7 @@ from sdp_drake.skill_motion import chunks_are_skills, steerability
 from sdp_drake.skills import SKILLS
 from sdp_drake.state_files import read_state_demos
 from sdp_drake.systems.policy_loop import PolicySpec, closed_loop, episode_instance
+from sdp_drake.systems.render import state_files_under
 from sdp_drake.systems.rollout import prepare_policy, run_episode
 from sdp_drake.systems.scene import GENERALIZATIONS, main_job_instance
 from sdp_drake.systems.tasks import WorldView
@@ -171,10 +172,7 @@ def chunk_skills(paths: list[str], chunk_size: int) -> dict[str, Any]:
 
 
 def _run_chunk_skills(args: argparse.Namespace) -> int:
-    paths = sorted({f for d in args.data
-                    for f in ([d] if d.endswith(".hdf5") else glob.glob(f"{d}/**/*.hdf5", recursive=True))})
-    if not paths:
-        raise FileNotFoundError(f"no state files in {' '.join(args.data)}")
+    paths = sorted({str(f) for d in args.data for f in state_files_under(Path(d))})
     found = chunk_skills(paths, args.chunk)
     def cell(r: dict[str, Any]) -> str:
         return f"{r['steered']}/{r['branches']} = {100 * r['rate']:.0f}%" if r["branches"] else "-"
