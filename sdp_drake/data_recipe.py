@@ -28,6 +28,7 @@ the scenario's fingerprint is one of the options a file records).
 
 from __future__ import annotations
 
+import math
 import typing
 from dataclasses import asdict, dataclass, field, fields, make_dataclass
 from pathlib import Path
@@ -80,6 +81,7 @@ class CollectJob:
     scenario: str | None = None     # scenario YAML (None: the default scene)
     randomize: SceneRandomization = SceneRandomization()  # per-episode colours, distractors, camera, light, wording
     excursions: int = 0             # single skills executed from states along the plan and undone, per episode
+    excursion_seconds: float = 1.0  # s each way of an excursion lasts (systems/excursions.py), at least a chunk
     after_tasks: int = 0            # start where this many chained tasks left the scene (a chainable task, alone)
 
     def __post_init__(self) -> None:
@@ -102,6 +104,10 @@ class CollectJob:
         check_count("excursions", self.excursions)
         if self.excursions and self.from_skill is not None:  # a mid-task scene's rows start at a skill's onset
             raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
+        if not (self.excursion_seconds >= 1.0 and math.isfinite(self.excursion_seconds)):
+            raise ValueError(f"excursion_seconds must be a number >= 1 (one chunk), got {self.excursion_seconds}")
+        if self.excursion_seconds != 1.0 and not self.excursions:
+            raise ValueError("excursion_seconds needs excursions > 0")
         region = self.block_region
         if region is not None:
             region = tuple(float(v) for v in region)
@@ -139,7 +145,8 @@ class CollectJob:
                 "block_region": None if self.block_region is None else list(self.block_region),
                 "episodes": self.episodes,
                 "randomize": asdict(self.randomize) if self.randomize.active else None,
-                "excursions": self.excursions, "after_tasks": self.after_tasks}
+                "excursions": self.excursions, "excursion_seconds": self.excursion_seconds,
+                "after_tasks": self.after_tasks}
 
     def as_dict(self) -> dict[str, Any]:
         """The job as a recipe entry of one task (what a recipe's output folder records)."""

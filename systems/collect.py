@@ -131,6 +131,8 @@ def episode_options(job: CollectJob, images: bool = True) -> dict[str, Any]:
                                "block_region": None if job.block_region is None else list(job.block_region),
                                "randomize": job.randomize if job.randomize.active else None}
     options = {k: v for k, v in options.items() if v not in (None, 0, 0.0)}
+    if job.excursion_seconds != 1.0:
+        options["excursion_seconds"] = job.excursion_seconds
     if job.from_skill is not None:
         options.update(from_skill=job.from_skill, skill_onset=job.skill_onset)
     if not images:

@@ -20,7 +20,7 @@ from sdp_drake.systems.tasks import load_task, task_names
 
 # the CollectJob fields a flag sets (the rest come from a recipe)
 JOB_FLAGS = ("task", "episodes", "seed", "scenario", "action_noise", "grasp_offset", "max_seconds", "from_skill",
-             "skill_onset", "block_region", "excursions", "after_tasks")
+             "skill_onset", "block_region", "excursions", "excursion_seconds", "after_tasks")
 _FIELDS = {f.name for f in fields(CollectJob)}
 # a flag left at this value was not given (its argparse default is the job field's, None where required)
 _UNSET = {f.name: None if f.default is MISSING else f.default for f in fields(CollectJob)}
@@ -137,6 +137,8 @@ def register(subparsers: Any) -> None:
     job.add_argument("--from-skill", default=None, metavar="SKILL", help="... from the expert's start of SKILL")
     job.add_argument("--skill-onset", type=int, default=1, metavar="N", help="the N-th start of --from-skill")
     job.add_argument("--excursions", type=int, default=0, metavar="N", help="single skills per episode, undone")
+    job.add_argument("--excursion-seconds", type=float, default=1.0, metavar="S",
+                     help="each way of an excursion lasts S s (default 1: a chunk)")
     job.add_argument("--after-tasks", type=int, default=0, metavar="N", help="start after N chained tasks")
     job.add_argument("--block-region", type=float, nargs=4, default=None, metavar=("X0", "X1", "Y0", "Y1"),
                      help="blocks drawn here (m, world)")

@@ -51,17 +51,24 @@ class _Saved:
     skipped: bool = False
 
 
-def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Segment]:
+def excursion(skill: str, rng: np.random.Generator, number: int = 1,
+              seconds: float = EXCURSION_SECONDS) -> list[Segment]:
     """``skill`` from wherever the arm is, then its inverse back to that waypoint: excursion
-    segments ``number`` and ``number + 1``. A descent with less than ``DESCENT_M[0]`` of room
-    above ``MIN_CLEARANCE_M`` targets ``None``: the expert leaves both segments out."""
+    segments ``number`` and ``number + 1``, each lasting ``seconds``. A longer excursion goes
+    proportionally further, at the same speed, so that every chunk starting in its first
+    ``seconds - 1`` s is the skill alone. A descent with less than ``DESCENT_M[0]`` (scaled so) of
+    room above ``MIN_CLEARANCE_M`` targets ``None``: the expert leaves both segments out."""
     if skill not in INVERSE:
         raise ValueError(f"unknown skill {skill!r}; choose one of {', '.join(SKILLS)}")
+    if not seconds >= EXCURSION_SECONDS:
+        raise ValueError(f"excursion seconds must be >= {EXCURSION_SECONDS} (one chunk), got {seconds}")
     saved = _Saved()
     sign = float(rng.choice((-1.0, 1.0)))
     size = {"move up": rng.uniform(*RISE_M), "move down": rng.uniform(*DESCENT_M),
             "translate": rng.uniform(*TRANSLATE_M), "roll": math.radians(rng.uniform(*ROLL_DEG)) * sign}.get(
         skill, math.radians(rng.uniform(*TURN_DEG)) * sign)
+    scale = seconds / EXCURSION_SECONDS
+    size *= scale
     heading = rng.uniform(0.0, 2.0 * math.pi)
 
     def go(w, last: Waypoint) -> Waypoint | None:
@@ -70,7 +77,7 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
             return replace(last, p=last.p + [0.0, 0.0, size])
         if skill == "move down":
             room = last.p[2] - MIN_CLEARANCE_M
-            if room < DESCENT_M[0]:  # e.g. rotate_block's low lift: a shorter descent is not "move down"
+            if room < DESCENT_M[0] * scale:  # e.g. rotate_block's low lift: a shorter descent is not "move down"
                 saved.skipped = True
                 return None
             return replace(last, p=last.p - [0.0, 0.0, min(size, room)])
@@ -88,8 +95,23 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1) -> list[Seg
         assert saved.waypoint is not None, "the way back runs after the excursion"
         return None if saved.skipped else saved.waypoint
 
-    return [Segment(skill, go, EXCURSION_SECONDS, excursion=number),
-            Segment(INVERSE[skill], back, EXCURSION_SECONDS, excursion=number + 1)]
+    return _timed(skill, go, seconds, number) + _timed(INVERSE[skill], back, seconds, number + 1)
+
+
+def _timed(skill: str, target, seconds: float, number: int) -> list[Segment]:
+    """One way of an excursion lasting ``seconds``. The fingers keep their own speed and then hold
+    (an opening or closing that still counts as the skill): ramped over 2 s, an opening command
+    would free fingers closed on an object only after more than a second."""
+    if skill not in GRIPPER_SKILLS or seconds <= EXCURSION_SECONDS:
+        return [Segment(skill, target, seconds, excursion=number)]
+    return [Segment(skill, target, EXCURSION_SECONDS, excursion=number),
+            Segment(skill, lambda w, last: last, seconds - EXCURSION_SECONDS, excursion=number)]
+
+
+def added_seconds(count: int, seconds: float) -> float:
+    """How much longer ``count`` excursions of ``seconds`` each way make an episode than
+    one-chunk ones: the time limit a task's expert gets on top (one-chunk ones fit its own)."""
+    return 2.0 * count * max(0.0, seconds - EXCURSION_SECONDS)
 
 
 def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -134,9 +156,11 @@ def allowed_skills(plan: Sequence[Segment]) -> list[list[str]]:
     return out
 
 
-def with_excursions(plan: Sequence[Segment], count: int, rng: np.random.Generator) -> list[Segment]:
-    """``plan`` with ``count`` excursions inserted before distinct segments drawn uniformly from
-    those where one may go, each executing a skill drawn uniformly from the gap's allowed ones."""
+def with_excursions(plan: Sequence[Segment], count: int, rng: np.random.Generator,
+                    seconds: float = EXCURSION_SECONDS) -> list[Segment]:
+    """``plan`` with ``count`` excursions of ``seconds`` each way inserted before distinct
+    segments drawn uniformly from those where one may go, each executing a skill drawn uniformly
+    from the gap's allowed ones."""
     if count < 0:
         raise ValueError(f"count must be >= 0, got {count}")
     allowed = allowed_skills(plan)[: len(plan)]  # not after the plan: the episode ends on success
@@ -145,7 +169,7 @@ def with_excursions(plan: Sequence[Segment], count: int, rng: np.random.Generato
     out: list[Segment] = []
     for i, segment in enumerate(plan):
         if i in chosen:
-            out += excursion(str(rng.choice(allowed[i])), rng, number=len(out) - i + 1)
+            out += excursion(str(rng.choice(allowed[i])), rng, number=len(out) - i + 1, seconds=seconds)
         out.append(segment)
     return out
 

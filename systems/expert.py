@@ -18,7 +18,7 @@ from pydrake.systems.framework import Context
 
 from sdp_drake.actions import GRIPPER_MAX_OPENING, pose_to_action
 from sdp_drake.skills import NUM_SKILLS, SKILL_INDEX, SKILLS
-from sdp_drake.systems.excursions import with_excursions
+from sdp_drake.systems.excursions import EXCURSION_SECONDS, with_excursions
 from sdp_drake.systems.expert_plans import PLANS, Segment, Waypoint, interpolate
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.tasks import TaskInstance, WorldView, task_rng
@@ -50,9 +50,13 @@ class ExpertOptions:
     action_noise: float = 0.0  # m per horizontal axis: a random walk on free-space chunks (DART-style)
     grasp_offset: float = 0.0  # m: the largest horizontal offset of a descent, grasp and release (GRASP_SKILLS)
     excursions: int = 0        # single skills inserted into the plan, each from where the arm is, then undone
+    excursion_seconds: float = EXCURSION_SECONDS  # how long each way of an excursion lasts (>= one chunk)
 
     def __post_init__(self) -> None:
         check_count("excursions", self.excursions)
+        if not (self.excursion_seconds >= EXCURSION_SECONDS and math.isfinite(self.excursion_seconds)):
+            raise ValueError(f"excursion_seconds must be a finite number >= {EXCURSION_SECONDS}, "
+                             f"got {self.excursion_seconds}")
         for name in ("action_noise", "grasp_offset"):
             value = getattr(self, name)
             if not (value >= 0.0 and math.isfinite(value)):
@@ -84,6 +88,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         self.action_noise = 0.0
         self.grasp_offset = 0.0
         self.excursions = 0
+        self.excursion_seconds = EXCURSION_SECONDS
         self.excursion_ticks: dict[int, int] = {}  # policy tick -> the excursion segment its action is of
         self._rng = np.random.default_rng(0)
         self._offset = np.zeros(3)
@@ -94,8 +99,8 @@ class ScriptedExpert(ChunkedPolicySystem):
         if instance.spec.expert not in PLANS:
             raise KeyError(f"no expert plan {instance.spec.expert!r}; known: {sorted(PLANS)}")
         self._instance = instance
-        self.action_noise, self.grasp_offset, self.excursions = (options.action_noise, options.grasp_offset,
-                                                                 options.excursions)
+        self.action_noise, self.grasp_offset = options.action_noise, options.grasp_offset
+        self.excursions, self.excursion_seconds = options.excursions, options.excursion_seconds
 
     def on_initialize(self, context: Context) -> None:
         if self._instance is None:
@@ -103,7 +108,7 @@ class ScriptedExpert(ChunkedPolicySystem):
         self._segments = list(PLANS[self._instance.spec.expert](self._instance))
         if self.excursions:
             rng = task_rng(self._instance.seed, self._instance.spec.name, 0xE5C)
-            self._segments = with_excursions(self._segments, self.excursions, rng)
+            self._segments = with_excursions(self._segments, self.excursions, rng, self.excursion_seconds)
         self.excursion_ticks = {}
         self._queue, self._goal, self.done, self.failed, self._rejected = [], None, False, False, 0
         self._last = self._measured_waypoint(self._world(context))

@@ -14,6 +14,7 @@ from sdp_drake.data_recipe import CollectJob, SceneRandomization
 from sdp_drake.demos import Episode
 from sdp_drake.skills import SKILL_INDEX
 from sdp_drake.systems.chains import run_after_chain
+from sdp_drake.systems.excursions import added_seconds
 from sdp_drake.systems.expert import ExpertOptions
 from sdp_drake.systems.rollout import ClosedLoop, EpisodeResult, build_closed_loop, episode_from_result, run_episode
 from sdp_drake.systems.scenario import Scenario, load_scenario, scenario_fingerprint, scenario_json, scenario_with
@@ -32,7 +33,7 @@ def run_expert_episode(task: str, seed: int, meshcat_html: str | None = None, im
     With ``action_noise`` or ``grasp_offset`` > 0 the executed chunks are perturbed and the
     recorded actions are not (:meth:`ScriptedExpert.set_task`). ``excursions``: that many single
     skills executed from states along the plan and undone, their ticks marked in the Episode's
-    ``forced_skills`` (:mod:`sdp_drake.systems.excursions`).
+    ``forced_skills`` (:mod:`sdp_drake.systems.excursions`), each way lasting ``excursion_seconds``.
     With ``max_seconds`` only the episode's first seconds are simulated and recorded (a start
     scene: the Episode is marked unfinished, see :func:`episode_from_result`), kept unless the
     expert gave up by then. With ``from_skill`` as well, the ``max_seconds`` are recorded from
@@ -121,7 +122,7 @@ def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str 
                     job: CollectJob) -> EpisodeResult | None:
     """The expert's rollout of ``instance`` as :func:`run_expert_episode` records it under ``job``'s
     options, or None when it is not kept; ``finished`` set on the result."""
-    expert = ExpertOptions(job.action_noise, job.grasp_offset, job.excursions)
+    expert = ExpertOptions(job.action_noise, job.grasp_offset, job.excursions, job.excursion_seconds)
     if job.from_skill is not None:
         rows = max(1, round(job.max_seconds / loop.station.scenario.policy_period))
         result = run_episode(loop, instance, meshcat_html=meshcat_html, stop_on_success=False,
@@ -130,7 +131,9 @@ def _expert_rollout(loop: ClosedLoop, instance: TaskInstance, meshcat_html: str 
         result.finished = False
         return result if kept else None
     cut_short = job.max_seconds is not None
-    result = run_episode(loop, instance, meshcat_html=meshcat_html, time_limit=job.max_seconds,
+    limit = job.max_seconds if cut_short else instance.spec.time_limit + added_seconds(job.excursions,
+                                                                                      job.excursion_seconds)
+    result = run_episode(loop, instance, meshcat_html=meshcat_html, time_limit=limit,
                          stop_on_success=not cut_short, expert=expert)
     if cut_short:
         result.finished = False

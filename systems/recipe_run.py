@@ -26,7 +26,7 @@ def _first_other_option(job: CollectJob, target: Path, images: bool = True) -> t
     if "station" in recorded:  # files collected before it was recorded are taken as they are
         wanted["station"] = station_fingerprint(job.scenario)
     absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0,  # files from before these were recorded
-              "images": "rgb"}
+              "images": "rgb", "excursion_seconds": 1.0}
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     return (differ[0], recorded.get(differ[0]), wanted[differ[0]]) if differ else None
 

@@ -6,7 +6,8 @@ import pytest
 
 from sdp_drake.data_recipe import CollectJob
 from sdp_drake.skills import SKILLS
-from sdp_drake.systems.excursions import INVERSE, allowed_skills, excursion, excursion_starts, with_excursions
+from sdp_drake.systems.excursions import (INVERSE, added_seconds, allowed_skills, excursion, excursion_starts,
+                                          with_excursions)
 from sdp_drake.systems.expert import ExpertOptions
 from sdp_drake.systems.expert_plans import Segment, gripper
 
@@ -82,6 +83,52 @@ def test_a_turn_keeps_the_approach_axis_even_when_the_fingers_lean() -> None:
                 assert tilt < 1e-3 < MAX_TURN_DRIFT and abs(yaw) >= MIN_TURN, (lean, skill, yaw, tilt)  # acos: ~1e-6 deg
 
 
+def test_a_longer_excursion_goes_as_much_further_at_the_same_speed() -> None:
+    from sdp_drake.systems.expert_plans import Waypoint
+
+    start = Waypoint(np.array([0.4, 0.0, 0.3]), np.eye(3), 0.0)
+    for skill in ("move up", "move down", "translate"):
+        (go1, _), (go2, back2) = (excursion(skill, np.random.default_rng(7), seconds=s) for s in (1.0, 2.0))
+        d1, d2 = (np.linalg.norm(g.target(None, start).p - start.p) for g in (go1, go2))
+        assert d2 == pytest.approx(2.0 * d1) and go2.min_seconds == back2.min_seconds == 2.0, skill
+    # the fingers keep their speed and hold: a 1 s opening, then 1 s more of the same skill
+    assert [(s.skill, s.min_seconds) for s in excursion("open the gripper", np.random.default_rng(0), seconds=2.0)] == [
+        ("open the gripper", 1.0), ("open the gripper", 1.0), ("close the gripper", 1.0), ("close the gripper", 1.0)]
+    assert added_seconds(3, 2.0) == 6.0 and added_seconds(3, 1.0) == 0.0  # three pairs, one more second each way
+    with pytest.raises(ValueError, match="one chunk"):
+        excursion("yaw", np.random.default_rng(0), seconds=0.5)
+    with pytest.raises(ValueError, match="excursion_seconds"):
+        ExpertOptions(excursions=1, excursion_seconds=0.9)
+    with pytest.raises(ValueError, match="needs excursions"):
+        CollectJob("", "pick_block", 1, excursion_seconds=2.0)
+
+
+def test_in_a_two_second_excursion_every_chunk_of_its_first_second_is_the_skill(tmp_path) -> None:
+    """A chunk that starts k ticks into a 1 s excursion runs k ticks into its way back; in a 2 s
+    one, every chunk that starts in its first second is the skill alone, by its written
+    definition (sdp_drake.skill_motion), and so most of its ticks' chunks are. The fingers move
+    at their own speed and then hold."""
+    from sdp_drake.skill_motion import chunks_are_skills
+    from sdp_drake.state_files import read_state_demos
+    from sdp_drake.systems.collect import collect_demos
+
+    share = {}
+    for seconds in (1.0, 2.0):
+        out = tmp_path / f"pick_{seconds}.hdf5"
+        job = CollectJob("", "pick_block", 1, seed=3, excursions=3, excursion_seconds=seconds)
+        assert collect_demos(job, out, progress=False, images=False).successes == 1
+        demo = next(read_state_demos(out)).arrays
+        forced = demo["forced_skills"]
+        is_skill = chunks_are_skills(demo["actions"], forced, 10)
+        marked = forced >= 0
+        assert 30 * seconds <= marked.sum() <= 90 * seconds  # three excursions and their ways back
+        share[seconds] = is_skill[marked].mean()
+        onsets = np.flatnonzero(marked & (forced != np.concatenate([[-1], forced[:-1]])))
+        if seconds == 2.0:  # bar the tenth of a gripper's, when its 1 s ramp has under 1 cm to go
+            assert len(onsets) >= 4 and all(is_skill[t:t + 10].sum() >= 9 for t in onsets), onsets
+    assert share[2.0] >= share[1.0] + 0.1, share
+
+
 def test_excursion_starts_are_each_segments_first_tick() -> None:
     assert excursion_starts({5: 1, 6: 1, 7: 2, 8: 2, 20: 3, 21: 3, 22: 4}) == [5, 7, 20, 22]
 
@@ -139,6 +186,8 @@ def test_excursions_are_collected_marked_and_condition_the_denoiser(tmp_path) ->
 @pytest.mark.parametrize("flags, message", [
     (["--excursions", "-1"], "--excursions must be an integer >= 0"),
     (["--excursions", "2", "--from-skill", "move up", "--max-seconds", "2"], "--excursions cannot be combined with --from-skill"),
+    (["--excursions", "2", "--excursion-seconds", "0.5"], "--excursion-seconds must be a number >= 1"),
+    (["--excursion-seconds", "2"], "--excursion-seconds needs excursions > 0"),
 ])
 def test_collect_refuses_bad_excursions_in_one_line(tmp_path, capsys, flags, message) -> None:
     from sdp_drake.cli import main
