@@ -5,10 +5,13 @@ Prints a Markdown table, then one JSON object as its last line:
 Target: at least 0.95 on every task with 50 episodes.
 
 With ``--excursions N`` the expert also executes N single skills per episode from states along
-its plan (systems/excursions.py), and the JSON adds "excursions": per skill, how many excursion
-chunks meet the skill's written definition (systems/steer.py), with a 95% interval.
+its plan (systems/excursions.py), each way lasting ``--excursion-seconds`` (default 1), and the
+JSON adds "excursions": per skill, how many of the chunks that start an excursion meet the skill's
+written definition (sdp_drake/skill_motion.py), with a 95% interval, and
+"excursion_ticks": how many of every excursion tick's chunks (those training conditions on) do.
 
     python benchmarks/expert_success.py [--episodes 50] [--workers 2] [--tasks T ...] [--excursions 3]
+        [--excursion-seconds 2]
 """
 
 import argparse
@@ -16,25 +19,34 @@ import json
 import multiprocessing
 import time
 
+CHUNK = 10  # the policy's chunk: ticks from a target a_{t-1} to a_{t+9}
+
 _LOOP = None
 
 
-def _attempt(job: tuple[str, int, int]) -> tuple[str, int, bool, float, list[tuple[str, bool]]]:
+def _attempt(job: tuple[str, int, int, float]) -> tuple[str, int, bool, float, list[tuple[str, bool]], list[bool]]:
     global _LOOP
     from sdp_drake.systems.expert import ExpertOptions
-    from sdp_drake.systems.rollout import build_closed_loop, run_episode
+    from sdp_drake.systems.rollout import build_closed_loop, forced_skills, run_episode
     from sdp_drake.systems.scenario import load_scenario, scenario_with
     from sdp_drake.systems.tasks import load_task, sample_instance
 
     if _LOOP is None:
         _LOOP = build_closed_loop(scenario_with(load_scenario(), render_cameras=False))
-    from sdp_drake.systems.excursions import excursion_motions
+    from sdp_drake.skill_motion import chunks_are_skills
+    from sdp_drake.systems.excursions import added_seconds, excursion_motions
 
-    task, seed, excursions = job
-    result = run_episode(_LOOP, sample_instance(load_task(task), seed), record=excursions > 0,
-                         expert=ExpertOptions(excursions=excursions))
+    task, seed, excursions, seconds = job
+    instance = sample_instance(load_task(task), seed)
+    result = run_episode(_LOOP, instance, record=excursions > 0,
+                         time_limit=instance.spec.time_limit + added_seconds(excursions, seconds),  # as collection
+                         expert=ExpertOptions(excursions=excursions, excursion_seconds=seconds))
     motions = [(m["skill"], m["steered"]) for m in excursion_motions(result)] if excursions else []
-    return task, seed, result.success, result.duration, motions
+    ticks: list[bool] = []
+    if excursions:
+        forced = forced_skills(result)
+        ticks = chunks_are_skills(result.series("action"), forced, CHUNK)[forced >= 0].tolist()
+    return task, seed, result.success, result.duration, motions, ticks
 
 
 def main() -> None:
@@ -47,16 +59,20 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="*", default=None)
     ap.add_argument("--seed", type=int, default=1000, help="run seed (default 1000: not the demonstrations' seeds)")
     ap.add_argument("--excursions", type=int, default=0, help="single skills per episode (default 0: the plan alone)")
+    ap.add_argument("--excursion-seconds", type=float, default=1.0, help="how long each way of one lasts (default 1)")
     args = ap.parse_args()
     tasks = args.tasks or task_names()
-    jobs = [(t, episode_seed(args.seed, i), args.excursions) for t in tasks for i in range(args.episodes)]
+    jobs = [(t, episode_seed(args.seed, i), args.excursions, args.excursion_seconds)
+            for t in tasks for i in range(args.episodes)]
     start = time.perf_counter()
     wins: dict[str, list[bool]] = {t: [] for t in tasks}
     motions: list[tuple[str, bool]] = []
+    ticks: list[bool] = []
     durations: dict[str, list[float]] = {t: [] for t in tasks}
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        for i, (task, seed, ok, duration, found) in enumerate(pool.imap_unordered(_attempt, jobs), 1):
+        for i, (task, seed, ok, duration, found, chunks) in enumerate(pool.imap_unordered(_attempt, jobs), 1):
             motions += found
+            ticks += chunks
             wins[task].append(ok)
             durations[task].append(duration)
             if not ok:
@@ -76,6 +92,8 @@ def main() -> None:
         per_skill = {s: [ok for name, ok in motions if name == s] for s in sorted({name for name, _ in motions})}
         out["excursions"] = {s: rate_with_interval(sum(v), len(v)) for s, v in per_skill.items()}
         out["excursions"]["all"] = rate_with_interval(sum(ok for _, ok in motions), len(motions))
+        out["excursion_seconds"] = args.excursion_seconds
+        out["excursion_ticks"] = rate_with_interval(sum(ticks), len(ticks))
         print("\n| skill | excursion chunks that are the skill |\n|---|---|")
         for s, r in out["excursions"].items():
             print(f"| {s} | {r} |")

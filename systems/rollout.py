@@ -269,6 +269,14 @@ def run_episode(loop: ClosedLoop, instance: TaskInstance, *, record: bool = True
     return EpisodeResult(instance, success, t, loop.recorder.rows, init_state, dt, excursion_ticks=excursion_ticks)
 
 
+def forced_skills(result: EpisodeResult) -> np.ndarray:
+    """Per recorded tick, the skill an expert excursion executed there, -1 on the plan."""
+    forced = np.full(len(result.rows), -1, np.int64)
+    ticks = [t for t in result.excursion_ticks if t < len(forced)]
+    forced[ticks] = result.skills[ticks]
+    return forced
+
+
 def named_blocks(instance: TaskInstance, colour_words: dict[str, str] | None = None) -> tuple[str, ...]:
     """The blocks bound to the instance's roles, in the order its instruction names them."""
     words = instance.instruction.lower().replace(",", " ").replace(".", " ").split()
@@ -292,11 +300,7 @@ def episode_from_result(result: EpisodeResult, finished: bool = True):
     if result.success:
         rewards[-1] = 1.0
     dones[-1] = 1.0 if finished else 0.0
-    forced = None
-    if result.excursion_ticks:
-        forced = np.full(T, -1, np.int64)
-        ticks = [t for t in result.excursion_ticks if t < T]
-        forced[ticks] = result.skills[ticks]
+    forced = forced_skills(result) if result.excursion_ticks else None
     frames = "static_rgb" in rows[0]
     return Episode(
         task=result.instance.spec.name, instruction=result.instance.instruction, seed=int(result.instance.seed),
