@@ -23,6 +23,7 @@ OUT=${OUT:-results/current}  # OUT/NAME/protocol for configs/train/NAME.yaml, th
 EVAL_ARGS=${EVAL_ARGS:-}  # more sdp-drake eval options, e.g. --skill-analysis (the router against the expert)
 SUITE=${SUITE:-1}  # 1: scripts/evaluate_suite.sh for the first config, before the next is trained
 COMPARISON=${COMPARISON:-$OUT/comparison.md}  # the paired table of every config, against the first
+STEER=${STEER:-0}  # N > 0: configs with a router also force skills at N moments of each seed-100 episode (OUT/NAME/steer)
 
 recipes=$(python - $CONFIGS <<'EOF'
 import sys
@@ -42,6 +43,17 @@ for c in $CONFIGS; do
   name=${c##*/}
   [ -f "$OUT/$name/protocol/results.json" ] || sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all \
     --episodes "$EPISODES" --seeds $SEEDS --workers 2 --no-progress --resume $EVAL_ARGS --out "$OUT/$name/protocol"
+  if [ "$STEER" != 0 ] && [ ! -f "$OUT/$name/steer/results.json" ] && python - "configs/train/$c.yaml" <<'EOF'
+import sys
+from sdp_drake.policy.config import make_config
+from sdp_drake.policy.train_config import load_train_config
+config = load_train_config(sys.argv[1])[0]
+sys.exit(0 if make_config(config.preset, config.variant).uses_skills else 1)  # only a router's skill can be forced
+EOF
+  then
+    sdp-drake eval --checkpoint "runs/$c/policy.safetensors" --tasks all --episodes 1 --seeds 100 --steer "$STEER" \
+      --workers 2 --no-progress --resume --out "$OUT/$name/steer"
+  fi
   cols+=("$name")
   if [ "$SUITE" = 1 ] && [ "$c" = "${CONFIGS%% *}" ]; then  # every scene of the targets, for the first config
     bash scripts/evaluate_suite.sh "runs/$c/policy.safetensors" "$OUT/$name"  # its protocol is there already
