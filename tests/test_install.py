@@ -43,11 +43,13 @@ def test_the_pep668_marker_is_detected(tmp_path):
 
 
 def test_this_python_is_used_as_it_is(tmp_path):
-    """This machine's Python (pip allowed) is installed into directly, as before; a virtual
+    """This machine's Python (pip allowed), or the virtual environment the tests run in (install.sh's
+    .venv where the system's is externally managed), is installed into directly; a virtual
     environment's Python reports no system standard library."""
     out = _shell(f'system_stdlib "{sys.executable}"; project_python "{sys.executable}"', cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == [sysconfig.get_path("stdlib"), sys.executable]
+    in_venv = sys.prefix != sys.base_prefix
+    assert out.stdout.split() == [*([] if in_venv else [sysconfig.get_path("stdlib")]), sys.executable]
     assert not (tmp_path / ".venv").exists()
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp_path / "env")], check=True)
     assert _shell(f'system_stdlib "{tmp_path / "env" / "bin" / "python"}"').stdout.strip() == ""
