@@ -21,7 +21,10 @@ more than a 2 s start scene's data::
         episodes       ()     JSON text (gzip): per episode its task, seed, language_instruction,
                                     named_blocks and scene (its scenario: colours, objects, cameras, light)
 
-Every dataset is byte-shuffled and gzipped.
+Every dataset is byte-shuffled and gzipped. An array of two dimensions is stored transposed, time
+last (layout 2): one column's run of slowly changing values then compresses together, a fifth
+smaller than row by row (docs/decisions.md#demonstrations-are-kept-as-states). Layout 1 files,
+row by row, read as they are; ``pack_file`` rewrites one in layout 2 with the same values.
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ import numpy as np
 
 from sdp_drake.demo_layout import demo_keys, py_value
 
-STATE_LAYOUT = "sdp_drake-states-1"
+STATE_LAYOUT = "sdp_drake-states-2"
+_ROW_MAJOR_LAYOUT = "sdp_drake-states-1"  # read as well: the same arrays, 2-D ones not transposed
 # per-tick arrays of an episode: its group's dataset name -> the packed file's
 PER_TICK: tuple[str, ...] = ("actions", "render_positions", "rewards", "dones", "skills", "forced_skills",
                              "obs/joint_states", "obs/gripper_states")
@@ -77,7 +81,7 @@ def is_state_file(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` is a packed state file (False for a LIBERO file, or an unreadable one)."""
     try:
         with h5py.File(path, "r") as f:
-            return "data" in f and f["data"].attrs.get("layout") == STATE_LAYOUT
+            return "data" in f and f["data"].attrs.get("layout") in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT)
     except OSError:
         return False
 
@@ -95,7 +99,11 @@ def round_mantissa(values: np.ndarray, bits: int = RENDER_MANTISSA_BITS) -> np.n
 
 
 def _dataset(group: h5py.Group, name: str, data: np.ndarray) -> None:
-    chunks = None if data.size == 0 else (min(len(data), 8192), *data.shape[1:]) if data.ndim else None
+    if data.ndim == 2:  # time last: each column's run compresses together
+        data = np.ascontiguousarray(data.T)
+        chunks = None if data.size == 0 else (data.shape[0], min(data.shape[1], 65536))
+    else:
+        chunks = None if data.size == 0 else (min(len(data), 8192), *data.shape[1:]) if data.ndim else None
     group.create_dataset(name, data=data, chunks=chunks, compression="gzip" if chunks else None,
                          compression_opts=_GZIP_LEVEL if chunks else None, shuffle=bool(chunks))
 
@@ -143,7 +151,7 @@ def _open(path: str | os.PathLike[str]) -> h5py.File:
         raise StateFileError(f"{path}: no such file") from None
     except OSError as exc:
         raise StateFileError(f"{path}: not a readable HDF5 file (truncated or damaged?): {exc}") from None
-    if "data" not in f or f["data"].attrs.get("layout") != STATE_LAYOUT:
+    if "data" not in f or f["data"].attrs.get("layout") not in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT):
         f.close()
         raise StateFileError(f"{path}: not a state file (collected with `sdp-drake collect --images none`)")
     return f
@@ -167,8 +175,9 @@ def read_state_demos(path: str | os.PathLike[str]) -> Iterator[StateDemo]:
         try:
             ends = data["episode_ends"][()]
             episodes = json.loads(data["episodes"][()].tobytes().decode())
-            arrays = {name: data[name][()] for name in PER_TICK if name in data}
-            init = data["init_states"][()]
+            transposed = data.attrs["layout"] == STATE_LAYOUT
+            arrays = {name: _read(data[name], transposed) for name in PER_TICK if name in data}
+            init = _read(data["init_states"], transposed)
         except (KeyError, OSError, ValueError) as exc:
             raise StateFileError(f"{path}: a damaged state file: {exc}") from None
     if len(episodes) != len(ends) or len(init) != len(ends):
@@ -179,6 +188,12 @@ def read_state_demos(path: str | os.PathLike[str]) -> Iterator[StateDemo]:
         if "forced_skills" in per_tick and not (per_tick["forced_skills"] >= 0).any():
             del per_tick["forced_skills"]
         yield StateDemo(i, per_tick, init[i], episodes[i])
+
+
+def _read(dataset: h5py.Dataset, transposed: bool) -> np.ndarray:
+    """A packed array as it was written: a 2-D one of a layout-2 file transposed back."""
+    values = dataset[()]
+    return np.ascontiguousarray(values.T) if transposed and values.ndim == 2 else values
 
 
 def state_file_lengths(path: str | os.PathLike[str]) -> list[int]:
@@ -195,7 +210,7 @@ def pack_file(path: str | os.PathLike[str]) -> bool:
     path = Path(path)
     with h5py.File(path, "r") as src:
         attrs = dict(src["data"].attrs)
-        if attrs.get("layout") == STATE_LAYOUT:
+        if attrs.get("layout") in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT):
             demos = list(read_state_demos(path))
         else:
             keys = demo_keys(src)

@@ -12,6 +12,7 @@ import pytest
 
 from sdp_drake.demos import DemoWriter, num_demos
 from sdp_drake.state_files import (
+    PER_TICK,
     RENDER_MANTISSA_BITS,
     StateFileError,
     is_state_file,
@@ -81,3 +82,38 @@ def test_a_file_of_images_is_not_a_state_file(tmp_path: Path) -> None:
     (tmp_path / "broken.hdf5").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(100))
     with pytest.raises(StateFileError, match="broken.hdf5"):
         list(read_state_demos(tmp_path / "broken.hdf5"))
+
+
+def test_a_row_major_file_reads_the_same_and_repacks_time_last_smaller(tmp_path: Path) -> None:
+    """Layout 1 stored 2-D arrays row by row; layout 2 stores them time last. A file rewritten
+    row by row reads back the same values, and packing it again restores layout 2, which holds
+    a scene's positions (two joints moving, three objects at rest until one is carried) in fewer bytes."""
+    t = np.arange(400)[:, None] * 0.01
+    moving = np.sin(t * [1.0, 1.7] + [0.3, 0.9])
+    resting = np.where(t < 2.0, [0.4, -0.2, 0.05], [0.4, -0.2, 0.05] + (t - 2.0) * [0.0, 0.1, 0.05])
+    episodes = [replace(state_episode(s, 400), render_positions=np.hstack([moving, resting]) + s) for s in range(3)]
+    path = tmp_path / "states.hdf5"
+    write(path, episodes)
+    expected = list(read_state_demos(path))
+
+    def stored_bytes() -> int:
+        with h5py.File(path) as f:
+            return sum(f["data"][n].id.get_storage_size() for n in ("render_positions", "actions", "init_states"))
+
+    time_last = stored_bytes()
+    with h5py.File(path, "r+") as f:
+        data = f["data"]
+        data.attrs["layout"] = "sdp_drake-states-1"
+        for name in [n for n in (*PER_TICK, "init_states") if n in data and data[n].ndim == 2]:
+            rows = np.ascontiguousarray(data[name][()].T)
+            del data[name]
+            data.create_dataset(name, data=rows, chunks=rows.shape, compression="gzip", compression_opts=4, shuffle=True)
+    row_major = stored_bytes()
+    for _ in range(2):  # as layout 1, then packed again into layout 2
+        for want, got in zip(expected, read_state_demos(path), strict=True):
+            assert want.arrays.keys() == got.arrays.keys() and want.attrs == got.attrs
+            for name, values in want.arrays.items():
+                assert got.arrays[name].dtype == values.dtype and np.array_equal(got.arrays[name], values), name
+            np.testing.assert_array_equal(got.init_state, want.init_state)
+        assert pack_file(path)
+    assert stored_bytes() == time_last < 0.95 * row_major, (time_last, row_major)
