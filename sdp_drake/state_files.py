@@ -43,6 +43,7 @@ from sdp_drake.demo_layout import demo_keys, py_value
 
 STATE_LAYOUT = "sdp_drake-states-2"
 _ROW_MAJOR_LAYOUT = "sdp_drake-states-1"  # read as well: the same arrays, 2-D ones not transposed
+_READABLE_LAYOUTS = (STATE_LAYOUT, _ROW_MAJOR_LAYOUT)
 # per-tick arrays of an episode: its group's dataset name -> the packed file's
 PER_TICK: tuple[str, ...] = ("actions", "render_positions", "rewards", "dones", "skills", "forced_skills",
                              "obs/joint_states", "obs/gripper_states")
@@ -81,7 +82,7 @@ def is_state_file(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` is a packed state file (False for a LIBERO file, or an unreadable one)."""
     try:
         with h5py.File(path, "r") as f:
-            return "data" in f and f["data"].attrs.get("layout") in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT)
+            return "data" in f and f["data"].attrs.get("layout") in _READABLE_LAYOUTS
     except OSError:
         return False
 
@@ -151,7 +152,7 @@ def _open(path: str | os.PathLike[str]) -> h5py.File:
         raise StateFileError(f"{path}: no such file") from None
     except OSError as exc:
         raise StateFileError(f"{path}: not a readable HDF5 file (truncated or damaged?): {exc}") from None
-    if "data" not in f or f["data"].attrs.get("layout") not in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT):
+    if "data" not in f or f["data"].attrs.get("layout") not in _READABLE_LAYOUTS:
         f.close()
         raise StateFileError(f"{path}: not a state file (collected with `sdp-drake collect --images none`)")
     return f
@@ -210,7 +211,7 @@ def pack_file(path: str | os.PathLike[str]) -> bool:
     path = Path(path)
     with h5py.File(path, "r") as src:
         attrs = dict(src["data"].attrs)
-        if attrs.get("layout") in (STATE_LAYOUT, _ROW_MAJOR_LAYOUT):
+        if attrs.get("layout") in _READABLE_LAYOUTS:
             demos = list(read_state_demos(path))
         else:
             keys = demo_keys(src)
