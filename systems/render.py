@@ -85,7 +85,7 @@ def expected_scene(options: dict[str, Any], demo: StateDemo) -> str:
     return scenario_json(random_scene(str(demo.attrs["task"]), int(demo.attrs["seed"]), base, randomize).scenario)
 
 
-class _SceneRenderer:
+class SceneRenderer:
     """One scene's station, built as collection builds it, and a context to render in."""
 
     def __init__(self, scene_json: str):
@@ -131,7 +131,7 @@ class _SceneRenderer:
 # see), and such a file builds one an episode (docs/decisions.md#demonstrations-are-kept-as-states).
 # A file of one scene builds one a worker, so its workers are kept: a new one costs 2 s of imports.
 EPISODES_PER_WORKER = 20
-_WORKER_RENDERER: dict[str, _SceneRenderer] = {}
+_WORKER_RENDERER: dict[str, SceneRenderer] = {}
 
 
 def _render_episode(demo: StateDemo) -> dict[str, np.ndarray]:
@@ -139,7 +139,7 @@ def _render_episode(demo: StateDemo) -> dict[str, np.ndarray]:
     scene = str(demo.attrs["scene"])
     if scene not in _WORKER_RENDERER:
         _WORKER_RENDERER.clear()
-        _WORKER_RENDERER[scene] = _SceneRenderer(scene)
+        _WORKER_RENDERER[scene] = SceneRenderer(scene)
     return _WORKER_RENDERER[scene].episode(demo)
 
 

@@ -75,3 +75,14 @@ def test_training_step_on_a_tiny_config(tmp_path):
     assert abs(sum(result["shares"].values()) - 1.0) < 0.01
     assert result["shares"]["conv"] > 0 and result["shares"]["matmul"] > 0  # the image encoder, the transformers
     assert result["ddp"]["one_process"] > 0 and result["ddp"]["ddp_2x1_thread"] > 0
+
+
+def test_render_scene_cost_of_two_randomised_episodes():
+    from sdp_drake.state_files import state_file_lengths
+
+    path = Path(__file__).resolve().parents[1] / "data" / "random" / "starts" / "push_block.hdf5"
+    if not path.exists():
+        pytest.skip("no committed data")
+    result = _last_json(_run("render_scene_cost.py", str(path), "--episodes", "2"))
+    assert result["episodes"] == 2 and result["ticks_per_episode"] == sum(state_file_lengths(path)[:2]) / 2
+    assert 0.0 < result["tick_s"] < result["build_s"] and 0.0 < result["build_and_first_share"] < 1.0
