@@ -19,8 +19,6 @@ import json
 import multiprocessing
 import time
 
-CHUNK = 10  # the policy's chunk: ticks from a target a_{t-1} to a_{t+9}
-
 _LOOP = None
 
 
@@ -45,7 +43,8 @@ def _attempt(job: tuple[str, int, int, float]) -> tuple[str, int, bool, float, l
     ticks: list[bool] = []
     if excursions:
         forced = forced_skills(result)
-        ticks = chunks_are_skills(result.series("action"), forced, CHUNK)[forced >= 0].tolist()
+        chunk = _LOOP.station.scenario.chunk_size  # ticks from a target a_{t-1} to a_{t+9}
+        ticks = chunks_are_skills(result.series("action"), forced, chunk)[forced >= 0].tolist()
     return task, seed, result.success, result.duration, motions, ticks
 
 

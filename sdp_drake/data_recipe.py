@@ -28,7 +28,6 @@ the scenario's fingerprint is one of the options a file records).
 
 from __future__ import annotations
 
-import math
 import typing
 from dataclasses import asdict, dataclass, field, fields, make_dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ from typing import Any
 
 from sdp_drake.chain_tasks import CHAIN_TASKS
 from sdp_drake.skills import SKILL_INDEX
-from sdp_drake.typed_config import ConfigError, check_count, from_mapping, load_yaml_mapping, unknown_key_message
+from sdp_drake.typed_config import ConfigError, check_at_least, check_count, from_mapping, load_yaml_mapping, unknown_key_message
 
 
 @dataclass(frozen=True)
@@ -104,8 +103,7 @@ class CollectJob:
         check_count("excursions", self.excursions)
         if self.excursions and self.from_skill is not None:  # a mid-task scene's rows start at a skill's onset
             raise ValueError("excursions cannot be combined with from_skill (mid-task scenes)")
-        if not (self.excursion_seconds >= 1.0 and math.isfinite(self.excursion_seconds)):
-            raise ValueError(f"excursion_seconds must be a number >= 1 (one chunk), got {self.excursion_seconds}")
+        check_at_least("excursion_seconds", self.excursion_seconds, 1.0, "one chunk")
         if self.excursion_seconds != 1.0 and not self.excursions:
             raise ValueError("excursion_seconds needs excursions > 0")
         region = self.block_region

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import re
 import types
 import typing
@@ -28,6 +29,14 @@ def check_count(name: str, value: Any) -> int:
     """``value`` if it is an integer >= 0 (not a bool); ValueError naming ``name`` otherwise."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    return value
+
+
+def check_at_least(name: str, value: float, low: float, meaning: str) -> float:
+    """``value`` if it is a finite number >= ``low`` (``meaning`` says what ``low`` is);
+    ValueError naming ``name`` otherwise."""
+    if not (value >= low and math.isfinite(value)):
+        raise ValueError(f"{name} must be a number >= {low:g} ({meaning}), got {value}")
     return value
 
 

@@ -31,6 +31,7 @@ from sdp_drake.data_recipe import CollectJob
 from sdp_drake.demos import EPISODE_FIELDS, DemoWriter, Episode, read_progress
 from sdp_drake.gym import ENV_ID
 from sdp_drake.parallel import check_workers, run_unordered
+from sdp_drake.systems.excursions import EXCURSION_SECONDS
 from sdp_drake.systems.expert_episode import run_expert_episode
 from sdp_drake.systems.renderer import current_renderer
 from sdp_drake.systems.scenario import load_scenario
@@ -131,7 +132,7 @@ def episode_options(job: CollectJob, images: bool = True) -> dict[str, Any]:
                                "block_region": None if job.block_region is None else list(job.block_region),
                                "randomize": job.randomize if job.randomize.active else None}
     options = {k: v for k, v in options.items() if v not in (None, 0, 0.0)}
-    if job.excursion_seconds != 1.0:
+    if job.excursion_seconds != EXCURSION_SECONDS:
         options["excursion_seconds"] = job.excursion_seconds
     if job.from_skill is not None:
         options.update(from_skill=job.from_skill, skill_onset=job.skill_onset)

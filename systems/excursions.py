@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from sdp_drake.skills import SKILLS
 from sdp_drake.systems.expert_plans import GRASP_OPENING, Segment, Waypoint
 from sdp_drake.skill_motion import Motion, executed_motion, steered
+from sdp_drake.typed_config import check_at_least
 
 # Magnitudes (drawn uniformly): one chunk lasts 1 s, the skills' nominal speeds are 0.08 m/s
 # vertically, 0.15 m/s sideways, 60 deg/s and 0.08 m/s for the gripper (systems/expert.py).
@@ -60,8 +61,7 @@ def excursion(skill: str, rng: np.random.Generator, number: int = 1,
     room above ``MIN_CLEARANCE_M`` targets ``None``: the expert leaves both segments out."""
     if skill not in INVERSE:
         raise ValueError(f"unknown skill {skill!r}; choose one of {', '.join(SKILLS)}")
-    if not seconds >= EXCURSION_SECONDS:
-        raise ValueError(f"excursion seconds must be >= {EXCURSION_SECONDS} (one chunk), got {seconds}")
+    check_at_least("excursion seconds", seconds, EXCURSION_SECONDS, "one chunk")
     saved = _Saved()
     sign = float(rng.choice((-1.0, 1.0)))
     size = {"move up": rng.uniform(*RISE_M), "move down": rng.uniform(*DESCENT_M),

@@ -22,7 +22,7 @@ from sdp_drake.systems.excursions import EXCURSION_SECONDS, with_excursions
 from sdp_drake.systems.expert_plans import PLANS, Segment, Waypoint, interpolate
 from sdp_drake.systems.policy_system import ChunkedPolicySystem
 from sdp_drake.systems.tasks import TaskInstance, WorldView, task_rng
-from sdp_drake.typed_config import check_count
+from sdp_drake.typed_config import check_at_least, check_count
 
 # The expert gives up after this many consecutive chunks the controller rejected.
 MAX_REJECTED_CHUNKS = 10
@@ -54,9 +54,7 @@ class ExpertOptions:
 
     def __post_init__(self) -> None:
         check_count("excursions", self.excursions)
-        if not (self.excursion_seconds >= EXCURSION_SECONDS and math.isfinite(self.excursion_seconds)):
-            raise ValueError(f"excursion_seconds must be a finite number >= {EXCURSION_SECONDS}, "
-                             f"got {self.excursion_seconds}")
+        check_at_least("excursion_seconds", self.excursion_seconds, EXCURSION_SECONDS, "one chunk")
         for name in ("action_noise", "grasp_offset"):
             value = getattr(self, name)
             if not (value >= 0.0 and math.isfinite(value)):

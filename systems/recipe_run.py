@@ -14,6 +14,7 @@ from sdp_drake.data_recipe import CollectJob, DataRecipe
 from sdp_drake.demos import collection_options, data_attrs, parts_dir, read_progress
 from sdp_drake.parallel import check_workers, ray_session
 from sdp_drake.systems.collect import collect_demos
+from sdp_drake.systems.excursions import EXCURSION_SECONDS
 from sdp_drake.systems.scene import station_fingerprint
 from sdp_drake.typed_config import ConfigError
 
@@ -26,7 +27,7 @@ def _first_other_option(job: CollectJob, target: Path, images: bool = True) -> t
     if "station" in recorded:  # files collected before it was recorded are taken as they are
         wanted["station"] = station_fingerprint(job.scenario)
     absent = {"episodes": wanted["episodes"], "excursions": 0, "after_tasks": 0,  # files from before these were recorded
-              "images": "rgb", "excursion_seconds": 1.0}
+              "images": "rgb", "excursion_seconds": EXCURSION_SECONDS}
     differ = [k for k, v in wanted.items() if recorded.get(k, absent.get(k)) != v]
     return (differ[0], recorded.get(differ[0]), wanted[differ[0]]) if differ else None
 
