@@ -10,8 +10,11 @@ JSON adds "excursions": per skill, how many of the chunks that start an excursio
 written definition (sdp_drake/skill_motion.py), with a 95% interval, and
 "excursion_ticks": how many of every excursion tick's chunks (those training conditions on) do.
 
+With ``--time-step S`` the plant steps S seconds instead of the scenario's (a physics change
+must keep every task at 0.95 or more; stack_blocks' success holds the tower for SETTLE_TIME).
+
     python benchmarks/expert_success.py [--episodes 50] [--workers 2] [--tasks T ...] [--excursions 3]
-        [--excursion-seconds 2]
+        [--excursion-seconds 2] [--time-step 0.008]
 """
 
 import argparse
@@ -22,19 +25,21 @@ import time
 _LOOP = None
 
 
-def _attempt(job: tuple[str, int, int, float]) -> tuple[str, int, bool, float, list[tuple[str, bool]], list[bool]]:
+def _attempt(job: tuple[str, int, int, float, float | None]) -> tuple[str, int, bool, float, list[tuple[str, bool]],
+                                                                      list[bool]]:
     global _LOOP
     from sdp_drake.systems.expert import ExpertOptions
     from sdp_drake.systems.rollout import build_closed_loop, forced_skills, run_episode
     from sdp_drake.systems.scenario import load_scenario, scenario_with
     from sdp_drake.systems.tasks import load_task, sample_instance
 
+    task, seed, excursions, seconds, time_step = job
     if _LOOP is None:
-        _LOOP = build_closed_loop(scenario_with(load_scenario(), render_cameras=False))
+        changes = {"render_cameras": False} | ({"time_step": time_step} if time_step else {})
+        _LOOP = build_closed_loop(scenario_with(load_scenario(), **changes))
     from sdp_drake.skill_motion import chunks_are_skills
     from sdp_drake.systems.excursions import added_seconds, excursion_motions
 
-    task, seed, excursions, seconds = job
     instance = sample_instance(load_task(task), seed)
     result = run_episode(_LOOP, instance, record=excursions > 0,
                          time_limit=instance.spec.time_limit + added_seconds(excursions, seconds),  # as collection
@@ -59,9 +64,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000, help="run seed (default 1000: not the demonstrations' seeds)")
     ap.add_argument("--excursions", type=int, default=0, help="single skills per episode (default 0: the plan alone)")
     ap.add_argument("--excursion-seconds", type=float, default=1.0, help="how long each way of one lasts (default 1)")
+    ap.add_argument("--time-step", type=float, default=None, help="the plant's step in s (default: the scenario's)")
     args = ap.parse_args()
     tasks = args.tasks or task_names()
-    jobs = [(t, episode_seed(args.seed, i), args.excursions, args.excursion_seconds)
+    jobs = [(t, episode_seed(args.seed, i), args.excursions, args.excursion_seconds, args.time_step)
             for t in tasks for i in range(args.episodes)]
     start = time.perf_counter()
     wins: dict[str, list[bool]] = {t: [] for t in tasks}
@@ -84,7 +90,8 @@ def main() -> None:
         rate = sum(wins[t]) / len(wins[t])
         print(f"| {t} | {rate:.0%} | {len(wins[t])} | {sum(durations[t]) / len(durations[t]):.1f} |")
     rates = {t: round(sum(w) / len(w), 3) for t, w in wins.items()}
-    out = {"episodes": args.episodes, "success": rates, "min_success": min(rates.values()), "wall_s": round(wall, 1)}
+    out = {"episodes": args.episodes, "success": rates, "min_success": min(rates.values()), "wall_s": round(wall, 1),
+           "time_step": args.time_step}
     if args.excursions:
         from sdp_drake.stats import rate_with_interval
 
