@@ -14,7 +14,10 @@ With ``--time-step S`` the plant steps S seconds instead of the scenario's (a ph
 must keep every task at 0.95 or more; stack_blocks' success holds the tower for SETTLE_TIME).
 
     python benchmarks/expert_success.py [--episodes 50] [--workers 2] [--tasks T ...] [--excursions 3]
-        [--excursion-seconds 2] [--time-step 0.008]
+        [--excursion-seconds 2] [--time-step 0.008] [--instance-seeds 323325051 ...]
+
+``--instance-seeds`` runs those task instances (the seeds a "failed:" line names) in place of
+``--episodes`` drawn from ``--seed``.
 """
 
 import argparse
@@ -65,10 +68,12 @@ def main() -> None:
     ap.add_argument("--excursions", type=int, default=0, help="single skills per episode (default 0: the plan alone)")
     ap.add_argument("--excursion-seconds", type=float, default=1.0, help="how long each way of one lasts (default 1)")
     ap.add_argument("--time-step", type=float, default=None, help="the plant's step in s (default: the scenario's)")
+    ap.add_argument("--instance-seeds", type=int, nargs="+", default=None,
+                    help="these instances of each task, as a 'failed:' line names them (default: --episodes of --seed)")
     args = ap.parse_args()
     tasks = args.tasks or task_names()
-    jobs = [(t, episode_seed(args.seed, i), args.excursions, args.excursion_seconds, args.time_step)
-            for t in tasks for i in range(args.episodes)]
+    seeds = args.instance_seeds or [episode_seed(args.seed, i) for i in range(args.episodes)]
+    jobs = [(t, seed, args.excursions, args.excursion_seconds, args.time_step) for t in tasks for seed in seeds]
     start = time.perf_counter()
     wins: dict[str, list[bool]] = {t: [] for t in tasks}
     motions: list[tuple[str, bool]] = []
@@ -90,7 +95,7 @@ def main() -> None:
         rate = sum(wins[t]) / len(wins[t])
         print(f"| {t} | {rate:.0%} | {len(wins[t])} | {sum(durations[t]) / len(durations[t]):.1f} |")
     rates = {t: round(sum(w) / len(w), 3) for t, w in wins.items()}
-    out = {"episodes": args.episodes, "success": rates, "min_success": min(rates.values()), "wall_s": round(wall, 1),
+    out = {"episodes": len(seeds), "success": rates, "min_success": min(rates.values()), "wall_s": round(wall, 1),
            "time_step": args.time_step}
     if args.excursions:
         from sdp_drake.stats import rate_with_interval
